@@ -1,0 +1,109 @@
+"""The one in-memory model of a ward that every map format loads into."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medagv_viz.ward._grid import GridFrame
+
+Point = tuple[float, float]
+
+
+class WardFormatError(ValueError):
+    """A map file that cannot be read; the message is one line naming file, field and fix."""
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A circular obstacle in world metres (the paper's obstacle model)."""
+
+    x: float
+    y: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Pedestrian:
+    """A person who walks a route and does not avoid the AGV.
+
+    `mode`: "loop" walks the route and back to its first point, "bounce" walks it back and
+    forth, "random" wanders from the first point, "manual" stands until moved by the user.
+    """
+
+    name: str
+    route: tuple[Point, ...]
+    speed: float = 1.0
+    mode: Literal["loop", "bounce", "random", "manual"] = "bounce"
+    radius: float = 0.3
+
+
+@dataclass(frozen=True)
+class AgvSpec:
+    """The AGV's body and limits (SI units, radians)."""
+
+    radius: float = 0.35
+    max_speed: float = 1.0
+    max_accel: float = 0.8
+    max_yaw_rate: float = 1.5
+    sensor_range: float = 3.0
+
+
+@dataclass(frozen=True)
+class PlannerDefaults:
+    """The planner settings a map asks for; the CLI and the panel may override them.
+
+    `weights` are the paper's (a, b, c, d): cost-so-far, heuristic, turn and threat.
+    `turn_weight` c is in cells per radian, `threat_margin` is in metres.
+    """
+
+    preset: Literal["improved", "traditional", "astar"] = "improved"
+    weights: tuple[float, float, float, float] = (1.0, 1.0, 0.5, 1.0)
+    threat: Literal["decay", "paper"] = "decay"
+    threat_margin: float = 2.0
+    turn: Literal["angle", "deviation"] = "angle"
+    diagonal: float = 1.41
+
+
+@dataclass(frozen=True)
+class Stop:
+    """A mission stop: a named place and how long the AGV dwells there (s)."""
+
+    place: str
+    dwell: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Ward:
+    """A ward: an occupancy grid in metres plus what the paper's scenarios put on it.
+
+    `occupied` is `[row, col]` with row 0 at the bottom (see `GridFrame`); it holds walls and
+    raster obstacles only. Circles are kept as shapes so that they can be drawn, moved and
+    rasterised by the cost model. `unknown_obstacles` (the construction site) and
+    `dynamic_obstacles` (the paper's black circles, in the order Figs 6-9 add them) are
+    missing from the static map and only enter the planner's map once the AGV senses them.
+    """
+
+    name: str
+    frame: GridFrame
+    occupied: NDArray[np.bool_]
+    static_obstacles: tuple[Circle, ...] = ()
+    unknown_obstacles: tuple[Circle, ...] = ()
+    dynamic_obstacles: tuple[Circle, ...] = ()
+    places: dict[str, Point] = field(default_factory=dict)
+    pedestrians: tuple[Pedestrian, ...] = ()
+    agv: AgvSpec = AgvSpec()
+    planner: PlannerDefaults = PlannerDefaults()
+    mission: tuple[Stop, ...] = ()
+    source: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.occupied.shape != self.frame.shape or self.occupied.dtype != np.bool_:
+            raise ValueError(
+                f"occupied must be a bool array of shape {self.frame.shape}, "
+                f"got {self.occupied.dtype} {self.occupied.shape}"
+            )
