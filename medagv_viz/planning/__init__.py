@@ -1,0 +1,33 @@
+"""Planning: the cost model, the cost field, and the incremental and from-scratch planners."""
+
+from medagv_viz.planning._field import CircleHandle, CostField, threat_cost
+from medagv_viz.planning._model import PRESETS, CostModel, Preset, ThreatModel, TurnModel
+from medagv_viz.planning._planners import (
+    AStar,
+    Cell,
+    DStarLite,
+    Planner,
+    PlanningError,
+    PlanResult,
+    Wavefront,
+    heading_index,
+)
+
+__all__ = [
+    "PRESETS",
+    "AStar",
+    "Cell",
+    "CircleHandle",
+    "CostField",
+    "CostModel",
+    "DStarLite",
+    "Planner",
+    "PlanningError",
+    "PlanResult",
+    "Preset",
+    "ThreatModel",
+    "TurnModel",
+    "Wavefront",
+    "heading_index",
+    "threat_cost",
+]

@@ -1,0 +1,88 @@
+"""The cost model of the Improved D* paper (eqs. 1-9, §3.2), as plain settings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Literal
+
+from medagv_viz.ward import PlannerDefaults
+
+ThreatModel = Literal["decay", "paper"]
+TurnModel = Literal["angle", "deviation"]
+Preset = Literal["improved", "traditional", "astar"]
+PRESETS: tuple[Preset, ...] = ("improved", "traditional", "astar")
+
+
+@dataclass(frozen=True)
+class CostModel:
+    """How a move is priced and which moves exist.
+
+    Edge cost = step (1 orthogonal, `diagonal` diagonal) x (1 + d * J(entered cell)) + c * turn,
+    search key = a * cost-so-far + b * octile heuristic (only b / a matters for the order).
+    `c` is in cells per radian; `threat_margin` and `robot_radius` are in metres.
+    With c > 0 and the "angle" turn model the search runs on a heading lattice (cell x 8
+    arrival headings); the "deviation" model (eq. 4) prices an edge by its own direction
+    and the bearing to the goal, so it is exact on the plain grid.
+    """
+
+    a: float = 1.0
+    b: float = 1.0
+    c: float = 0.0
+    d: float = 0.0
+    diagonal: float = 1.41
+    threat: ThreatModel = "decay"
+    threat_margin: float = 2.0
+    turn: TurnModel = "angle"
+    corner_cutting: bool = False
+    robot_radius: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("a", "b", "c", "d", "threat_margin", "robot_radius"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"CostModel.{name} must be >= 0, got {getattr(self, name)}")
+        if self.a <= 0:
+            raise ValueError(f"CostModel.a must be > 0, got {self.a}")
+        if not 1.0 <= self.diagonal <= 2.0:
+            raise ValueError(f"CostModel.diagonal must lie in [1, 2], got {self.diagonal}")
+        if self.threat not in ("decay", "paper"):
+            raise ValueError(f"CostModel.threat must be 'decay' or 'paper', got {self.threat!r}")
+        if self.turn not in ("angle", "deviation"):
+            raise ValueError(f"CostModel.turn must be 'angle' or 'deviation', got {self.turn!r}")
+
+    @property
+    def heuristic_weight(self) -> float:
+        return self.b / self.a
+
+    @property
+    def uses_lattice(self) -> bool:
+        """Whether the search state needs the arrival heading (exact turn-angle costs)."""
+        return self.c > 0 and self.turn == "angle"
+
+    @classmethod
+    def preset(
+        cls, name: Preset, defaults: PlannerDefaults | None = None, robot_radius: float = 0.0
+    ) -> CostModel:
+        """The model of a named preset, filled from a map's planner defaults.
+
+        "improved" and "astar" share the paper's cost model (turn and threat terms, no corner
+        cutting); "traditional" is the D* the paper compares against: all 8 children alike,
+        corner cutting allowed, c = d = 0.
+        """
+        defaults = defaults or PlannerDefaults()
+        a, b, c, d = defaults.weights
+        model = cls(
+            a=a,
+            b=b,
+            c=c,
+            d=d,
+            diagonal=defaults.diagonal,
+            threat=defaults.threat,
+            threat_margin=defaults.threat_margin,
+            turn=defaults.turn,
+            robot_radius=robot_radius,
+        )
+        if name == "traditional":
+            return replace(model, c=0.0, d=0.0, corner_cutting=True)
+        if name in ("improved", "astar"):
+            return model
+        raise ValueError(f"unknown planner preset {name!r}; expected one of {', '.join(PRESETS)}")

@@ -1,0 +1,348 @@
+"""The planners behind one small typed API: incremental D* Lite and from-scratch A*.
+
+Both price moves with the same `CostModel` over the same `CostField` and return a
+`PlanResult` carrying the path, its cost, the work done and the wavefront of the search.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medagv_viz.planning import _kernels as k
+from medagv_viz.planning._field import CostField
+from medagv_viz.planning._model import CostModel
+
+Cell = tuple[int, int]
+LOG_CAPACITY = 1 << 20
+
+
+class PlanningError(ValueError):
+    """A query the planner cannot answer: start or goal off the map or inside an obstacle."""
+
+
+@dataclass(frozen=True)
+class Wavefront:
+    """The cells a (re)plan expanded, in expansion order.
+
+    `raised[i]` is True where the cell's cost rose (D* Lite's under-consistent expansion,
+    the wave that clears stale costs after a new obstacle) and False where it fell.
+    `truncated` says the log filled up before the search ended.
+    """
+
+    cells: NDArray[np.int64]
+    raised: NDArray[np.bool_]
+    truncated: bool = False
+
+    def __len__(self) -> int:
+        return int(self.cells.shape[0])
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """The answer of one plan or replan. `cost` is +inf and `cells` empty when unreachable."""
+
+    reachable: bool
+    cost: float
+    cells: NDArray[np.int64]
+    points: NDArray[np.float64]
+    headings: NDArray[np.float64]
+    expanded: int
+    plan_ms: float
+    wavefront: Wavefront
+
+    @property
+    def length_m(self) -> float:
+        if self.points.shape[0] < 2:
+            return 0.0
+        return float(np.linalg.norm(np.diff(self.points, axis=0), axis=1).sum())
+
+
+class Planner(Protocol):
+    """What the simulation needs of a planner: plan, then tell it what changed and ask again."""
+
+    field: CostField
+    model: CostModel
+
+    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult: ...
+    def move_start(self, start: Cell, heading: float = 0.0) -> None: ...
+    def set_goal(self, goal: Cell) -> None: ...
+    def notify_changed(self, cells: NDArray[np.int64]) -> None: ...
+    def replan(self) -> PlanResult: ...
+
+
+def heading_index(yaw: float) -> int:
+    """The nearest of the 8 lattice headings (0 = east, counter-clockwise)."""
+    return int(round(yaw / (math.pi / 4.0))) % 8
+
+
+_announced = False
+
+
+def _announce_compile() -> None:
+    """Say once, before the first search, that numba is about to compile the kernels."""
+    global _announced
+    if _announced:
+        return
+    _announced = True
+    cache_dir = Path(k.dstar_compute._cache._cache_path)
+    if not any(cache_dir.glob("_kernels.dstar_compute-*.nbi")):
+        print(
+            "medagv-viz: compiling the planner's kernels once (about 15 s; cached afterwards)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+class _GridSearch:
+    """What both planners share: the field, the packed model parameters, result building."""
+
+    def __init__(self, field: CostField, model: CostModel | None = None) -> None:
+        self.field = field
+        self.model = model or field.model
+        self.heads = 8 if self.model.uses_lattice else 1
+        self._rows, self._cols = field.frame.shape
+        turn = k.TURN_NONE
+        if self.model.c > 0:
+            turn = k.TURN_ANGLE if self.model.turn == "angle" else k.TURN_DEVIATION
+        self._ip = np.array(
+            [self.heads, int(self.model.corner_cutting), turn, -1, -1], dtype=np.int64
+        )
+        self._fp = np.array(
+            [self.model.diagonal, self.model.c, self.model.heuristic_weight], dtype=np.float64
+        )
+        self._mult = field.multiplier.reshape(-1)
+        self._log = np.empty(LOG_CAPACITY, dtype=np.int32)
+        self.start: Cell | None = None
+        self.goal: Cell | None = None
+        self._start_heading = 0
+        _announce_compile()
+
+    @property
+    def n_states(self) -> int:
+        return self._rows * self._cols * self.heads
+
+    def _check(self, cell: Cell, what: str) -> Cell:
+        row, col = int(cell[0]), int(cell[1])
+        if not self.field.frame.contains_cell(row, col):
+            raise PlanningError(
+                f"{what} cell ({row}, {col}) lies outside the {self._rows}x{self._cols} map"
+            )
+        if self.field.blocked[row, col]:
+            x, y = self.field.frame.cell_to_world(row, col)
+            raise PlanningError(
+                f"{what} ({x:.2f}, {y:.2f}) lies inside an obstacle (inflated by the AGV radius "
+                f"{self.model.robot_radius} m); choose a free point"
+            )
+        return (row, col)
+
+    def _start_state(self) -> int:
+        assert self.start is not None
+        return (self.start[0] * self._cols + self.start[1]) * self.heads + (
+            self._start_heading if self.heads == 8 else 0
+        )
+
+    def _set_goal_params(self, goal: Cell) -> None:
+        self.goal = goal
+        self._ip[k.IP_GOAL_R] = goal[0]
+        self._ip[k.IP_GOAL_C] = goal[1]
+
+    def _result(
+        self, states: NDArray[np.int64], cost: float, expanded: int, logged: int, ms: float
+    ) -> PlanResult:
+        log = self._log[:logged]
+        raised = log < 0
+        wavefront = Wavefront(
+            cells=np.where(raised, ~log, log).astype(np.int64),
+            raised=raised,
+            truncated=logged >= LOG_CAPACITY,
+        )
+        flat = states // self.heads
+        cells = np.column_stack((flat // self._cols, flat % self._cols)).astype(np.int64)
+        points = self.field.frame.cells_to_world(cells)
+        headings = _path_headings(points, self._start_heading * math.pi / 4.0)
+        reachable = states.shape[0] > 0 and math.isfinite(cost)
+        return PlanResult(
+            reachable=reachable,
+            cost=float(cost) if reachable else math.inf,
+            cells=cells,
+            points=points,
+            headings=headings,
+            expanded=int(expanded),
+            plan_ms=ms,
+            wavefront=wavefront,
+        )
+
+    def path_cost(self, cells: NDArray[np.int64], heading: float = 0.0) -> float:
+        """The cost model's price of a cell path (for checking any planner against another)."""
+        flat = cells[:, 0] * self._cols + cells[:, 1]
+        if self.heads == 8:
+            states = flat * 8
+            states[0] += heading_index(heading)
+            moves = np.diff(cells, axis=0)
+            for i, (dr, dc) in enumerate(moves, start=1):
+                states[i] += _move_index(int(dr), int(dc))
+        else:
+            states = flat
+        return float(k.path_cost(self._mult, self._rows, self._cols, states, self._ip, self._fp))
+
+
+def _move_index(dr: int, dc: int) -> int:
+    for i in range(8):
+        if k.DR[i] == dr and k.DC[i] == dc:
+            return i
+    raise ValueError(f"({dr}, {dc}) is not a move between neighbouring cells")
+
+
+def _path_headings(points: NDArray[np.float64], start_yaw: float) -> NDArray[np.float64]:
+    """Heading at each path point: the direction of the move that leaves it (last: arrival)."""
+    if points.shape[0] < 2:
+        return np.full(points.shape[0], start_yaw)
+    d = np.diff(points, axis=0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    return np.append(yaw, yaw[-1])
+
+
+class DStarLite(_GridSearch):
+    """Incremental D* Lite (Koenig & Likhachev) searching back from the goal.
+
+    Plan once with `plan(start, goal)`; afterwards tell it that the robot moved
+    (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
+    changed) and call `replan()`: only the affected part of the search is repaired.
+    State per cell on the plain grid: g and rhs (float64), the heap slot (int32), and the
+    heap's two keys and node (float64, float64, int32) = 40 bytes.
+    """
+
+    def __init__(self, field: CostField, model: CostModel | None = None) -> None:
+        super().__init__(field, model)
+        n = self.n_states
+        self._g = np.full(n, np.inf)
+        self._rhs = np.full(n, np.inf)
+        self._hpos = np.full(n, -1, dtype=np.int32)
+        self._hk1 = np.empty(n)
+        self._hk2 = np.empty(n)
+        self._hnode = np.empty(n, dtype=np.int32)
+        self._cnt = np.zeros(3, dtype=np.int64)
+        self._km = 0.0
+        self._last_start: int | None = None
+
+    @property
+    def bytes_per_cell(self) -> float:
+        arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
+        return sum(a.nbytes for a in arrays) / (self._rows * self._cols)
+
+    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
+        """Plan from scratch; start and goal must be free cells of the map."""
+        self._check(start, "start")
+        self.set_goal(goal)
+        self.move_start(start, heading)
+        return self.replan()
+
+    def set_goal(self, goal: Cell) -> None:
+        """A new goal invalidates every cost-to-goal: the search starts afresh."""
+        goal = self._check(goal, "goal")
+        self._set_goal_params(goal)
+        self._g.fill(np.inf)
+        self._rhs.fill(np.inf)
+        self._hpos.fill(-1)
+        self._cnt[:] = 0
+        self._km = 0.0
+        self._last_start = self._start_state() if self.start is not None else None
+        base = (goal[0] * self._cols + goal[1]) * self.heads
+        for h in range(self.heads):
+            self._rhs[base + h] = 0.0
+            self._queue(base + h)
+
+    def move_start(self, start: Cell, heading: float = 0.0) -> None:
+        """The robot is now at `start`; km grows by the heuristic distance it moved."""
+        start = (int(start[0]), int(start[1]))
+        if not self.field.frame.contains_cell(*start):
+            raise PlanningError(f"start cell {start} lies outside the {self._rows}x{self._cols} map")
+        self.start = start
+        self._start_heading = heading_index(heading)
+        state = self._start_state()
+        if self._last_start is not None:
+            self._km += k.heuristic(
+                self._last_start // self.heads, state // self.heads, self._cols, self._fp
+            )
+        self._last_start = state
+
+    def notify_changed(self, cells: NDArray[np.int64]) -> None:
+        """Cells (flat `row * cols + col`) whose multiplier changed in the field."""
+        if self.goal is None:
+            return
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+        if cells.size == 0:
+            return
+        k.dstar_update_cells(
+            self._mult, self._rows, self._cols, cells, self._g, self._rhs, self._hk1,
+            self._hk2, self._hnode, self._hpos, self._cnt, self._start_state(), self._km,
+            self._ip, self._fp,
+        )  # fmt: skip
+
+    def replan(self) -> PlanResult:
+        if self.start is None or self.goal is None:
+            raise PlanningError("plan(start, goal) must come before replan()")
+        t0 = time.perf_counter()
+        self._cnt[k.C_LOG] = 0
+        start = self._start_state()
+        k.dstar_compute(
+            self._mult, self._rows, self._cols, self._g, self._rhs, self._hk1, self._hk2,
+            self._hnode, self._hpos, self._cnt, start, self._km, self._ip, self._fp, self._log,
+        )  # fmt: skip
+        states = k.extract_path(self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp)
+        ms = (time.perf_counter() - t0) * 1e3
+        return self._result(
+            states, self._g[start], int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
+        )
+
+    def cost_to_goal(self, cell: Cell) -> float:
+        """The settled cost-to-goal of a cell (min over arrival headings on the lattice)."""
+        base = (cell[0] * self._cols + cell[1]) * self.heads
+        return float(self._g[base : base + self.heads].min())
+
+    def _queue(self, s: int) -> None:
+        start = self._start_state() if self.start is not None else s
+        k1, k2 = k._key(s, self._g, self._rhs, start, self._km, self._cols, self._fp, self.heads)
+        k.heap_set(self._hk1, self._hk2, self._hnode, self._hpos, self._cnt, s, k1, k2)
+
+
+class AStar(_GridSearch):
+    """A* from scratch on every query, with the same cost model: the baseline for D* Lite."""
+
+    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
+        """Plan from scratch; start and goal must be free cells of the map."""
+        self._check(start, "start")
+        self.set_goal(goal)
+        self.move_start(start, heading)
+        return self.replan()
+
+    def set_goal(self, goal: Cell) -> None:
+        self._set_goal_params(self._check(goal, "goal"))
+
+    def move_start(self, start: Cell, heading: float = 0.0) -> None:
+        start = (int(start[0]), int(start[1]))
+        if not self.field.frame.contains_cell(*start):
+            raise PlanningError(f"start cell {start} lies outside the {self._rows}x{self._cols} map")
+        self.start = start
+        self._start_heading = heading_index(heading)
+
+    def notify_changed(self, cells: NDArray[np.int64]) -> None:
+        """Nothing to repair: every replan searches from scratch."""
+
+    def replan(self) -> PlanResult:
+        if self.start is None or self.goal is None:
+            raise PlanningError("plan(start, goal) must come before replan()")
+        t0 = time.perf_counter()
+        states, cost, expanded, logged = k.astar(
+            self._mult, self._rows, self._cols, self._start_state(), self._ip, self._fp, self._log
+        )
+        ms = (time.perf_counter() - t0) * 1e3
+        return self._result(states, cost, expanded, logged, ms)

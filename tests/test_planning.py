@@ -1,0 +1,347 @@
+"""The planners against independent oracles: scipy's Dijkstra and a from-scratch replan."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from medagv_viz.planning import AStar, CostField, CostModel, DStarLite, PlanningError, threat_cost
+from medagv_viz.ward import Circle, GridFrame
+
+DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
+DC = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+Q = 2.0**20
+
+
+def _q(x: np.ndarray) -> np.ndarray:
+    return np.floor(x * Q + 0.5) / Q
+
+
+def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 0) -> float:
+    """Shortest path cost by scipy's Dijkstra over a graph built here from the model's text.
+
+    States are cells (plain grid) or (cell, arrival heading) on the lattice; an edge enters a
+    free cell, a diagonal needs both orthogonal neighbours free unless corners may be cut.
+    """
+    rows, cols = field.frame.shape
+    mult = field.multiplier
+    lattice = model.uses_lattice
+    heads = 8 if lattice else 1
+    src, dst, wts = [], [], []
+    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+    rr, cc = rr.ravel(), cc.ravel()
+    for k in range(8):
+        nr, nc = rr + DR[k], cc + DC[k]
+        ok = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        r, c, nr, nc = rr[ok], cc[ok], nr[ok], nc[ok]
+        m = mult[nr, nc]
+        ok = np.isfinite(m)
+        if k % 2 == 1 and not model.corner_cutting:
+            ok &= np.isfinite(mult[r, nc]) & np.isfinite(mult[nr, c])
+        r, c, nr, nc, m = r[ok], c[ok], nr[ok], nc[ok], m[ok]
+        step = model.diagonal if k % 2 else 1.0
+        base = step * m
+        if model.c > 0 and model.turn == "deviation":
+            bearing = np.arctan2(goal[0] - nr, goal[1] - nc)
+            dev = np.abs(np.angle(np.exp(1j * (bearing - k * math.pi / 4))))
+            dev[(nr == goal[0]) & (nc == goal[1])] = 0.0
+            base = base + model.c * dev
+        for h in range(heads):
+            turn = 0.0
+            if lattice:
+                d = abs(h - k) % 8
+                turn = model.c * min(d, 8 - d) * math.pi / 4
+            src.append((r * cols + c) * heads + h)
+            dst.append((nr * cols + nc) * heads + (k if lattice else 0))
+            wts.append(_q(base + turn))
+    n = rows * cols * heads
+    w = np.concatenate(wts)
+    # csgraph treats explicit zeros as missing edges; every edge here costs >= 1
+    graph = csr_matrix((w, (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
+    s = (start[0] * cols + start[1]) * heads + (heading if lattice else 0)
+    dist = dijkstra(graph, indices=s)
+    g0 = (goal[0] * cols + goal[1]) * heads
+    return float(dist[g0 : g0 + heads].min())
+
+
+def random_world(rng: np.random.Generator, size: int, n_circles: int, res: float = 1.0):
+    frame = GridFrame(size, size, res)
+    occupied = np.zeros(frame.shape, dtype=bool)
+    for _ in range(rng.integers(0, 3)):  # a few wall stubs
+        r, c = rng.integers(0, size, 2)
+        if rng.random() < 0.5:
+            occupied[r, c : c + rng.integers(3, size // 2)] = True
+        else:
+            occupied[r : r + rng.integers(3, size // 2), c] = True
+    circles = [
+        Circle(*(rng.uniform(0, size * res, 2)), rng.uniform(0.5, 3.0) * res)
+        for _ in range(n_circles)
+    ]
+    return frame, occupied, circles
+
+
+def free_cell(field: CostField, rng: np.random.Generator):
+    free = np.argwhere(~field.blocked)
+    return tuple(int(v) for v in free[rng.integers(len(free))])
+
+
+MODELS = {
+    "plain": CostModel(),
+    "traditional": CostModel(corner_cutting=True),
+    "threat": CostModel(d=1.0, threat_margin=2.0, robot_radius=0.5),
+    "paper-threat": CostModel(d=0.5, threat="paper", threat_margin=2.0),
+    "deviation": CostModel(c=0.7, d=1.0, turn="deviation", robot_radius=0.3),
+    "lattice": CostModel(c=0.6, d=1.0, turn="angle", robot_radius=0.3),
+    "sqrt2": CostModel(diagonal=math.sqrt(2)),
+}
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
+    model = MODELS[name]
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    n_maps = 12 if model.uses_lattice else 50
+    reachable = 0
+    for _ in range(n_maps):
+        size = int(rng.integers(8, 30))
+        frame, occupied, circles = random_world(rng, size, int(rng.integers(0, 12)))
+        field = CostField(frame, occupied, model, circles)
+        if (~field.blocked).sum() < 2:
+            continue
+        start, goal = free_cell(field, rng), free_cell(field, rng)
+        heading = int(rng.integers(8))
+        expected = oracle_cost(field, model, start, goal, heading)
+        for planner in (DStarLite(field), AStar(field)):
+            result = planner.plan(start, goal, heading * math.pi / 4)
+            assert result.cost == pytest.approx(expected, abs=1e-9), (name, type(planner))
+            assert result.reachable == math.isfinite(expected)
+            if result.reachable:
+                reachable += 1
+                assert tuple(result.cells[0]) == start and tuple(result.cells[-1]) == goal
+                assert planner.path_cost(result.cells, heading * math.pi / 4) == pytest.approx(
+                    expected, abs=1e-9
+                )
+    assert reachable >= n_maps  # most queries are reachable, so the comparison means something
+
+
+def test_incremental_replans_equal_fresh_plans() -> None:
+    """Random robot moves, obstacle insertions, removals, moves and goal changes."""
+    rng = np.random.default_rng(7)
+    for model in (MODELS["threat"], MODELS["lattice"], MODELS["traditional"]):
+        for _ in range(6):
+            size = int(rng.integers(15, 35))
+            frame, occupied, circles = random_world(rng, size, 6)
+            field = CostField(frame, occupied, model, circles)
+            start, goal = free_cell(field, rng), free_cell(field, rng)
+            planner = DStarLite(field)
+            result = planner.plan(start, goal)
+            handles = []
+            heading = 0.0
+            for _step in range(40):
+                action = rng.integers(5)
+                if action == 0 and result.reachable and len(result.cells) > 1:
+                    nxt = result.cells[min(len(result.cells) - 1, int(rng.integers(1, 4)))]
+                    d = result.cells[1] - result.cells[0]
+                    heading = math.atan2(d[0], d[1])
+                    start = (int(nxt[0]), int(nxt[1]))
+                    planner.move_start(start, heading)
+                elif action == 1 or (action == 2 and not handles):
+                    x, y = rng.uniform(0, size, 2)
+                    handle, changed = field.add_circle(Circle(x, y, rng.uniform(0.5, 2.5)))
+                    handles.append(handle)
+                    planner.notify_changed(changed)
+                elif action == 2:
+                    handle = handles.pop(int(rng.integers(len(handles))))
+                    planner.notify_changed(field.remove_circle(handle))
+                elif action == 3 and handles:
+                    i = int(rng.integers(len(handles)))
+                    handle = handles[i]
+                    dx, dy = rng.uniform(-1.5, 1.5, 2)
+                    handles[i], changed = field.move_circle(
+                        handle, handle.circle.x + dx, handle.circle.y + dy
+                    )
+                    planner.notify_changed(changed)
+                elif action == 4 and rng.random() < 0.3:
+                    new_goal = free_cell(field, rng)
+                    if new_goal != start:
+                        goal = new_goal
+                        planner.set_goal(goal)
+                if field.blocked[goal]:
+                    continue
+                result = planner.replan()
+                fresh = AStar(field).plan(start, goal, heading) if not field.blocked[start] else None
+                expected = (
+                    fresh.cost
+                    if fresh is not None
+                    else oracle_cost(field, model, start, goal, round(heading / (math.pi / 4)) % 8)
+                )
+                assert result.cost == pytest.approx(expected, abs=1e-9)
+                if result.reachable:
+                    assert planner.path_cost(result.cells, heading) == pytest.approx(
+                        result.cost, abs=1e-9
+                    )
+
+
+def test_replan_after_a_local_change_expands_little() -> None:
+    frame = GridFrame(200, 200, 1.0)
+    field = CostField(frame, np.zeros(frame.shape, bool), CostModel(d=1.0, threat_margin=2.0))
+    planner = DStarLite(field)
+    first = planner.plan((10, 10), (190, 190))
+    _, changed = field.add_circle(Circle(100.5, 100.5, 3.0))
+    planner.notify_changed(changed)
+    second = planner.replan()
+    assert second.reachable and second.cost > first.cost
+    assert 0 < second.expanded < first.expanded * 50
+    assert second.wavefront.raised.any() and (~second.wavefront.raised).any()
+    assert second.cost == pytest.approx(AStar(field).plan((10, 10), (190, 190)).cost, abs=1e-9)
+
+
+def test_walled_in_goal_gives_no_path_and_opens_again() -> None:
+    frame = GridFrame(20, 20, 1.0)
+    occupied = np.zeros(frame.shape, bool)
+    occupied[8:13, 8] = occupied[8:13, 12] = occupied[8, 8:13] = occupied[12, 8:13] = True
+    field = CostField(frame, occupied, CostModel())
+    for planner in (DStarLite(field), AStar(field)):
+        result = planner.plan((1, 1), (10, 10))
+        assert not result.reachable and result.cost == math.inf and len(result.cells) == 0
+    opened = occupied.copy()
+    opened[10, 8] = False
+    field2 = CostField(frame, opened, CostModel())
+    assert DStarLite(field2).plan((1, 1), (10, 10)).reachable
+
+
+def test_no_path_then_path_incrementally() -> None:
+    frame = GridFrame(20, 20, 1.0)
+    occupied = np.zeros(frame.shape, bool)
+    occupied[:, 10] = True
+    occupied[5, 10] = False
+    field = CostField(frame, occupied, CostModel())
+    planner = DStarLite(field)
+    assert planner.plan((1, 1), (18, 18)).reachable
+    handle, changed = field.add_circle(Circle(10.5, 5.5, 0.4))
+    planner.notify_changed(changed)
+    assert not planner.replan().reachable
+    planner.notify_changed(field.remove_circle(handle))
+    assert planner.replan().cost == pytest.approx(AStar(field).plan((1, 1), (18, 18)).cost)
+
+
+@pytest.mark.parametrize("where", ["start", "goal"])
+def test_start_or_goal_in_obstacle_is_a_clear_error(where: str) -> None:
+    frame = GridFrame(10, 10, 1.0)
+    field = CostField(frame, np.zeros(frame.shape, bool), CostModel(), [Circle(5.5, 5.5, 1.0)])
+    cells = {"start": ((5, 5), (1, 1)), "goal": ((1, 1), (5, 5))}[where]
+    for planner in (DStarLite(field), AStar(field)):
+        with pytest.raises(PlanningError, match=f"{where} .*inside an obstacle"):
+            planner.plan(*cells)
+        with pytest.raises(PlanningError, match="outside"):
+            planner.plan((1, 1), (10, 3))
+
+
+# ------------------------------------------------------------ §3.2 node selection
+
+
+def _tiny(blocked_cells, corner_cutting: bool) -> CostField:
+    frame = GridFrame(3, 3, 1.0)
+    occ = np.zeros((3, 3), bool)
+    for rc in blocked_cells:
+        occ[rc] = True
+    return CostField(frame, occ, CostModel(corner_cutting=corner_cutting))
+
+
+@pytest.mark.parametrize(
+    "side, diagonals",
+    [  # paper Fig. 1 around the centre (1, 1): Node2 above, Node4 left, Node5 right, Node7 below
+        ((2, 1), [(2, 0), (2, 2)]),  # (1) Node2 blocked forbids Node1 and Node3
+        ((1, 0), [(2, 0), (0, 0)]),  # (2) Node4 blocked forbids Node1 and Node6
+        ((1, 2), [(2, 2), (0, 2)]),  # (3) Node5 blocked forbids Node3 and Node8
+        ((0, 1), [(0, 0), (0, 2)]),  # (4) Node7 blocked forbids Node6 and Node8
+    ],
+)
+def test_corner_rules(side, diagonals) -> None:
+    for diag in diagonals:
+        improved = DStarLite(_tiny([side], corner_cutting=False)).plan((1, 1), diag)
+        assert improved.cost == pytest.approx(2.0)  # two orthogonal steps, not one diagonal
+        assert len(improved.cells) == 3
+        traditional = DStarLite(_tiny([side], corner_cutting=True)).plan((1, 1), diag)
+        assert traditional.cost == pytest.approx(1.41)
+        assert [tuple(c) for c in traditional.cells] == [(1, 1), diag]
+
+
+def test_orthogonal_preferred_on_equal_cost() -> None:
+    # diagonal 2.0 makes "diagonal" and "two orthogonal steps" cost the same
+    frame = GridFrame(3, 3, 1.0)
+    field = CostField(frame, np.zeros((3, 3), bool), CostModel(diagonal=2.0))
+    for planner in (DStarLite(field), AStar(field)):
+        result = planner.plan((0, 0), (0, 2))
+        assert [tuple(c) for c in result.cells] == [(0, 0), (0, 1), (0, 2)]
+
+
+def test_exact_small_path() -> None:
+    frame = GridFrame(4, 5, 1.0)
+    occ = np.zeros((4, 5), bool)
+    occ[0:3, 2] = True  # a wall from the bottom, open at the top row
+    field = CostField(frame, occ, CostModel())
+    result = DStarLite(field).plan((0, 0), (0, 4))
+    # (2, 1) -> (3, 2) would pass the wall cell (2, 2): forbidden, so the path climbs to row 3
+    # at column 1; where a diagonal and an orthogonal step tie, the orthogonal one is taken.
+    assert [tuple(c) for c in result.cells] == [
+        (0, 0), (1, 0), (2, 0), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3), (0, 4),
+    ]  # fmt: skip
+    assert result.cost == pytest.approx(5 + 3 * 1.41, abs=1e-5)
+    assert result.cost == pytest.approx(oracle_cost(field, field.model, (0, 0), (0, 4)), abs=1e-9)
+
+
+# ------------------------------------------------------------ formulas
+
+
+def test_threat_decay_and_paper_values() -> None:
+    delta = np.array([-0.01, 0.0, 0.5, 1.0, 2.0, 2.01])
+    decay = threat_cost(delta, margin=2.0, model="decay")
+    np.testing.assert_allclose(decay[1:], [15.0, 2**2.25 - 1, 1.0, 0.0, 0.0])
+    assert decay[0] == math.inf
+    paper = threat_cost(delta, margin=2.0, model="paper")
+    np.testing.assert_allclose(paper[1:], [1.0, 2**0.25, 2.0, 16.0, 0.0])
+    assert paper[0] == math.inf
+    # a margin in metres keeps the shape: half the margin, same value
+    assert threat_cost(np.array([0.25]), 0.5)[0] == pytest.approx(decay[3])
+
+
+def test_octile_heuristic_eq8() -> None:
+    frame = GridFrame(30, 30, 1.0)
+    field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
+    # an empty grid: the cost is exactly eq. (8), 1.41 * min + | |dx| - |dy| |
+    for (r0, c0), (r1, c1) in [((0, 0), (5, 12)), ((20, 3), (2, 9)), ((7, 7), (7, 29))]:
+        dx, dy = abs(c1 - c0), abs(r1 - r0)
+        expected = 1.41 * min(dx, dy) + abs(dx - dy)
+        assert DStarLite(field).plan((r0, c0), (r1, c1)).cost == pytest.approx(expected, abs=1e-5)
+
+
+def test_deviation_turn_cost_eq4_by_hand() -> None:
+    # From (0, 0) east to (0, 1) with the goal at (2, 1): the AGV then heads east (yaw 0),
+    # the bearing from (0, 1) to the goal is 90 degrees, so thr = pi/2.
+    frame = GridFrame(3, 3, 1.0)
+    field = CostField(frame, np.zeros((3, 3), bool), CostModel(c=1.0, turn="deviation"))
+    planner = DStarLite(field)
+    planner.plan((0, 0), (2, 1))
+    cost = planner.path_cost(np.array([[0, 0], [0, 1], [1, 1], [2, 1]]))
+    assert cost == pytest.approx(1 + math.pi / 2 + 1 + 0 + 1, abs=1e-5)
+
+
+def test_turn_angle_lattice_by_hand() -> None:
+    frame = GridFrame(3, 3, 1.0)
+    field = CostField(frame, np.zeros((3, 3), bool), CostModel(c=1.0, turn="angle"))
+    planner = DStarLite(field)
+    planner.plan((0, 0), (0, 2), heading=math.pi / 2)  # facing north, goal to the east
+    cost = planner.path_cost(np.array([[0, 0], [0, 1], [0, 2]]), heading=math.pi / 2)
+    assert cost == pytest.approx(2 + math.pi / 2, abs=1e-5)  # one 90 degree turn, then straight
+    assert planner.replan().cost <= cost + 1e-9
+
+
+def test_state_is_at_most_40_bytes_per_cell() -> None:
+    frame = GridFrame(50, 50, 1.0)
+    field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
+    assert DStarLite(field).bytes_per_cell <= 40
