@@ -291,7 +291,7 @@ def test_exact_small_path() -> None:
     assert [tuple(c) for c in result.cells] == [
         (0, 0), (1, 0), (2, 0), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3), (0, 4),
     ]  # fmt: skip
-    assert result.cost == pytest.approx(5 + 3 * 1.41, abs=1e-5)
+    assert result.cost == pytest.approx(6 + 2 * 1.41, abs=1e-5)
     assert result.cost == pytest.approx(oracle_cost(field, field.model, (0, 0), (0, 4)), abs=1e-9)
 
 
