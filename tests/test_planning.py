@@ -173,7 +173,9 @@ def test_incremental_replans_equal_fresh_plans() -> None:
                 if field.blocked[goal]:
                     continue
                 result = planner.replan()
-                fresh = AStar(field).plan(start, goal, heading) if not field.blocked[start] else None
+                fresh = (
+                    AStar(field).plan(start, goal, heading) if not field.blocked[start] else None
+                )
                 expected = (
                     fresh.cost
                     if fresh is not None

@@ -59,9 +59,12 @@ def edge_cost(mult, rows, cols, cell, head, k, ip, fp):
     if m == INF:
         return INF, nxt
     diagonal = k & 1
-    if diagonal == 1 and ip[IP_CORNER] == 0:
-        if mult[r * cols + nc] == INF or mult[nr * cols + c] == INF:
-            return INF, nxt
+    if (
+        diagonal == 1
+        and ip[IP_CORNER] == 0
+        and (mult[r * cols + nc] == INF or mult[nr * cols + c] == INF)
+    ):
+        return INF, nxt
     step = fp[FP_DIAG] if diagonal == 1 else 1.0
     cost = step * m
     turn_model = ip[IP_TURN]
@@ -274,7 +277,9 @@ def dstar_update_cells(
                     s = (r * cols + c) * heads + h
                     if not _is_goal(s, ip, cols):
                         rhs[s] = _best_rhs(mult, rows, cols, s, g, ip, fp)
-                    _update_vertex(s, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads)
+                    _update_vertex(
+                        s, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
+                    )
 
 
 @njit(cache=True)
@@ -312,7 +317,9 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
                 v = cost + g[u]
                 if v < rhs[p]:
                     rhs[p] = v
-                    _update_vertex(p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads)
+                    _update_vertex(
+                        p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
+                    )
         else:
             g_old = g[u]
             g[u] = INF
@@ -326,7 +333,9 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
                     continue
                 if rhs[p] == cost + g_old:
                     rhs[p] = _best_rhs(mult, rows, cols, p, g, ip, fp)
-                    _update_vertex(p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads)
+                    _update_vertex(
+                        p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
+                    )
 
 
 @njit(cache=True)
@@ -343,15 +352,14 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
     buf = np.empty(1024, dtype=np.int64)
     n = 0
     s = start
-    for _ in range(n_states):
+    for n in range(n_states):  # noqa: B007 - n is the path length so far
         if n == buf.shape[0]:
             grown = np.empty(2 * n, dtype=np.int64)
             grown[:n] = buf
             buf = grown
         buf[n] = s
-        n += 1
         if _is_goal(s, ip, cols):
-            return buf[:n].copy()
+            return buf[: n + 1].copy()
         best = INF
         best_s = -1
         for i in range(8):

@@ -264,7 +264,9 @@ class DStarLite(_GridSearch):
         """The robot is now at `start`; km grows by the heuristic distance it moved."""
         start = (int(start[0]), int(start[1]))
         if not self.field.frame.contains_cell(*start):
-            raise PlanningError(f"start cell {start} lies outside the {self._rows}x{self._cols} map")
+            raise PlanningError(
+                f"start cell {start} lies outside the {self._rows}x{self._cols} map"
+            )
         self.start = start
         self._start_heading = heading_index(heading)
         state = self._start_state()
@@ -297,7 +299,9 @@ class DStarLite(_GridSearch):
             self._mult, self._rows, self._cols, self._g, self._rhs, self._hk1, self._hk2,
             self._hnode, self._hpos, self._cnt, start, self._km, self._ip, self._fp, self._log,
         )  # fmt: skip
-        states = k.extract_path(self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp)
+        states = k.extract_path(
+            self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
+        )
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(
             states, self._g[start], int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
@@ -330,7 +334,9 @@ class AStar(_GridSearch):
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
         start = (int(start[0]), int(start[1]))
         if not self.field.frame.contains_cell(*start):
-            raise PlanningError(f"start cell {start} lies outside the {self._rows}x{self._cols} map")
+            raise PlanningError(
+                f"start cell {start} lies outside the {self._rows}x{self._cols} map"
+            )
         self.start = start
         self._start_heading = heading_index(heading)
 

@@ -10,10 +10,9 @@ Two fits are offered:
   the turning points, natural at the free ends, the start tangent clamped to the AGV's
   heading when one is given.
 - "paper": the paper's method. The path is split where x stops being strictly monotonic in
-  one direction and each piece gets a spline y(x) (not-a-knot); pieces where x is constant
-  get x(y). The pieces meet at shared points, generally with a kink there. Like "chord" it
-  starts from the turning points (the paper interpolates every path point) so that both
-  methods have grid points left to add when a refit is needed.
+  one direction and each piece gets a spline y(x) (not-a-knot) through all of its points;
+  pieces where x is constant get x(y). The pieces meet at shared points, generally with a
+  kink there. Since every grid point is a knot already, a collision means the fallback.
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicSpline, PPoly
 
 from medagv_viz.planning._field import CostField
 from medagv_viz.ward import GridFrame
@@ -34,6 +33,7 @@ SMOOTHING_METHODS: tuple[SmoothingMethod, ...] = ("chord", "paper")
 
 _MAX_REFITS = 64
 _CORNER_EPS = 1e-9  # cells: a polyline through a cell corner touches all four cells
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,20 +92,19 @@ def smooth_path(
     inside = (rows >= 0) & (rows < field.frame.rows) & (cols >= 0) & (cols < field.frame.cols)
     allowed[rows[inside], cols[inside]] = True
 
-    knots0 = _turning_points(pts)
-    if method == "paper":
-        knots0[_piece_bounds(pts, res)] = True
+    knots0 = _turning_points(pts) if method == "chord" else np.ones(len(pts), dtype=bool)
     refits = 0
     for heading in dict.fromkeys((start_heading, None)):  # clamped first, then free
         mask = knots0.copy()
         for _ in range(_MAX_REFITS):
             curve = (
-                _PaperCurve(pts, mask, heading, res)
+                _paper_curve(pts, heading, res)
                 if method == "paper"
-                else _ChordCurve(pts[mask], heading)
+                else _chord_curve(pts[mask], heading)
             )
-            xy, yaw, bad = _sample_and_check(curve, field.frame, allowed, spacing)
-            if bad.size == 0:
+            sampled, bad = _sample_and_check(curve, pts[mask], field.frame, allowed, spacing)
+            if sampled is not None:
+                xy, yaw = sampled
                 xy[0], xy[-1] = pts[0], pts[-1]
                 return SmoothedPath(xy, yaw, method, refits, False, pts[mask])
             refits += 1
@@ -139,137 +138,151 @@ def _piece_keys(pts: NDArray[np.float64], res: float) -> NDArray[np.int64]:
     return np.where(moves_x, np.sign(steps[:, 0]), 2 * np.sign(steps[:, 1])).astype(np.int64)
 
 
-def _piece_bounds(pts: NDArray[np.float64], res: float) -> NDArray[np.int64]:
-    """Indices of the points where the paper's method splits the path (ends included)."""
+def _in_tau(spline: CubicSpline, widths: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The spline's coefficients re-expressed in tau, whose knot intervals all have length 1.
+
+    Piece j of `spline` runs over its own parameter from x_j to x_j + widths[j], which is
+    tau = j .. j + 1: (x - x_j) = widths[j] (tau - j) scales the k-th power by widths[j]^k.
+    """
+    powers = np.arange(3, -1, -1).reshape((4, 1) + (1,) * (spline.c.ndim - 2))
+    w = widths.reshape((1, -1) + (1,) * (spline.c.ndim - 2))
+    return spline.c * w**powers
+
+
+def _chord_curve(knots: NDArray[np.float64], heading: float | None) -> PPoly:
+    """x(t), y(t) through the knots, t = cumulative chord length, as a PPoly in tau.
+
+    Knot j sits at tau = j. The start is clamped to a unit tangent along `heading` (with
+    chord-length parameters |d(x, y)/dt| is about 1) if that points less than 90 degrees
+    away from the first knot chord: a heading pointing back would make the curve reverse
+    through a cusp, and the AGV had better turn on the spot. Free ends are natural.
+    """
+    chord = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+    t = np.concatenate(([0.0], np.cumsum(chord)))
+    start: str | tuple[int, list[float]] = "natural"
+    if heading is not None:
+        along = [math.cos(heading), math.sin(heading)]
+        if np.dot(along, knots[1] - knots[0]) > 0:
+            start = (1, along)
+    spline = CubicSpline(t, knots, axis=0, bc_type=(start, "natural"))
+    return PPoly(_in_tau(spline, chord), np.arange(len(knots), dtype=np.float64))
+
+
+def _paper_curve(pts: NDArray[np.float64], heading: float | None, res: float) -> PPoly:
+    """The paper's piecewise y(x) / x(y) splines (not-a-knot) as one PPoly in tau.
+
+    Each piece is fitted against u = +x, -x, +y or -y, whichever increases along the path,
+    so that tau runs forward through every piece; point j sits at tau = j. A start heading
+    is honoured when it lies within 60 degrees of the first piece's direction (a graph
+    cannot turn back).
+    """
     keys = _piece_keys(pts, res)
-    change = np.flatnonzero(keys[1:] != keys[:-1]) + 1
-    return np.concatenate(([0], change, [len(pts) - 1]))
+    bounds = np.concatenate(([0], np.flatnonzero(keys[1:] != keys[:-1]) + 1, [len(keys)]))
+    coeffs = np.zeros((4, len(keys), 2))
+    for j0, j1 in zip(bounds[:-1], bounds[1:], strict=True):
+        axis = 0 if abs(keys[j0]) == 1 else 1
+        sign = float(np.sign(keys[j0]))
+        piece = pts[j0 : j1 + 1]
+        u, v = sign * piece[:, axis], piece[:, 1 - axis]
+        start: str | tuple[int, float] = "not-a-knot"
+        if j0 == 0 and heading is not None:
+            along = (math.cos(heading), math.sin(heading))
+            if sign * along[axis] > 0.5:
+                start = (1, along[1 - axis] / (sign * along[axis]))
+        spline = CubicSpline(u, v, bc_type=(start, "not-a-knot"))
+        coeffs[:, j0:j1, 1 - axis] = _in_tau(spline, np.diff(u))
+        coeffs[2, j0:j1, axis] = np.diff(piece[:, axis])
+        coeffs[3, j0:j1, axis] = piece[:-1, axis]
+    return PPoly(coeffs, np.arange(len(pts), dtype=np.float64))
 
 
-class _ChordCurve:
-    """x(t), y(t) through the knots, t = cumulative chord length; knot j at tau = j."""
-
-    def __init__(self, knots: NDArray[np.float64], heading: float | None) -> None:
-        self.knots = knots
-        chord = np.linalg.norm(np.diff(knots, axis=0), axis=1)
-        self.t = np.concatenate(([0.0], np.cumsum(chord)))
-        # |d(x, y)/dt| is about 1 with chord-length parameters: a unit start tangent fits.
-        start = "natural" if heading is None else (1, [math.cos(heading), math.sin(heading)])
-        self.spline = CubicSpline(self.t, knots, axis=0, bc_type=(start, "natural"))
-
-    def __call__(self, tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        t = np.interp(tau, np.arange(len(self.t)), self.t)
-        return self.spline(t), self.spline(t, 1)
-
-
-class _PaperCurve:
-    """The paper's piecewise y(x) / x(y) splines; global knot j at tau = j."""
-
-    def __init__(
-        self,
-        pts: NDArray[np.float64],
-        mask: NDArray[np.bool_],
-        heading: float | None,
-        res: float,
-    ) -> None:
-        knot_idx = np.flatnonzero(mask)
-        self.knots = pts[knot_idx]
-        keys = _piece_keys(pts, res)[knot_idx[:-1]]  # every step of an interval shares a key
-        bounds = np.concatenate(([0], np.flatnonzero(keys[1:] != keys[:-1]) + 1, [len(keys)]))
-        self.splines: list[CubicSpline] = []
-        self.axes: list[int] = []
-        self.dirs: list[float] = []
-        self.u0 = np.empty(len(keys))
-        self.u1 = np.empty(len(keys))
-        for p, (j0, j1) in enumerate(zip(bounds[:-1], bounds[1:], strict=True)):
-            axis = 0 if abs(keys[j0]) == 1 else 1
-            direction = float(np.sign(keys[j0]))
-            piece = pts[knot_idx[j0 : j1 + 1]]
-            u, v = piece[:, axis], piece[:, 1 - axis]
-            self.u0[j0:j1], self.u1[j0:j1] = u[:-1], u[1:]
-            start: str | tuple[int, float] = "not-a-knot"
-            if p == 0 and heading is not None:
-                along = (math.cos(heading), math.sin(heading))
-                if direction * along[axis] > 0.5:  # within 60 degrees of the piece's way
-                    start = (1, along[1 - axis] / along[axis])
-            if direction > 0:
-                self.splines.append(CubicSpline(u, v, bc_type=(start, "not-a-knot")))
-            else:  # CubicSpline wants u increasing: the path's start is the spline's end
-                self.splines.append(CubicSpline(u[::-1], v[::-1], bc_type=("not-a-knot", start)))
-            self.axes.append(axis)
-            self.dirs.append(direction)
-        self.piece_start = bounds[:-1]
-
-    def __call__(self, tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
-        j = np.clip(np.floor(tau).astype(np.int64), 0, len(self.u0) - 1)
-        u = self.u0[j] + (tau - j) * (self.u1[j] - self.u0[j])
-        piece = np.searchsorted(self.piece_start, j, side="right") - 1
-        xy = np.empty((len(tau), 2))
-        tangent = np.empty((len(tau), 2))
-        for p in np.unique(piece):
-            sel = piece == p
-            axis, direction, spline = self.axes[p], self.dirs[p], self.splines[p]
-            xy[sel, axis] = u[sel]
-            xy[sel, 1 - axis] = spline(u[sel])
-            tangent[sel, axis] = direction
-            tangent[sel, 1 - axis] = direction * spline(u[sel], 1)
-        return xy, tangent
-
-
-_Curve = _ChordCurve | _PaperCurve
+def _ranks(counts: NDArray[np.int64]) -> NDArray[np.int64]:
+    """0, 1, ..., counts[i] - 1 for every i in turn: the index within each repeated group."""
+    return np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
 
 
 def _interval_params(counts: NDArray[np.int64]) -> NDArray[np.float64]:
     """tau = j + k / counts[j] for k < counts[j] in every knot interval j, then the end."""
     j = np.repeat(np.arange(len(counts)), counts)
-    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
-    return np.append(j + k / counts[j], float(len(counts)))
+    return np.append(j + _ranks(counts) / counts[j], float(len(counts)))
 
 
 def _sample_and_check(
-    curve: _Curve, frame: GridFrame, allowed: NDArray[np.bool_], spacing: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
-    """Resample the curve by arc length; also return the knot intervals that collide.
+    curve: PPoly,
+    knots: NDArray[np.float64],
+    frame: GridFrame,
+    allowed: NDArray[np.bool_],
+    spacing: float,
+) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]] | None, NDArray[np.int64]]:
+    """Resample the curve by arc length into `(xy, yaw)`, or say which knot intervals collide.
 
-    The curve is followed densely (steps <= a quarter cell) and both that dense polyline and
+    The curve is followed densely (steps <= half a cell) and both that dense polyline and
     the output polyline are traversed cell by cell, so what is returned is free exactly, not
-    just at its samples.
+    just at its samples. Returns `(None, intervals)` on a collision, `((xy, yaw), [])` else.
     """
-    h = frame.resolution / 4
-    chord = np.linalg.norm(np.diff(curve.knots, axis=0), axis=1)
+    h = frame.resolution / 2
+    chord = np.linalg.norm(np.diff(knots, axis=0), axis=1)
     counts = np.maximum(np.ceil(chord / h), 1).astype(np.int64)
     for _ in range(4):  # a bulging interval is longer than its chord: sample it finer
         tau = _interval_params(counts)
-        dense, _ = curve(tau)
+        dense = curve(tau)
         step = np.linalg.norm(np.diff(dense, axis=0), axis=1)
         factor = np.ceil(np.maximum.reduceat(step, np.cumsum(counts) - counts) / h)
         if (factor <= 1).all():
             break
         counts *= np.maximum(factor, 1).astype(np.int64)
-    arc = np.concatenate(([0.0], np.cumsum(step)))
+    bad = _bad_segments(dense, frame, allowed)
+    if bad.size:
+        return None, _intervals(tau[bad], tau[bad + 1], len(chord))
+
+    arc = np.concatenate(([0.0], np.cumsum(_arc_length(curve, tau[:-1], tau[1:]))))
     s = np.append(np.arange(0.0, arc[-1] - 1e-6 * spacing, spacing), arc[-1])
-    tau_out = np.interp(s, arc, tau)
-    xy, tangent = curve(tau_out)
+    tau_out = _invert_arc(curve, tau, arc, s)
+    xy, tangent = curve(tau_out), curve(tau_out, 1)
     speed = np.hypot(tangent[:, 0], tangent[:, 1])
     if (speed < 1e-12).any():  # a cusp has no tangent: use the direction of travel there
         travel = np.gradient(xy, axis=0)
         tangent = np.where((speed < 1e-12)[:, None], travel, tangent)
     yaw = np.arctan2(tangent[:, 1], tangent[:, 0])
+    bad = _bad_segments(xy, frame, allowed)
+    if bad.size:
+        return None, _intervals(tau_out[bad], tau_out[bad + 1], len(chord))
+    return (xy, yaw), bad
 
-    ends = [
-        (params[seg], params[seg + 1])
-        for params, seg in (
-            (tau, _bad_segments(dense, frame, allowed)),
-            (tau_out, _bad_segments(xy, frame, allowed)),
-        )
-    ]
-    lo = np.floor(np.concatenate([a for a, _ in ends])).astype(np.int64)
-    hi = np.maximum(np.ceil(np.concatenate([b for _, b in ends])).astype(np.int64) - 1, lo)
-    span = hi - lo + 1
-    intervals = (
-        np.repeat(lo, span) + np.arange(span.sum()) - np.repeat(np.cumsum(span) - span, span)
-    )
-    return xy, yaw, np.unique(np.clip(intervals, 0, len(chord) - 1))
+
+def _intervals(first: NDArray[np.float64], last: NDArray[np.float64], n: int) -> NDArray[np.int64]:
+    """The knot intervals (of n) that segments running from tau = first to last cross."""
+    lo = np.floor(first).astype(np.int64)
+    span = np.maximum(np.ceil(last).astype(np.int64) - lo, 1)
+    return np.unique(np.clip(np.repeat(lo, span) + _ranks(span), 0, n - 1))
+
+
+def _arc_length(
+    curve: PPoly, start: NDArray[np.float64], stop: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Arc length of the curve from tau = start to tau = stop: 3-point Gauss-Legendre."""
+    half = 0.5 * (stop - start)
+    nodes = (start + half)[:, None] + half[:, None] * _GAUSS_NODES
+    velocity = curve(nodes.ravel(), 1).reshape(len(half), len(_GAUSS_NODES), 2)
+    return half * (np.hypot(velocity[..., 0], velocity[..., 1]) @ _GAUSS_WEIGHTS)
+
+
+def _invert_arc(
+    curve: PPoly, tau: NDArray[np.float64], arc: NDArray[np.float64], s: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """The tau at arc length s: linear within the dense step, then two Newton steps.
+
+    Arc length is not linear in tau within a step where the speed changes, and the output
+    spacing should be exact to well under 1e-6, so the guess is corrected along the curve.
+    """
+    k = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(tau) - 2)
+    lo, hi = tau[k], tau[k + 1]
+    out = lo + (s - arc[k]) / (arc[k + 1] - arc[k]) * (hi - lo)
+    for _ in range(2):
+        error = s - arc[k] - _arc_length(curve, lo, out)
+        speed = np.hypot(*curve(out, 1).T)
+        out = np.clip(out + error / np.maximum(speed, 1e-12), lo, hi)
+    return out
 
 
 def _add_knots(mask: NDArray[np.bool_], bad: NDArray[np.int64]) -> bool:
@@ -299,39 +312,33 @@ def _bad_segments(
 ) -> NDArray[np.int64]:
     """Indices of the polyline's segments that touch a cell not `allowed` or leave the map.
 
-    Exact traversal: each segment is cut where it crosses a grid line; the crossings and the
-    middle of every cut piece are looked up, each nudged to the four cells around it so that
-    a pass through a cell corner or along a grid line counts every cell it touches.
+    Exact, not sampled: a segment can only enter a cell where it crosses a grid line, so the
+    cells around its vertices and grid-line crossings, each point nudged to the four cells
+    within a hair of it, are every cell it touches (a pass through a corner touches all four).
     """
     g = (xy - np.asarray(frame.origin)) / frame.resolution
     a, b = g[:-1], g[1:]
     n = len(a)
     segs = [np.arange(n), np.arange(n)]
-    ts = [np.zeros(n), np.ones(n)]
+    points = [a, b]
     for axis in (0, 1):
         lo, hi = np.minimum(a[:, axis], b[:, axis]), np.maximum(a[:, axis], b[:, axis])
         first = np.floor(lo) + 1
         count = np.maximum(np.ceil(hi) - first, 0).astype(np.int64)
         seg = np.repeat(np.arange(n), count)
-        k = first[seg] + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        k = first[seg] + _ranks(count)
+        t = (k - a[seg, axis]) / (b[seg, axis] - a[seg, axis])
         segs.append(seg)
-        ts.append((k - a[seg, axis]) / (b[seg, axis] - a[seg, axis]))
-    seg, t = np.concatenate(segs), np.concatenate(ts)
-    order = np.lexsort((t, seg))
-    seg, t = seg[order], t[order]
-    same = seg[1:] == seg[:-1]
-    seg = np.concatenate((seg, seg[:-1][same]))
-    t = np.concatenate((t, 0.5 * (t[:-1] + t[1:])[same]))
-    p = a[seg] + t[:, None] * (b - a)[seg]
+        points.append(a[seg] + t[:, None] * (b[seg] - a[seg]))
+    seg, p = np.concatenate(segs), np.concatenate(points)
     bad = np.zeros(len(seg), dtype=bool)
-    rows, cols = frame.rows, frame.cols
     for dx, dy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
         c = np.floor(p[:, 0] + dx * _CORNER_EPS).astype(np.int64)
         r = np.floor(p[:, 1] + dy * _CORNER_EPS).astype(np.int64)
-        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+        inside = (r >= 0) & (r < frame.rows) & (c >= 0) & (c < frame.cols)
         bad |= ~inside
         bad[inside] |= ~allowed[r[inside], c[inside]]
-    return np.unique(seg[bad])
+    return np.flatnonzero(np.bincount(seg[bad], minlength=n))
 
 
 def _polyline(
@@ -347,7 +354,7 @@ def _polyline(
     lengths = np.linalg.norm(steps, axis=1)
     counts = np.maximum(np.ceil(lengths / spacing - 1e-6), 1).astype(np.int64)
     seg = np.repeat(np.arange(len(steps)), counts)
-    k = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    k = _ranks(counts)
     xy = np.vstack((pts[seg] + (k * spacing / lengths[seg])[:, None] * steps[seg], pts[-1:]))
     yaw = np.arctan2(steps[:, 1], steps[:, 0])
     return xy, np.append(yaw[seg], yaw[-1])

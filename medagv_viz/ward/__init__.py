@@ -1,6 +1,7 @@
 """The ward: occupancy grids in metres, their formats (TOML, ROS map_server, MovingAI)."""
 
 from medagv_viz.ward._grid import GridFrame
+from medagv_viz.ward._load import load_scenarios, load_ward
 from medagv_viz.ward._model import (
     AgvSpec,
     Circle,
@@ -11,6 +12,7 @@ from medagv_viz.ward._model import (
     Ward,
     WardFormatError,
 )
+from medagv_viz.ward._movingai import Scenario, movingai_cell
 
 __all__ = [
     "AgvSpec",
@@ -19,7 +21,11 @@ __all__ = [
     "Pedestrian",
     "PlannerDefaults",
     "Point",
+    "Scenario",
     "Stop",
     "Ward",
     "WardFormatError",
+    "load_scenarios",
+    "load_ward",
+    "movingai_cell",
 ]

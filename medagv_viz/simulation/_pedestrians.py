@@ -1,0 +1,351 @@
+"""Pedestrians who walk their routes and do not avoid the AGV (the paper's corridor, §4).
+
+World metres and seconds (REP-103). Pure numerics: every random choice is drawn from the
+`numpy.random.Generator` passed in, so a seeded crowd replays exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medagv_viz.ward import Pedestrian, Point
+
+FreeTest = Callable[[float, float], bool]
+"""Whether a world point (x, y) is free for a person to stand on."""
+
+Mode = Literal["loop", "bounce", "random", "manual"]
+MODES: tuple[Mode, ...] = ("loop", "bounce", "random", "manual")
+
+# A blocked random walker tries this many fresh headings before it stands still for a step.
+_HEADING_TRIES = 8
+
+
+def _always_free(x: float, y: float) -> bool:
+    return True
+
+
+class PedestrianAgent:
+    """One person, advanced by `step`.
+
+    "loop" and "bounce" walk their route at constant speed by exact arc length (a waypoint's
+    overshoot carries over into the next leg); "random" wanders from the first route point,
+    drawing a new heading every `turn_interval` seconds (uniform range) and whenever the next
+    position is not free; "manual" stands still. Any agent can be picked up: between
+    `hold()` and `release()` it stays where `set_position` puts it and its velocity is the
+    smoothed drag velocity (time constant `drag_smoothing`), so the conservative model still
+    sees a moving person. A route walker moved off its route walks back to the nearest route
+    point and carries on from there.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        route: Sequence[Point],
+        speed: float = 1.0,
+        mode: Mode = "bounce",
+        radius: float = 0.3,
+        *,
+        turn_interval: tuple[float, float] = (2.0, 5.0),
+        drag_smoothing: float = 0.25,
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"pedestrian {name!r}: mode must be one of {MODES}, got {mode!r}")
+        if len(route) == 0:
+            raise ValueError(f"pedestrian {name!r}: the route needs at least one point")
+        if speed < 0 or radius < 0:
+            raise ValueError(f"pedestrian {name!r}: speed and radius must be >= 0")
+        if not 0 < turn_interval[0] <= turn_interval[1]:
+            raise ValueError(f"pedestrian {name!r}: turn_interval must be 0 < lo <= hi")
+        if not drag_smoothing > 0:
+            raise ValueError(f"pedestrian {name!r}: drag_smoothing must be > 0")
+        self._name = name
+        self._route: tuple[Point, ...] = tuple((float(x), float(y)) for x, y in route)
+        self._mode: Mode = mode
+        self.speed = float(speed)
+        self.radius = float(radius)
+        self._turn_interval = turn_interval
+        self._drag_smoothing = drag_smoothing
+        self.position: Point = self._route[0]
+        self.velocity: Point = (0.0, 0.0)
+        self._held = False
+        self._anchor: Point = self.position
+        self._heading = (1.0, 0.0)
+        self._turn_in = 0.0
+        self._detour: tuple[float, float, float] | None = None
+        self._build_legs()
+        self._u = 0.0
+        if self._period > 0:
+            self._place()
+
+    @classmethod
+    def from_spec(cls, spec: Pedestrian) -> PedestrianAgent:
+        return cls(spec.name, spec.route, spec.speed, spec.mode, spec.radius)
+
+    def _build_legs(self) -> None:
+        """Legs of the walked polyline (closed for "loop"); the phase `_u` runs over
+        [0, period): one lap for "loop", there and back for "bounce"."""
+        pts = [self._route[0]]
+        for p in self._route[1:]:
+            if p != pts[-1]:
+                pts.append(p)
+        if self._mode == "loop" and len(pts) > 1 and pts[-1] != pts[0]:
+            pts.append(pts[0])
+        self._xs = [p[0] for p in pts]
+        self._ys = [p[1] for p in pts]
+        self._units: list[Point] = []
+        self._arc = [0.0]
+        for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
+            d = math.hypot(x1 - x0, y1 - y0)
+            self._units.append(((x1 - x0) / d, (y1 - y0) / d))
+            self._arc.append(self._arc[-1] + d)
+        self._length = self._arc[-1]
+        laps = {"loop": 1.0, "bounce": 2.0}.get(self._mode, 0.0)
+        self._period = laps * self._length
+
+    # -- read-only description ----------------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return self._name
+
+    @property
+    def route(self) -> tuple[Point, ...]:
+        return self._route
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    @property
+    def held(self) -> bool:
+        return self._held
+
+    def conservative_radius(self, horizon: float) -> float:
+        """Radius of the disc this person may reach within `horizon` seconds at their
+        current velocity: radius + |v| * horizon (the paper's conservative model)."""
+        return self.radius + math.hypot(*self.velocity) * max(horizon, 0.0)
+
+    # -- user interaction -----------------------------------------------------------------
+
+    def move(self, x: float, y: float) -> None:
+        """Teleport to (x, y); a route walker then heads back to the nearest route point."""
+        self.position = (float(x), float(y))
+        self._anchor = self.position
+        self.velocity = (0.0, 0.0)
+        self._detour = self._rejoin() if self._period > 0 and not self._held else None
+
+    def hold(self) -> None:
+        """Pick the person up: they stop walking and follow `set_position` until `release`."""
+        self._held = True
+        self._anchor = self.position
+        self.velocity = (0.0, 0.0)
+
+    def set_position(self, x: float, y: float) -> None:
+        """A drag update while held (the velocity is estimated at the next `step`); a
+        teleport (`move`) otherwise."""
+        if self._held:
+            self.position = (float(x), float(y))
+        else:
+            self.move(x, y)
+
+    def release(self) -> None:
+        """Put the person down where they are; they resume their mode from there."""
+        self._held = False
+        self.move(*self.position)
+
+    def _rejoin(self) -> tuple[float, float, float]:
+        """The nearest point of the route and its phase, keeping a bouncer's direction."""
+        x, y = self.position
+        x0, y0 = np.array(self._xs[:-1]), np.array(self._ys[:-1])
+        ex, ey = np.array(self._units).T
+        t = np.clip((x - x0) * ex + (y - y0) * ey, 0.0, np.diff(self._arc))
+        qx, qy = x0 + t * ex, y0 + t * ey
+        i = int(np.argmin((qx - x) ** 2 + (qy - y) ** 2))
+        a = self._arc[i] + float(t[i])
+        backward = self._mode == "bounce" and self._u > self._length
+        return (float(qx[i]), float(qy[i]), 2 * self._length - a if backward else a)
+
+    # -- motion ---------------------------------------------------------------------------
+
+    def step(self, dt: float, rng: np.random.Generator, is_free: FreeTest = _always_free) -> None:
+        """Advance by `dt` seconds. `is_free` keeps a random walker out of walls; route
+        walkers trust their route."""
+        if self._held:
+            x, y = self.position
+            ax, ay = self._anchor
+            beta = -math.expm1(-dt / self._drag_smoothing)
+            vx, vy = self.velocity
+            self.velocity = (
+                vx + beta * ((x - ax) / dt - vx),
+                vy + beta * ((y - ay) / dt - vy),
+            )
+            self._anchor = self.position
+        elif self._mode == "random":
+            self._wander(dt, rng, is_free)
+        elif self._period > 0:
+            travel = self.speed * dt
+            if self._detour is not None:
+                travel = self._walk_detour(travel)
+            if self._detour is None:
+                self._u = (self._u + travel) % self._period
+                self._place()
+        else:
+            self.velocity = (0.0, 0.0)
+
+    def _walk_detour(self, travel: float) -> float:
+        """Walk towards the rejoin point; the travel left over once it is reached."""
+        assert self._detour is not None
+        tx, ty, u = self._detour
+        x, y = self.position
+        gap = math.hypot(tx - x, ty - y)
+        if travel < gap:
+            ux, uy = (tx - x) / gap, (ty - y) / gap
+            self.position = (x + travel * ux, y + travel * uy)
+            self.velocity = (self.speed * ux, self.speed * uy)
+            return 0.0
+        self._detour = None
+        self._u = u
+        return travel - gap
+
+    def _place(self) -> None:
+        """Position and velocity from the phase `_u` (a bouncer walks back in its second half)."""
+        u = self._u
+        length = self._length
+        forward = u <= length
+        a = u if forward else self._period - u
+        nseg = len(self._units)
+        if forward:
+            i = min(bisect_right(self._arc, a) - 1, nseg - 1)
+        else:
+            i = max(bisect_left(self._arc, a) - 1, 0)
+        ux, uy = self._units[i]
+        off = a - self._arc[i]
+        self.position = (self._xs[i] + off * ux, self._ys[i] + off * uy)
+        v = self.speed if forward else -self.speed
+        self.velocity = (v * ux, v * uy)
+
+    def _wander(self, dt: float, rng: np.random.Generator, is_free: FreeTest) -> None:
+        """One random-walk step; a blocked next position makes the walker pick a new
+        heading, and stand still for the step when none of `_HEADING_TRIES` works."""
+        self._turn_in -= dt
+        if self._turn_in <= 0.0:
+            self._new_heading(rng)
+        x, y = self.position
+        travel = self.speed * dt
+        hx, hy = self._heading
+        nx, ny = x + travel * hx, y + travel * hy
+        if not is_free(nx, ny):
+            for _ in range(_HEADING_TRIES):
+                self._new_heading(rng)
+                hx, hy = self._heading
+                nx, ny = x + travel * hx, y + travel * hy
+                if is_free(nx, ny):
+                    break
+            else:
+                self.velocity = (0.0, 0.0)
+                return
+        self.position = (nx, ny)
+        self.velocity = (self.speed * hx, self.speed * hy)
+
+    def _new_heading(self, rng: np.random.Generator) -> None:
+        heading = rng.uniform(0.0, math.tau)
+        self._heading = (math.cos(heading), math.sin(heading))
+        self._turn_in = rng.uniform(*self._turn_interval)
+
+
+class PedestrianCrowd:
+    """All pedestrians of a ward, addressed by name and stepped together in insertion order.
+
+    One `rng` drives every random walker, so a crowd built from the same specs and seed
+    replays the same walk. `is_free` (public, replace it when the map changes) keeps random
+    walkers in free space.
+    """
+
+    def __init__(self, rng: np.random.Generator, is_free: FreeTest | None = None) -> None:
+        self._rng = rng
+        self.is_free: FreeTest = is_free or _always_free
+        self._agents: dict[str, PedestrianAgent] = {}
+
+    @classmethod
+    def from_specs(
+        cls,
+        specs: Iterable[Pedestrian],
+        rng: np.random.Generator,
+        is_free: FreeTest | None = None,
+    ) -> PedestrianCrowd:
+        crowd = cls(rng, is_free)
+        for spec in specs:
+            crowd.add(spec)
+        return crowd
+
+    def add(self, person: Pedestrian | PedestrianAgent) -> PedestrianAgent:
+        """Add a person from a spec (or a ready agent); names must be unique."""
+        agent = person if isinstance(person, PedestrianAgent) else PedestrianAgent.from_spec(person)
+        if agent.name in self._agents:
+            raise ValueError(f"a pedestrian named {agent.name!r} already exists")
+        self._agents[agent.name] = agent
+        return agent
+
+    def remove(self, name: str) -> None:
+        del self._agents[self[name].name]
+
+    def move(self, name: str, x: float, y: float) -> None:
+        self[name].move(x, y)
+
+    def hold(self, name: str) -> None:
+        self[name].hold()
+
+    def set_position(self, name: str, x: float, y: float) -> None:
+        self[name].set_position(x, y)
+
+    def release(self, name: str) -> None:
+        self[name].release()
+
+    def step(self, dt: float) -> None:
+        rng, is_free = self._rng, self.is_free
+        for agent in self._agents.values():
+            agent.step(dt, rng, is_free)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self._agents)
+
+    def positions(self) -> NDArray[np.float64]:
+        """`(N, 2)` positions [x, y] in insertion order."""
+        return np.array([a.position for a in self._agents.values()], dtype=np.float64).reshape(
+            -1, 2
+        )
+
+    def velocities(self) -> NDArray[np.float64]:
+        """`(N, 2)` velocities [vx, vy] in insertion order."""
+        return np.array([a.velocity for a in self._agents.values()], dtype=np.float64).reshape(
+            -1, 2
+        )
+
+    def radii(self) -> NDArray[np.float64]:
+        return np.array([a.radius for a in self._agents.values()], dtype=np.float64)
+
+    def conservative_radii(self, horizon: float) -> NDArray[np.float64]:
+        """Each person's `conservative_radius(horizon)`, in insertion order."""
+        return self.radii() + np.hypot(*self.velocities().T) * max(horizon, 0.0)
+
+    def __getitem__(self, name: str) -> PedestrianAgent:
+        try:
+            return self._agents[name]
+        except KeyError:
+            raise KeyError(f"no pedestrian named {name!r}") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._agents
+
+    def __iter__(self) -> Iterator[PedestrianAgent]:
+        return iter(self._agents.values())
+
+    def __len__(self) -> int:
+        return len(self._agents)

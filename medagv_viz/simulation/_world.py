@@ -1,0 +1,695 @@
+"""One deterministic simulation of the ward: the AGV drives, senses, meets people and replans.
+
+No display code: the browser app and the CLI both drive `Simulation.step()` and read its
+state. Edits arrive through `submit()` from any thread and are applied between steps, so a
+recording of (sim time, edit) pairs replays exactly.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+import threading
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medagv_viz.planning import (
+    AStar,
+    CircleHandle,
+    CostField,
+    CostModel,
+    DStarLite,
+    Planner,
+    PlanResult,
+    Preset,
+    SmoothedPath,
+    smooth_path,
+)
+from medagv_viz.simulation._agv import AgvState, PathFollower, predict_stop_distance
+from medagv_viz.simulation._edits import (
+    AddObstacle,
+    AddPedestrian,
+    Edit,
+    EditRefused,
+    MovePedestrian,
+    ReleasePedestrian,
+    RemoveObstacle,
+    RemovePedestrian,
+    SetGoal,
+    SetPlanner,
+)
+from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
+from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Stop, Ward
+
+AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened, stamped with its sim time (s)."""
+
+    time: float
+    kind: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """How the world is simulated; everything that makes a run reproducible besides edits."""
+
+    seed: int = 0
+    dt: float = 0.05
+    preset: Preset = "improved"
+    planner: PlannerDefaults | None = None
+    smoothing: Literal["chord", "paper"] = "chord"
+    pedestrian_horizon: float = 0.5
+    stop_margin: float = 0.15
+    resume_after: float = 0.5
+    retry_every: float = 1.0
+    dynamic_count: int | None = None
+
+
+@dataclass
+class _Tracked:
+    """A pedestrian as the planner currently sees it (a conservative circle)."""
+
+    handle: CircleHandle
+    truth_cells: bool = False
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a run achieved; `trajectory_sha256` identifies the exact trajectory."""
+
+    reached: list[dict[str, Any]]
+    done: bool
+    sim_time: float
+    distance_m: float
+    replans: int
+    replan_ms_total: float
+    replan_ms_max: float
+    expansions: int
+    collisions: int
+    min_separation_pedestrians_m: float
+    min_separation_obstacles_m: float
+    e_stops: int
+    no_path_waits: int
+    trajectory_sha256: str
+
+    def as_dict(self) -> dict[str, Any]:
+        out = dict(self.__dict__)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
+        return out
+
+
+class Simulation:
+    """The ward in motion: fixed time step, seeded, with an edit API applied between steps."""
+
+    def __init__(self, ward: Ward, config: SimConfig | None = None) -> None:
+        self.ward = ward
+        self.config = config = config or SimConfig()
+        self.time = 0.0
+        self.steps = 0
+        self.events: list[Event] = []
+        self._pending: deque[Edit] = deque()
+        self._lock = threading.Lock()
+        self._rng = np.random.default_rng(config.seed)
+        self._defaults = config.planner or ward.planner
+        self._preset: Preset = config.preset
+        self._hash = hashlib.sha256()
+
+        frame, agv = ward.frame, ward.agv
+        self._hidden = list(ward.unknown_obstacles) + list(
+            ward.dynamic_obstacles[: config.dynamic_count]
+            if config.dynamic_count is not None
+            else ward.dynamic_obstacles
+        )
+        # The physical world (every real obstacle, no inflation) for collisions and clearance.
+        self.truth = CostField(
+            frame,
+            ward.occupied,
+            CostModel(threat_margin=agv.radius + agv.sensor_range),
+            list(ward.static_obstacles) + self._hidden,
+        )
+        self.model = CostModel.preset(self._preset, self._defaults, agv.radius)
+        self.field = CostField(frame, ward.occupied, self.model)
+        self._removable: dict[int, CircleHandle] = {}  # planner handle id -> truth handle
+        self._static_handles: dict[int, CircleHandle] = {}
+        for circle in ward.static_obstacles:
+            handle, _ = self.field.add_circle(circle)
+            self._static_handles[handle.id] = handle
+        self.discovered: list[Circle] = []
+        self.user_obstacles: dict[int, Circle] = {}
+        self._tracked: dict[str, _Tracked] = {}
+
+        self.crowd = PedestrianCrowd.from_specs(ward.pedestrians, self._rng, self._walkable)
+        self._pedestrian_counter = len(ward.pedestrians)
+        self.follower = PathFollower(agv)
+        self.mission: list[Stop] = list(ward.mission) or [Stop("goal")]
+        start = self._place("start")
+        self.agv = AgvState(x=start[0], y=start[1], yaw=self._initial_yaw(start))
+        self.stop_index = 0
+        self.mode: AgvMode = "driving"
+        self.reached: list[dict[str, Any]] = []
+        self._dwell_left = 0.0
+        self._clear_for = 0.0
+        self._since_retry = 0.0
+        self._needs_replan = False
+        self.goal = self._place(self.mission[0].place)
+
+        self.planner: Planner = self._make_planner()
+        self.result: PlanResult | None = None
+        self.smoothed: SmoothedPath | None = None
+        self.replan_log: list[tuple[float, float, int]] = []  # (time, ms, expansions)
+        self.distance_m = 0.0
+        self.collisions = 0
+        self.e_stops = 0
+        self.no_path_waits = 0
+        self.min_sep_people = math.inf
+        self.min_sep_obstacles = math.inf
+        self._sense()
+        self._plan_from_scratch("start")
+
+    # ------------------------------------------------------------------ edit API
+
+    def submit(self, edit: Edit) -> None:
+        """Queue an edit (thread-safe); it is applied at the start of the next step.
+
+        Raises EditRefused at once for an edit that can be judged now (off the map, on the AGV).
+        """
+        self.validate(edit)
+        with self._lock:
+            self._pending.append(edit)
+
+    def validate(self, edit: Edit) -> None:
+        frame = self.ward.frame
+        placed = isinstance(edit, AddObstacle | AddPedestrian | SetGoal | MovePedestrian)
+        if placed and not frame.contains_point(edit.x, edit.y):  # type: ignore[union-attr]
+            raise EditRefused(
+                f"({edit.x:.2f}, {edit.y:.2f}) lies outside the map "
+                f"({frame.width_m:g} m x {frame.height_m:g} m)"
+            )
+        if isinstance(edit, AddObstacle):
+            if not edit.radius > 0:
+                raise EditRefused(f"obstacle radius must be > 0, got {edit.radius}")
+            gap = math.hypot(edit.x - self.agv.x, edit.y - self.agv.y)
+            if gap < edit.radius + self.ward.agv.radius + 0.05:
+                raise EditRefused("an obstacle there would overlap the AGV")
+        if isinstance(edit, AddPedestrian | MovePedestrian):
+            radius = edit.radius if isinstance(edit, AddPedestrian) else self._radius_of(edit.name)
+            gap = math.hypot(edit.x - self.agv.x, edit.y - self.agv.y)
+            if gap < radius + self.ward.agv.radius + 0.05:
+                raise EditRefused("a pedestrian there would overlap the AGV")
+            if not self.truth.is_free(edit.x, edit.y):
+                raise EditRefused(f"({edit.x:.2f}, {edit.y:.2f}) is inside a wall or obstacle")
+        if isinstance(edit, SetGoal) and self.field.blocked[frame.world_to_cell(edit.x, edit.y)]:
+            raise EditRefused(f"goal ({edit.x:.2f}, {edit.y:.2f}) lies inside an obstacle")
+        named = isinstance(edit, MovePedestrian | ReleasePedestrian | RemovePedestrian)
+        if named and edit.name not in self.crowd:  # type: ignore[union-attr]
+            raise EditRefused(f"no pedestrian named {edit.name!r}")  # type: ignore[union-attr]
+
+    def _radius_of(self, name: str) -> float:
+        return self.crowd[name].radius if name in self.crowd else 0.3
+
+    def _apply(self, edit: Edit) -> None:
+        if isinstance(edit, AddObstacle):
+            circle = Circle(edit.x, edit.y, edit.radius)
+            handle, changed = self.field.add_circle(circle)
+            truth, _ = self.truth.add_circle(circle)
+            self._removable[handle.id] = truth
+            self.user_obstacles[handle.id] = circle
+            self._changed(changed)
+        elif isinstance(edit, RemoveObstacle):
+            self._remove_obstacle_near(edit.x, edit.y, edit.reach)
+        elif isinstance(edit, AddPedestrian):
+            self._pedestrian_counter += 1
+            name = edit.name or f"visitor {self._pedestrian_counter}"
+            route = ((edit.x, edit.y),)
+            mode = edit.mode if edit.mode in ("manual", "random") else "manual"
+            self.crowd.add(Pedestrian(name, route, edit.speed, mode, edit.radius))  # type: ignore[arg-type]
+        elif isinstance(edit, MovePedestrian):
+            agent = self.crowd[edit.name]
+            if edit.held:
+                if not agent.held:
+                    agent.hold()
+                agent.set_position(edit.x, edit.y)
+            else:
+                agent.move(edit.x, edit.y)
+        elif isinstance(edit, ReleasePedestrian):
+            if self.crowd[edit.name].held:
+                self.crowd.release(edit.name)
+        elif isinstance(edit, RemovePedestrian):
+            self.crowd.remove(edit.name)
+            tracked = self._tracked.pop(edit.name, None)
+            if tracked is not None:
+                self._changed(self.field.remove_circle(tracked.handle), force=True)
+        elif isinstance(edit, SetGoal):
+            self.mission = self.mission[: self.stop_index] + [
+                Stop(f"goal@{edit.x:.2f},{edit.y:.2f}")
+            ]
+            self.goal = (edit.x, edit.y)
+            self.mode = "driving"
+            self._plan_from_scratch("goal")
+        elif isinstance(edit, SetPlanner):
+            self._switch_planner(edit)
+
+    def _remove_obstacle_near(self, x: float, y: float, reach: float) -> None:
+        candidates: list[tuple[float, int]] = []
+        for key, circle in self.field.circles.items():
+            if key in self.user_obstacles or key in self._static_handles:
+                d = math.hypot(circle.x - x, circle.y - y) - circle.radius
+                if d <= reach:
+                    candidates.append((d, key))
+        if not candidates:
+            raise EditRefused(f"no removable obstacle within {reach} m of ({x:.2f}, {y:.2f})")
+        _, key = min(candidates)
+        changed = self.field.remove_circle(key)
+        if key in self.user_obstacles:
+            del self.user_obstacles[key]
+            self.truth.remove_circle(self._removable.pop(key))
+        else:
+            circle = self._static_handles.pop(key).circle
+            for tkey, tcircle in self.truth.circles.items():
+                if tcircle == circle:
+                    self.truth.remove_circle(tkey)
+                    break
+        self._changed(changed, force=True)
+
+    def _switch_planner(self, edit: SetPlanner) -> None:
+        defaults = self._defaults
+        if edit.weights is not None:
+            defaults = replace(defaults, weights=tuple(edit.weights))  # type: ignore[arg-type]
+        if edit.threat is not None:
+            defaults = replace(defaults, threat=edit.threat)  # type: ignore[arg-type]
+        if edit.turn is not None:
+            defaults = replace(defaults, turn=edit.turn)  # type: ignore[arg-type]
+        self._defaults = defaults
+        self._preset = edit.preset  # type: ignore[assignment]
+        self.model = CostModel.preset(self._preset, defaults, self.ward.agv.radius)
+        circles = self.field.circles
+        self.field = CostField(self.ward.frame, self.ward.occupied, self.model)
+        # keep the circle ids stable: re-add in id order, so handles keep meaning
+        remap: dict[int, CircleHandle] = {}
+        for key in sorted(circles):
+            handle, _ = self.field.add_circle(circles[key])
+            remap[key] = handle
+        self._static_handles = {remap[k].id: remap[k] for k in self._static_handles}
+        self.user_obstacles = {remap[k].id: c for k, c in self.user_obstacles.items()}
+        self._removable = {remap[k].id: t for k, t in self._removable.items()}
+        for tracked in self._tracked.values():
+            tracked.handle = remap[tracked.handle.id]
+        self.planner = self._make_planner()
+        self._plan_from_scratch("planner")
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self) -> list[Event]:
+        """Advance one time step; returns the events it produced."""
+        first_event = len(self.events)
+        dt = self.config.dt
+        with self._lock:
+            edits = list(self._pending)
+            self._pending.clear()
+        for edit in edits:
+            try:
+                self._apply(edit)
+                self._emit("edit", edit=edit)
+            except EditRefused as exc:
+                self._emit("refused", edit=edit, reason=str(exc))
+        self._step_pedestrians(dt)
+        self._sense()
+        if self.mode not in ("done", "dwelling") and (self._needs_replan or self._retry_due(dt)):
+            self._replan()
+        self._drive(dt)
+        self.time = round(self.time + dt, 9)
+        self.steps += 1
+        self._record_trajectory()
+        return self.events[first_event:]
+
+    def run(self, until: float, stop_when_done: bool = True) -> Outcome:
+        while self.time < until - 1e-9 and not (stop_when_done and self.mode == "done"):
+            self.step()
+        return self.outcome()
+
+    def outcome(self) -> Outcome:
+        ms = [m for _, m, _ in self.replan_log]
+        return Outcome(
+            reached=list(self.reached),
+            done=self.mode == "done",
+            sim_time=self.time,
+            distance_m=self.distance_m,
+            replans=len(ms),
+            replan_ms_total=float(sum(ms)),
+            replan_ms_max=float(max(ms, default=0.0)),
+            expansions=sum(e for _, _, e in self.replan_log),
+            collisions=self.collisions,
+            min_separation_pedestrians_m=self.min_sep_people,
+            min_separation_obstacles_m=self.min_sep_obstacles,
+            e_stops=self.e_stops,
+            no_path_waits=self.no_path_waits,
+            trajectory_sha256=self._hash.hexdigest(),
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _emit(self, kind: str, **data: Any) -> None:
+        self.events.append(Event(self.time, kind, data))
+
+    def _place(self, name: str) -> tuple[float, float]:
+        if name.startswith("goal@"):
+            x, y = name[5:].split(",")
+            return (float(x), float(y))
+        try:
+            return self.ward.places[name]
+        except KeyError:
+            raise EditRefused(
+                f"{self.ward.name}: the mission names place {name!r}, which the map lacks"
+            ) from None
+
+    def _initial_yaw(self, start: tuple[float, float]) -> float:
+        target = self._place(self.mission[0].place)
+        return math.atan2(target[1] - start[1], target[0] - start[0])
+
+    def _walkable(self, x: float, y: float) -> bool:
+        return self.truth.is_free(x, y)
+
+    def _make_planner(self) -> Planner:
+        return AStar(self.field) if self._preset == "astar" else DStarLite(self.field)
+
+    def _agv_cell(self) -> tuple[int, int]:
+        frame = self.ward.frame
+        row, col = frame.world_to_cell(self.agv.x, self.agv.y)
+        return (min(max(row, 0), frame.rows - 1), min(max(col, 0), frame.cols - 1))
+
+    def _changed(self, cells: NDArray[np.int64], force: bool = False) -> None:
+        if cells.size == 0:
+            return
+        self.planner.notify_changed(cells)
+        if force or self._touches_path(cells):
+            self._needs_replan = True
+
+    def _touches_path(self, cells: NDArray[np.int64]) -> bool:
+        """Whether changed cells lie on, or beside, the remaining grid path."""
+        if self.result is None or not self.result.reachable:
+            return True
+        cols = self.ward.frame.cols
+        path = self.result.cells
+        flat = path[:, 0] * cols + path[:, 1]
+        near = (flat[:, None] + np.array([0, -1, 1, -cols, cols])[None, :]).ravel()
+        return bool(np.isin(cells, near).any())
+
+    def _retry_due(self, dt: float) -> bool:
+        if self.mode != "waiting":
+            return False
+        self._since_retry += dt
+        if self._since_retry >= self.config.retry_every:
+            self._since_retry = 0.0
+            return True
+        return False
+
+    def _plan_from_scratch(self, reason: str) -> None:
+        cell = self._agv_cell()
+        goal = self.ward.frame.world_to_cell(*self.goal)
+        self.planner.set_goal(goal)
+        self.planner.move_start(cell, self.agv.yaw)
+        self._needs_replan = True
+        self._replan(reason)
+
+    def _replan(self, reason: str = "change") -> None:
+        self._needs_replan = False
+        self.planner.move_start(self._agv_cell(), self.agv.yaw)
+        result = self.planner.replan()
+        self.result = result
+        self.replan_log.append((self.time, result.plan_ms, result.expanded))
+        if not result.reachable:
+            if self.mode != "waiting":
+                self.no_path_waits += 1
+                self._emit("no-path", reason=reason)
+            self.mode = "waiting"
+            self.smoothed = None
+            self.follower.clear()
+            self._emit("replan", reason=reason, ms=result.plan_ms, expanded=result.expanded,
+                       reachable=False, wavefront=result.wavefront)  # fmt: skip
+            return
+        points = result.points.copy()
+        points[0] = (self.agv.x, self.agv.y)
+        self.smoothed = smooth_path(
+            points, self.field, method=self.config.smoothing, start_heading=self.agv.yaw
+        )
+        self.follower.set_path(self.smoothed.xy)
+        if self.mode == "waiting":
+            self._emit("path-found")
+            self.mode = "driving"
+        self._emit("replan", reason=reason, ms=result.plan_ms, expanded=result.expanded,
+                   reachable=True, wavefront=result.wavefront)  # fmt: skip
+
+    def _step_pedestrians(self, dt: float) -> None:
+        """Walk everyone. People do not give way to the AGV, but they do not walk through it
+        either: one whose next step would touch it walks around it instead (or waits)."""
+        ax, ay = self.agv.x, self.agv.y
+        for agent in list(self.crowd):
+            if agent.held:
+                agent.step(dt, self._rng, self._walkable)
+                continue
+            x, y = agent.position
+            vx, vy = agent.velocity
+            keep = self.ward.agv.radius + agent.radius + 0.15
+            gap_now = math.hypot(x - ax, y - ay)
+            gap_next = math.hypot(x + vx * dt - ax, y + vy * dt - ay)
+            if gap_next < keep and gap_next <= gap_now:
+                self._walk_around(agent, dt, keep)
+                continue
+            agent.step(dt, self._rng, self._walkable)
+
+    def _walk_around(self, agent: PedestrianAgent, dt: float, keep: float) -> None:
+        """Step along the circle of radius `keep` around the AGV, the way the person was going."""
+        ax, ay = self.agv.x, self.agv.y
+        x, y = agent.position
+        vx, vy = agent.velocity
+        px, py = x - ax, y - ay
+        dist = math.hypot(px, py) or 1e-9
+        tx, ty = -py / dist, px / dist
+        if tx * vx + ty * vy < 0:
+            tx, ty = -tx, -ty
+        step = agent.speed * dt
+        for sign in (1.0, -1.0):  # the way they were going first, else the other way round
+            nx, ny = x + sign * tx * step, y + sign * ty * step
+            out = max(1.0, keep / (math.hypot(nx - ax, ny - ay) or 1e-9))
+            nx, ny = ax + (nx - ax) * out, ay + (ny - ay) * out
+            if self._walkable(nx, ny) and not self._near_other(agent, nx, ny):
+                agent.move(nx, ny)
+                agent.velocity = ((nx - x) / dt, (ny - y) / dt)
+                return
+        agent.velocity = (0.0, 0.0)  # boxed in: stands, and the planner sees just the person
+
+    def _near_other(self, agent: PedestrianAgent, x: float, y: float) -> bool:
+        return any(
+            other is not agent
+            and math.hypot(other.position[0] - x, other.position[1] - y)
+            < other.radius + agent.radius
+            for other in self.crowd
+        )
+
+    def _sense(self) -> None:
+        """Reveal hidden obstacles in range; track pedestrians in range as conservative circles."""
+        ax, ay, rng = self.agv.x, self.agv.y, self.ward.agv.sensor_range
+        for circle in list(self._hidden):
+            if math.hypot(circle.x - ax, circle.y - ay) - circle.radius <= rng:
+                self._hidden.remove(circle)
+                self.discovered.append(circle)
+                _, changed = self.field.add_circle(circle)
+                self._emit("discovered", x=circle.x, y=circle.y, radius=circle.radius)
+                self._changed(changed, force=True)
+        res = self.ward.frame.resolution
+        horizon = self.config.pedestrian_horizon
+        seen = set()
+        for agent in self.crowd:
+            x, y = agent.position
+            if math.hypot(x - ax, y - ay) - agent.radius > rng:
+                continue
+            seen.add(agent.name)
+            circle = Circle(x, y, self._conservative(agent, horizon))
+            tracked = self._tracked.get(agent.name)
+            if tracked is None:
+                handle, changed = self.field.add_circle(circle)
+                self._tracked[agent.name] = _Tracked(handle)
+                self._changed(changed)
+                continue
+            old = tracked.handle.circle
+            if (
+                math.hypot(old.x - x, old.y - y) >= 0.5 * res
+                or abs(old.radius - circle.radius) >= 0.5 * res
+            ):
+                tracked.handle, changed = self.field.move_circle(
+                    tracked.handle, x, y, circle.radius
+                )
+                self._changed(changed)
+        for name in [n for n in self._tracked if n not in seen]:
+            self._changed(self.field.remove_circle(self._tracked.pop(name).handle), force=True)
+
+    def _conservative(self, agent: PedestrianAgent, horizon: float) -> float:
+        """The disc the person may reach within the horizon, but never over the AGV itself.
+
+        It is at least the person plus the e-stop margin, so that planned paths keep clear of
+        the zone in which the AGV would stop for them.
+        """
+        floor = agent.radius + self.config.stop_margin + self.ward.frame.resolution
+        radius = max(agent.conservative_radius(horizon), floor)
+        x, y = agent.position
+        gap = math.hypot(x - self.agv.x, y - self.agv.y) - self.ward.agv.radius - 0.05
+        return max(min(radius, gap), agent.radius)
+
+    def _drive(self, dt: float) -> None:
+        spec = self.ward.agv
+        if self.mode == "done":
+            return
+        if self.mode == "dwelling":
+            self._dwell_left -= dt
+            if self._dwell_left <= 1e-9:
+                self._next_stop()
+            return
+        hazard = self._hazard_ahead()
+        if hazard:
+            self._clear_for = 0.0
+            if self.mode != "e-stop" and self.mode != "waiting":
+                self.mode = "e-stop"
+                self.e_stops += 1
+                self._emit("e-stop", speed=self.agv.speed)
+        elif self.mode == "e-stop":
+            self._clear_for += dt
+            if self._clear_for >= self.config.resume_after:
+                self.mode = "driving"
+                self._emit("resume")
+        limit = 0.0 if self.mode in ("e-stop", "waiting") else None
+        new = self.follower.step(self.agv, dt, limit)
+        if not self._pose_is_safe(new.x, new.y):
+            new = replace(self.agv, speed=0.0, yaw_rate=0.0)
+        self.distance_m += math.hypot(new.x - self.agv.x, new.y - self.agv.y)
+        self.agv = new
+        self._measure_separation()
+        if self.mode == "driving" and self.follower.done:
+            gx, gy = self.goal
+            if math.hypot(self.agv.x - gx, self.agv.y - gy) <= max(0.2, spec.radius):
+                self._arrive()
+
+    def _hazard_ahead(self) -> bool:
+        """Whether the path within the stop distance runs into a pedestrian.
+
+        Only path points that come closer to a person than the AGV is now count, so the AGV
+        may always drive away from someone standing beside it.
+        """
+        spec = self.ward.agv
+        if len(self.crowd) == 0:
+            return False
+        reach = predict_stop_distance(self.agv.speed, spec.max_accel) + self.config.stop_margin
+        ahead = self.follower.points_ahead(reach + spec.radius)
+        if ahead.size == 0:
+            return False
+        people = self.crowd.positions()
+        limit = self.crowd.radii() + spec.radius + self.config.stop_margin
+        here = np.hypot(*(people - (self.agv.x, self.agv.y)).T)
+        d = np.linalg.norm(ahead[:, None, :] - people[None, :, :], axis=2)
+        return bool(((d < limit[None, :]) & (d < here[None, :] - 1e-6)).any())
+
+    def _pose_is_safe(self, x: float, y: float) -> bool:
+        spec = self.ward.agv
+        if not self.ward.frame.contains_point(x, y):
+            return False
+        row, col = self.ward.frame.world_to_cell(x, y)
+        res = self.ward.frame.resolution
+        if self.truth.distance[row, col] < spec.radius - 0.5 * res:
+            moved_in = self.truth.distance[row, col] < self._truth_distance_here()
+            if moved_in:
+                return False
+        if len(self.crowd):
+            d = np.hypot(*(self.crowd.positions() - (x, y)).T)
+            gaps = d - self.crowd.radii() - spec.radius
+            here = np.hypot(*(self.crowd.positions() - (self.agv.x, self.agv.y)).T)
+            here_gaps = here - self.crowd.radii() - spec.radius
+            if ((gaps < 0.02) & (gaps < here_gaps)).any():
+                return False
+        return True
+
+    def _truth_distance_here(self) -> float:
+        row, col = self.ward.frame.world_to_cell(self.agv.x, self.agv.y)
+        return float(self.truth.distance[row, col])
+
+    def _measure_separation(self) -> None:
+        spec = self.ward.agv
+        res = self.ward.frame.resolution
+        sep_obstacle = self._truth_distance_here() - spec.radius
+        self.min_sep_obstacles = min(self.min_sep_obstacles, sep_obstacle)
+        collided = sep_obstacle < -0.5 * res - 1e-9
+        if len(self.crowd):
+            d = np.hypot(*(self.crowd.positions() - (self.agv.x, self.agv.y)).T)
+            sep = float((d - self.crowd.radii() - spec.radius).min())
+            self.min_sep_people = min(self.min_sep_people, sep)
+            collided = collided or sep < 0.0
+        if collided:
+            self.collisions += 1
+            self._emit("collision", x=self.agv.x, y=self.agv.y)
+
+    def _arrive(self) -> None:
+        stop = self.mission[self.stop_index]
+        self.reached.append({"place": stop.place, "time": self.time})
+        self._emit("arrived", place=stop.place)
+        self.agv = replace(self.agv, speed=0.0, yaw_rate=0.0)
+        self.follower.clear()
+        self._dwell_left = stop.dwell
+        self.mode = "dwelling"
+        if stop.dwell <= 0:
+            self._next_stop()
+
+    def _next_stop(self) -> None:
+        self.stop_index += 1
+        if self.stop_index >= len(self.mission):
+            self.mode = "done"
+            self._emit("mission-done")
+            return
+        self.goal = self._place(self.mission[self.stop_index].place)
+        self.mode = "driving"
+        self._plan_from_scratch("next-stop")
+
+    def _record_trajectory(self) -> None:
+        a = self.agv
+        self._hash.update(
+            struct.pack("<4q", *(round(v * 1e6) for v in (self.time, a.x, a.y, a.yaw)))
+        )
+
+    # ------------------------------------------------------------------ views
+
+    @property
+    def pending_edits(self) -> int:
+        with self._lock:
+            return len(self._pending)
+
+    def tracked_circles(self) -> list[Circle]:
+        """The conservative pedestrian circles currently in the planner's map."""
+        return [t.handle.circle for t in self._tracked.values()]
+
+    def removable_obstacles(self) -> list[Circle]:
+        keys = list(self._static_handles) + list(self.user_obstacles)
+        circles = self.field.circles
+        return [circles[k] for k in keys if k in circles]
+
+
+def run_headless(ward: Ward, config: SimConfig, edits: Iterable[tuple[int, Edit]] = (),
+                 until: float = 600.0) -> Simulation:  # fmt: skip
+    """Run a simulation applying `(step, edit)` pairs before the given steps."""
+    sim = Simulation(ward, config)
+    schedule = sorted(edits, key=lambda pair: pair[0])
+    i = 0
+    while sim.time < until - 1e-9 and sim.mode != "done":
+        while i < len(schedule) and schedule[i][0] <= sim.steps:
+            sim.submit(schedule[i][1])
+            i += 1
+        sim.step()
+    return sim
