@@ -80,6 +80,7 @@ class PedestrianAgent:
         self._detour: tuple[float, float, float] | None = None
         self._build_legs()
         self._u = 0.0
+        self._sense = 1.0  # +1 walks a loop forwards, -1 backwards
         if self._period > 0:
             self._place()
 
@@ -130,6 +131,26 @@ class PedestrianAgent:
         """Radius of the disc this person may reach within `horizon` seconds at their
         current velocity: radius + |v| * horizon (the paper's conservative model)."""
         return self.radius + math.hypot(*self.velocity) * max(horizon, 0.0)
+
+    def set_phase(self, fraction: float) -> None:
+        """Start a route walker `fraction` (0..1) of the way round its walk (seeded variety)."""
+        if self._period > 0 and not self._held:
+            self._detour = None
+            self._u = (fraction % 1.0) * self._period
+            self._place()
+
+    def turn_back(self) -> None:
+        """Walk the other way: a person who finds the way blocked gives up and turns round."""
+        if self._mode == "bounce" and self._period > 0:
+            self._detour = None
+            self._u = (self._period - self._u) % self._period
+            self._place()
+        elif self._mode == "loop" and self._period > 0:
+            self._detour = None
+            self._sense = -self._sense
+            self._place()
+        elif self._mode == "random":
+            self._heading = (-self._heading[0], -self._heading[1])
 
     # -- user interaction -----------------------------------------------------------------
 
@@ -193,7 +214,7 @@ class PedestrianAgent:
             if self._detour is not None:
                 travel = self._walk_detour(travel)
             if self._detour is None:
-                self._u = (self._u + travel) % self._period
+                self._u = (self._u + self._sense * travel) % self._period
                 self._place()
         else:
             self.velocity = (0.0, 0.0)
@@ -227,7 +248,7 @@ class PedestrianAgent:
         ux, uy = self._units[i]
         off = a - self._arc[i]
         self.position = (self._xs[i] + off * ux, self._ys[i] + off * uy)
-        v = self.speed if forward else -self.speed
+        v = self._sense * (self.speed if forward else -self.speed)
         self.velocity = (v * ux, v * uy)
 
     def _wander(self, dt: float, rng: np.random.Generator, is_free: FreeTest) -> None:

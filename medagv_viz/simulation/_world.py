@@ -67,10 +67,13 @@ class SimConfig:
     dt: float = 0.05
     preset: Preset = "improved"
     planner: PlannerDefaults | None = None
-    smoothing: Literal["chord", "paper"] = "chord"
-    pedestrian_horizon: float = 0.5
+    smoothing: Literal["chord", "paper", "none"] = "chord"
+    pedestrian_horizon: float = 0.3
     stop_margin: float = 0.15
     resume_after: float = 0.5
+    creep_after: float = 2.0
+    creep_speed: float = 0.15
+    patience: float = 3.0
     retry_every: float = 1.0
     dynamic_count: int | None = None
 
@@ -151,6 +154,9 @@ class Simulation:
         self._tracked: dict[str, _Tracked] = {}
 
         self.crowd = PedestrianCrowd.from_specs(ward.pedestrians, self._rng, self._walkable)
+        for agent in self.crowd:  # the seed decides where along their walks people start
+            agent.set_phase(float(self._rng.random()))
+        self._blocked_for: dict[str, float] = {}
         self._pedestrian_counter = len(ward.pedestrians)
         self.follower = PathFollower(agv)
         self.mission: list[Stop] = list(ward.mission) or [Stop("goal")]
@@ -161,6 +167,7 @@ class Simulation:
         self.reached: list[dict[str, Any]] = []
         self._dwell_left = 0.0
         self._clear_for = 0.0
+        self._stopped_for = 0.0
         self._since_retry = 0.0
         self._needs_replan = False
         self.goal = self._place(self.mission[0].place)
@@ -170,6 +177,7 @@ class Simulation:
         self.smoothed: SmoothedPath | None = None
         self.replan_log: list[tuple[float, float, int]] = []  # (time, ms, expansions)
         self.distance_m = 0.0
+        self.trajectory: list[tuple[float, float, float]] = [(self.agv.x, self.agv.y, self.agv.yaw)]
         self.collisions = 0
         self.e_stops = 0
         self.no_path_waits = 0
@@ -397,9 +405,13 @@ class Simulation:
             self._needs_replan = True
 
     def _touches_path(self, cells: NDArray[np.int64]) -> bool:
-        """Whether changed cells lie on, or beside, the remaining grid path."""
+        """Whether changed cells lie on, or beside, the remaining grid path.
+
+        Without a path the AGV waits and retries on a timer instead (`retry_every`): in a
+        crowd every step changes something, and a search that finds no path is the costly one.
+        """
         if self.result is None or not self.result.reachable:
-            return True
+            return False
         cols = self.ward.frame.cols
         path = self.result.cells
         flat = path[:, 0] * cols + path[:, 1]
@@ -441,10 +453,14 @@ class Simulation:
             return
         points = result.points.copy()
         points[0] = (self.agv.x, self.agv.y)
-        self.smoothed = smooth_path(
-            points, self.field, method=self.config.smoothing, start_heading=self.agv.yaw
-        )
-        self.follower.set_path(self.smoothed.xy)
+        if self.config.smoothing == "none":
+            self.smoothed = None
+            self.follower.set_path(points)
+        else:
+            self.smoothed = smooth_path(
+                points, self.field, method=self.config.smoothing, start_heading=self.agv.yaw
+            )
+            self.follower.set_path(self.smoothed.xy)
         if self.mode == "waiting":
             self._emit("path-found")
             self.mode = "driving"
@@ -452,8 +468,9 @@ class Simulation:
                    reachable=True, wavefront=result.wavefront)  # fmt: skip
 
     def _step_pedestrians(self, dt: float) -> None:
-        """Walk everyone. People do not give way to the AGV, but they do not walk through it
-        either: one whose next step would touch it walks around it instead (or waits)."""
+        """Walk everyone. People do not give way to the AGV, but they do not walk into it
+        either: one whose next step would touch it waits, and after `patience` seconds turns
+        back, as people do in a corridor blocked by a robot."""
         ax, ay = self.agv.x, self.agv.y
         for agent in list(self.crowd):
             if agent.held:
@@ -465,38 +482,17 @@ class Simulation:
             gap_now = math.hypot(x - ax, y - ay)
             gap_next = math.hypot(x + vx * dt - ax, y + vy * dt - ay)
             if gap_next < keep and gap_next <= gap_now:
-                self._walk_around(agent, dt, keep)
-                continue
+                waited = self._blocked_for.get(agent.name, 0.0) + dt
+                self._blocked_for[agent.name] = waited
+                if waited >= self.config.patience:
+                    agent.turn_back()
+                    self._blocked_for.pop(agent.name)
+                else:
+                    agent.velocity = (0.0, 0.0)  # standing: the planner sees just the person
+                    continue
+            else:
+                self._blocked_for.pop(agent.name, None)
             agent.step(dt, self._rng, self._walkable)
-
-    def _walk_around(self, agent: PedestrianAgent, dt: float, keep: float) -> None:
-        """Step along the circle of radius `keep` around the AGV, the way the person was going."""
-        ax, ay = self.agv.x, self.agv.y
-        x, y = agent.position
-        vx, vy = agent.velocity
-        px, py = x - ax, y - ay
-        dist = math.hypot(px, py) or 1e-9
-        tx, ty = -py / dist, px / dist
-        if tx * vx + ty * vy < 0:
-            tx, ty = -tx, -ty
-        step = agent.speed * dt
-        for sign in (1.0, -1.0):  # the way they were going first, else the other way round
-            nx, ny = x + sign * tx * step, y + sign * ty * step
-            out = max(1.0, keep / (math.hypot(nx - ax, ny - ay) or 1e-9))
-            nx, ny = ax + (nx - ax) * out, ay + (ny - ay) * out
-            if self._walkable(nx, ny) and not self._near_other(agent, nx, ny):
-                agent.move(nx, ny)
-                agent.velocity = ((nx - x) / dt, (ny - y) / dt)
-                return
-        agent.velocity = (0.0, 0.0)  # boxed in: stands, and the planner sees just the person
-
-    def _near_other(self, agent: PedestrianAgent, x: float, y: float) -> bool:
-        return any(
-            other is not agent
-            and math.hypot(other.position[0] - x, other.position[1] - y)
-            < other.radius + agent.radius
-            for other in self.crowd
-        )
 
     def _sense(self) -> None:
         """Reveal hidden obstacles in range; track pedestrians in range as conservative circles."""
@@ -561,6 +557,7 @@ class Simulation:
             self._clear_for = 0.0
             if self.mode != "e-stop" and self.mode != "waiting":
                 self.mode = "e-stop"
+                self._stopped_for = 0.0
                 self.e_stops += 1
                 self._emit("e-stop", speed=self.agv.speed)
         elif self.mode == "e-stop":
@@ -569,6 +566,12 @@ class Simulation:
                 self.mode = "driving"
                 self._emit("resume")
         limit = 0.0 if self.mode in ("e-stop", "waiting") else None
+        if self.mode == "e-stop":
+            # People who stand around a stopped AGV would keep it there for ever: after a
+            # while it creeps on along its path; the pose check still forbids any contact.
+            self._stopped_for += dt
+            if self._stopped_for >= self.config.creep_after:
+                limit = self.config.creep_speed
         new = self.follower.step(self.agv, dt, limit)
         if not self._pose_is_safe(new.x, new.y):
             new = replace(self.agv, speed=0.0, yaw_rate=0.0)
@@ -660,6 +663,7 @@ class Simulation:
 
     def _record_trajectory(self) -> None:
         a = self.agv
+        self.trajectory.append((a.x, a.y, a.yaw))
         self._hash.update(
             struct.pack("<4q", *(round(v * 1e6) for v in (self.time, a.x, a.y, a.yaw)))
         )

@@ -1,0 +1,3 @@
+from medagv_viz.cli import main
+
+raise SystemExit(main())

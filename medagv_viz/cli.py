@@ -1,0 +1,38 @@
+"""The `medagv-viz` command: serve the live view, plan, run benchmarks, simulate, compare."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from medagv_viz._cli_common import run_guarded
+from medagv_viz._cli_plan import add_plan_parser, add_scen_parser
+from medagv_viz._cli_sim import add_compare_parser, add_simulate_parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="medagv-viz",
+        description="Hospital AGV path planning with an incremental Improved D*: "
+        "a live browser view, headless simulation, benchmarks.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    add_plan_parser(sub)
+    add_scen_parser(sub)
+    add_simulate_parser(sub)
+    add_compare_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    return run_guarded(lambda: args.run(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
