@@ -65,10 +65,17 @@ def open_map(path: str) -> Ward:
 
 def add_model_options(parser: argparse.ArgumentParser) -> None:
     """The planner options `plan`, `simulate` and `serve` share."""
-    parser.add_argument("--planner", choices=("improved", "traditional", "astar"), default=None,
-                        help="planner preset (default: the map's)")  # fmt: skip
-    parser.add_argument("--weights", help="A,B,C,D: the paper's weights a (cost so far), "
-                        "b (heuristic), c (turn, cells per radian), d (threat)")  # fmt: skip
+    parser.add_argument(
+        "--planner",
+        choices=("improved", "traditional", "astar"),
+        default=None,
+        help="planner preset (default: the map's)",
+    )
+    parser.add_argument(
+        "--weights",
+        help="A,B,C,D: the paper's weights a (cost so far), "
+        "b (heuristic), c (turn, cells per radian), d (threat)",
+    )
     parser.add_argument("--diagonal", type=float, help="diagonal step cost (default 1.41)")
     parser.add_argument("--threat", choices=("decay", "paper"), help="threat model, eq. (1)")
     parser.add_argument("--turn", choices=("angle", "deviation"), help="turn model (eq. 4)")

@@ -42,8 +42,11 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--map", required=True, help="map file: .toml, ROS .yaml, MovingAI .map")
     p.add_argument("--start", help="X,Y in world metres (default: the map's start place)")
     p.add_argument("--goal", help="X,Y in world metres (default: the map's goal place)")
-    p.add_argument("--cells", action="store_true",
-                   help="read --start/--goal as MovingAI cells: x = column, y = row from the top")  # fmt: skip
+    p.add_argument(
+        "--cells",
+        action="store_true",
+        help="read --start/--goal as MovingAI cells: x = column, y = row from the top",
+    )
     add_model_options(p)
     p.add_argument("--robot-radius", type=float, help="AGV radius in metres (default: the map's)")
     p.add_argument("--smoothing", choices=("chord", "paper"), default="chord")
@@ -114,8 +117,11 @@ def run_plan(args: argparse.Namespace) -> int:
     if result.reachable:
         smoothed = smooth_path(result.points, field, method=args.smoothing, start_heading=None)
         out["smoothed"] = np.column_stack((smoothed.xy, smoothed.yaw))
-        out["smoothing"] = {"method": smoothed.method, "refits": smoothed.refits,
-                            "fallback": smoothed.fallback}  # fmt: skip
+        out["smoothing"] = {
+            "method": smoothed.method,
+            "refits": smoothed.refits,
+            "fallback": smoothed.fallback,
+        }
         out["metrics"] = {
             "raw": path_metrics(result.points, field).as_dict(),
             "smoothed": path_metrics(smoothed.xy, field, yaw=smoothed.yaw).as_dict(),
@@ -184,20 +190,30 @@ def run_scen(args: argparse.Namespace) -> int:
         found = float((steps == 1).sum() + (steps == 2).sum() * args.diagonal)
         if not result.reachable:
             found = math.inf
-        rows.append({
-            "index": i, "bucket": sc.bucket, "start": sc.start, "goal": sc.goal,
-            "optimal": sc.optimal_length, "found": found,
-            "difference": found - sc.optimal_length, "expanded": result.expanded,
-            "plan_ms": result.plan_ms,
-        })  # fmt: skip
+        rows.append(
+            {
+                "index": i,
+                "bucket": sc.bucket,
+                "start": sc.start,
+                "goal": sc.goal,
+                "optimal": sc.optimal_length,
+                "found": found,
+                "difference": found - sc.optimal_length,
+                "expanded": result.expanded,
+                "plan_ms": result.plan_ms,
+            }
+        )
     mismatches = sum(1 for r in rows if not abs(r["difference"]) <= 1e-4)
     if args.json:
-        print_json({"scen": str(scen_path), "count": len(rows), "mismatches": mismatches,
-                    "rows": rows})  # fmt: skip
+        print_json(
+            {"scen": str(scen_path), "count": len(rows), "mismatches": mismatches, "rows": rows}
+        )
     else:
         print(f"{'#':>5} {'bucket':>6} {'optimal':>12} {'found':>12} {'diff':>10} {'ms':>8}")
         for r in rows:
-            print(f"{r['index']:>5} {r['bucket']:>6} {r['optimal']:>12.6f} {r['found']:>12.6f} "
-                  f"{r['difference']:>10.2e} {r['plan_ms']:>8.2f}")  # fmt: skip
+            print(
+                f"{r['index']:>5} {r['bucket']:>6} {r['optimal']:>12.6f} {r['found']:>12.6f} "
+                f"{r['difference']:>10.2e} {r['plan_ms']:>8.2f}"
+            )
         print(f"{len(rows)} problems, {mismatches} mismatches (|found - optimal| > 1e-4)")
     return 0 if mismatches == 0 else 1

@@ -7,7 +7,9 @@ import sys
 
 from medagv_viz._cli_common import run_guarded
 from medagv_viz._cli_plan import add_plan_parser, add_scen_parser
-from medagv_viz._cli_sim import add_compare_parser, add_simulate_parser
+from medagv_viz._cli_serve import add_serve_parser
+from medagv_viz._cli_sim import add_compare_parser, add_replay_parser, add_simulate_parser
+from medagv_viz.bench import add_bench_parser
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,10 +19,13 @@ def build_parser() -> argparse.ArgumentParser:
         "a live browser view, headless simulation, benchmarks.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    add_serve_parser(sub)
     add_plan_parser(sub)
     add_scen_parser(sub)
     add_simulate_parser(sub)
     add_compare_parser(sub)
+    add_replay_parser(sub)
+    add_bench_parser(sub)
     return parser
 
 
@@ -28,9 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 0
+    if args.command is None:  # bare `medagv-viz`: serve the hospital scenario
+        args = parser.parse_args(["serve"])
     return run_guarded(lambda: args.run(args))
 
 

@@ -291,8 +291,16 @@ def test_exact_small_path() -> None:
     # (2, 1) -> (3, 2) would pass the wall cell (2, 2): forbidden, so the path climbs to row 3
     # at column 1; where a diagonal and an orthogonal step tie, the orthogonal one is taken.
     assert [tuple(c) for c in result.cells] == [
-        (0, 0), (1, 0), (2, 0), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3), (0, 4),
-    ]  # fmt: skip
+        (0, 0),
+        (1, 0),
+        (2, 0),
+        (3, 1),
+        (3, 2),
+        (3, 3),
+        (2, 3),
+        (1, 3),
+        (0, 4),
+    ]
     assert result.cost == pytest.approx(6 + 2 * 1.41, abs=1e-5)
     assert result.cost == pytest.approx(oracle_cost(field, field.model, (0, 0), (0, 4)), abs=1e-9)
 

@@ -227,12 +227,12 @@ def test_chord_spline_passes_through_its_knots(heading: float | None) -> None:
         assert math.atan2(d[1], d[0]) == pytest.approx(heading, abs=1e-12)
 
 
-def test_smoothed_knots_are_the_turning_points_when_no_refit_is_needed() -> None:
+def test_knots_are_the_turning_points_plus_one_per_eight_straight_steps() -> None:
     field = open_field()
-    points = l_path(field)
+    points = l_path(field)  # 19 steps east, then 20 north
     out = smooth_path(points, field)
     assert out.refits == 0
-    np.testing.assert_array_equal(out.knots, points[[0, 19, 39]])
+    np.testing.assert_array_equal(out.knots, points[[0, 8, 19, 27, 39]])
     for knot in out.knots:  # the output runs through (close to) every knot
         assert np.min(np.linalg.norm(out.xy - knot, axis=1)) <= 0.5 * field.frame.resolution
 

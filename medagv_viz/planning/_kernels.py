@@ -7,6 +7,15 @@ on the heading lattice, where `heading` is the direction of the move that entere
 Every edge cost is rounded to a multiple of 2^-20, so that sums of costs, the heuristic and
 km are exact in float64: two equal keys are bit-for-bit equal and the search never stops
 early on a rounding tie.
+
+Speed notes. As `heads` is a power of two, a state splits with a shift and a mask, and the
+kernels carry a cell's row and column along rather than divide by the number of columns
+again (integer division is the slowest arithmetic in the inner loops). The small helpers are
+inlined by numba (`inline="always"`); numba then increfs the arrays passed to a helper and
+decrefs them after their last use, and LLVM prunes those pairs only if no loop separates
+them from a decref on some other path. So a helper that takes arrays either has no loop or
+ends in one place where all its arrays are used, and the heap operations, which loop, are
+called conditionally only from the kernels themselves (hence the open-coded UpdateVertex).
 """
 
 from __future__ import annotations
@@ -26,229 +35,256 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 # Orthogonal moves first, so that strict "<" prefers them on equal cost (paper §3.2).
 ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
 
-# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, log capacity.
+# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col.
 IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C = 0, 1, 2, 3, 4
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
-# Counters (cnt): heap size, log length, expansions (this call), total expansions.
+# Counters (cnt): heap size, log length, expansions (this call).
 C_HEAP, C_LOG, C_EXP = 0, 1, 2
+# hpos of a state that A* has closed (-1 is "not queued").
+CLOSED = -2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def quantize(x: float) -> float:
-    return math.floor(x * QUANTUM + 0.5) / QUANTUM
+    """`x` rounded to the nearest multiple of 2^-20 (halves upwards)."""
+    return np.floor(x * QUANTUM + 0.5) / QUANTUM
+
+
+@njit(cache=True, inline="always")
+def _state_shift(ip):
+    """log2(heads): a state is `cell << shift | heading`."""
+    return 3 if ip[IP_HEADS] == 8 else 0
+
+
+@njit(cache=True, inline="always")
+def _model(ip, fp):
+    """The parameters `edge_cost` needs, as scalars read once per kernel call.
+
+    (heads, corner_cutting, turn model, goal row, goal col, diagonal step, turn weight c).
+    """
+    return (
+        ip[IP_HEADS], ip[IP_CORNER], ip[IP_TURN], ip[IP_GOAL_R], ip[IP_GOAL_C],
+        fp[FP_DIAG], fp[FP_TURN_W],
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------- edge costs
 
 
 @njit(cache=True)
-def edge_cost(mult, rows, cols, cell, head, k, ip, fp):
-    """Cost of leaving `cell` (arrived with `head`) by move `k`, and the cell entered.
+def _deviation(k, dr, dc):
+    """Angle (rad) between move `k` and the bearing (dr, dc) to the goal (eq. 4)."""
+    bearing = math.atan2(dr, dc)
+    return abs((bearing - k * (math.pi / 4.0) + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+@njit(cache=True, inline="always")
+def edge_cost(mult, rows, cols, r, c, head, k, model):
+    """Cost of leaving cell (r, c), arrived with `head`, by move `k`; +inf if there is no edge.
 
     Entering a blocked cell, leaving the map, or (without corner cutting) a diagonal past a
     blocked orthogonal neighbour costs +inf. A blocked cell can always be left, so that an
-    AGV that a new obstacle has swallowed can still escape.
+    AGV that a new obstacle has swallowed can still escape. The step (1 or the diagonal)
+    times the multiplier of the entered cell, plus the turn term (the heading change on the
+    lattice, or the deviation from the bearing to the goal), is quantized. Every kernel
+    prices its edges here, so that the same edge always costs the same, bit for bit.
     """
-    r = cell // cols
-    c = cell - r * cols
+    heads, corner, turn_model, gr, gc, diag, turn_w = model
     nr = r + DR[k]
     nc = c + DC[k]
-    if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-        return INF, -1
-    nxt = nr * cols + nc
-    m = mult[nxt]
-    if m == INF:
-        return INF, nxt
-    diagonal = k & 1
-    if (
-        diagonal == 1
-        and ip[IP_CORNER] == 0
-        and (mult[r * cols + nc] == INF or mult[nr * cols + c] == INF)
-    ):
-        return INF, nxt
-    step = fp[FP_DIAG] if diagonal == 1 else 1.0
-    cost = step * m
-    turn_model = ip[IP_TURN]
-    if turn_model == TURN_ANGLE and ip[IP_HEADS] == 8:
-        d = abs(head - k) % 8
-        if d > 4:
-            d = 8 - d
-        cost += fp[FP_TURN_W] * d * (math.pi / 4.0)
-    elif turn_model == TURN_DEVIATION:
-        gr = ip[IP_GOAL_R]
-        gc = ip[IP_GOAL_C]
-        if nr != gr or nc != gc:
-            bearing = math.atan2(gr - nr, gc - nc)
-            dev = abs((bearing - k * (math.pi / 4.0) + math.pi) % (2.0 * math.pi) - math.pi)
-            cost += fp[FP_TURN_W] * dev
-    return quantize(cost), nxt
+    cost = INF
+    if 0 <= nr < rows and 0 <= nc < cols:
+        m = mult[nr * cols + nc]
+        # The orthogonal neighbours a diagonal passes (the end cells of an orthogonal move).
+        side_a = mult[r * cols + nc]
+        side_b = mult[nr * cols + c]
+        if k & 1 == 0:
+            cost = m
+        elif corner != 0 or (side_a != INF and side_b != INF):
+            cost = diag * m
+        if cost != INF:
+            if turn_model == TURN_ANGLE and heads == 8:
+                d = abs(head - k)
+                if d > 4:
+                    d = 8 - d
+                cost += turn_w * d * (math.pi / 4.0)
+            elif turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
+                cost += turn_w * _deviation(k, gr - nr, gc - nc)
+            cost = quantize(cost)
+    return cost
 
 
-@njit(cache=True)
-def octile(r0, c0, r1, c1, fp):
-    """Eq. (8) with the diagonal step quantized like the edge costs (so it stays admissible)."""
+@njit(cache=True, inline="always")
+def _octile(r0, c0, r1, c1, qdiag, w):
+    """Eq. (8) between two cells, times the heuristic weight `w` = b/a (then quantized).
+
+    `qdiag` is the diagonal step quantized like the edge costs, so the heuristic stays
+    admissible and sums with it stay exact.
+    """
     dr = abs(r0 - r1)
     dc = abs(c0 - c1)
     lo = min(dr, dc)
-    return quantize(fp[FP_DIAG]) * lo + (max(dr, dc) - lo)
+    h = qdiag * lo + (max(dr, dc) - lo)
+    return h if w == 1.0 else quantize(w * h)
 
 
 @njit(cache=True)
 def heuristic(a_cell, b_cell, cols, fp):
-    h = octile(a_cell // cols, a_cell % cols, b_cell // cols, b_cell % cols, fp)
-    w = fp[FP_HEUR_W]
-    return h if w == 1.0 else quantize(w * h)
+    """The search heuristic between two flat cells."""
+    ar = a_cell // cols
+    br = b_cell // cols
+    return _octile(
+        ar, a_cell - ar * cols, br, b_cell - br * cols, quantize(fp[FP_DIAG]), fp[FP_HEUR_W]
+    )
 
 
 # ---------------------------------------------------------------- indexed binary heap
 
 
-@njit(cache=True)
-def _less(hk1, hk2, i, j):
-    return hk1[i] < hk1[j] or (hk1[i] == hk1[j] and hk2[i] < hk2[j])
+@njit(cache=True, inline="always")
+def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
+    """Put `node` with key (k1, k2) into the free slot `i` of a heap of `n` elements.
 
-
-@njit(cache=True)
-def _swap(hk1, hk2, hnode, hpos, i, j):
-    hk1[i], hk1[j] = hk1[j], hk1[i]
-    hk2[i], hk2[j] = hk2[j], hk2[i]
-    hnode[i], hnode[j] = hnode[j], hnode[i]
-    hpos[hnode[i]] = i
-    hpos[hnode[j]] = j
-
-
-@njit(cache=True)
-def _sift_up(hk1, hk2, hnode, hpos, i):
-    while i > 0:
+    The hole moves up while the key sorts before the parent's, otherwise down while a child
+    sorts before the key, one copy per level. This is where the classic swapping sift-up
+    then sift-down puts the node: once it has moved up, its new children sort after the
+    parent it displaced, so sifting down would not move it. A slot `i` >= n is just filled.
+    """
+    up = False
+    if 0 < i < n:
         p = (i - 1) >> 1
-        if _less(hk1, hk2, i, p):
-            _swap(hk1, hk2, hnode, hpos, i, p)
+        up = k1 < hk1[p] or (k1 == hk1[p] and k2 < hk2[p])
+    if up:
+        while i > 0:
+            p = (i - 1) >> 1
+            pk1 = hk1[p]
+            if not (k1 < pk1 or (k1 == pk1 and k2 < hk2[p])):
+                break
+            hk1[i] = pk1
+            hk2[i] = hk2[p]
+            moved = hnode[p]
+            hnode[i] = moved
+            hpos[moved] = i
             i = p
-        else:
-            break
-
-
-@njit(cache=True)
-def _sift_down(hk1, hk2, hnode, hpos, i, n):
-    while True:
-        left = 2 * i + 1
-        if left >= n:
-            break
-        best = left
-        right = left + 1
-        if right < n and _less(hk1, hk2, right, left):
-            best = right
-        if _less(hk1, hk2, best, i):
-            _swap(hk1, hk2, hnode, hpos, i, best)
+    else:
+        while True:
+            best = 2 * i + 1
+            if best >= n:
+                break
+            bk1 = hk1[best]
+            bk2 = hk2[best]
+            right = best + 1
+            if right < n:
+                rk1 = hk1[right]
+                rk2 = hk2[right]
+                if rk1 < bk1 or (rk1 == bk1 and rk2 < bk2):
+                    best = right
+                    bk1 = rk1
+                    bk2 = rk2
+            if not (bk1 < k1 or (bk1 == k1 and bk2 < k2)):
+                break
+            hk1[i] = bk1
+            hk2[i] = bk2
+            moved = hnode[best]
+            hnode[i] = moved
+            hpos[moved] = i
             i = best
-        else:
-            break
+    hk1[i] = k1
+    hk2[i] = k2
+    hnode[i] = node
+    hpos[node] = i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     """Insert `node` with key (k1, k2), or move it there if it is queued already."""
     i = hpos[node]
+    n = cnt[C_HEAP]
     if i < 0:
-        i = cnt[C_HEAP]
-        cnt[C_HEAP] += 1
-        hnode[i] = node
-        hpos[node] = i
-        hk1[i] = k1
-        hk2[i] = k2
-        _sift_up(hk1, hk2, hnode, hpos, i)
-        return
-    hk1[i] = k1
-    hk2[i] = k2
-    _sift_up(hk1, hk2, hnode, hpos, i)
-    _sift_down(hk1, hk2, hnode, hpos, hpos[node], cnt[C_HEAP])
+        i = n
+        n += 1
+    cnt[C_HEAP] = n
+    _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
+    """Take the queued `node` out of the heap; the last element fills its slot.
+
+    If `node` is the last element, `_place` just writes it back to the freed slot.
+    """
     i = hpos[node]
-    if i < 0:
-        return
     last = cnt[C_HEAP] - 1
     cnt[C_HEAP] = last
+    _place(hk1, hk2, hnode, hpos, i, last, hnode[last], hk1[last], hk2[last])
     hpos[node] = -1
-    if i == last:
-        return
-    hk1[i] = hk1[last]
-    hk2[i] = hk2[last]
-    hnode[i] = hnode[last]
-    moved = hnode[i]
-    hpos[moved] = i
-    _sift_up(hk1, hk2, hnode, hpos, i)
-    _sift_down(hk1, hk2, hnode, hpos, hpos[moved], last)
 
 
 # ---------------------------------------------------------------- D* Lite
 
 
-@njit(cache=True)
-def _successor(mult, rows, cols, s, k, ip, fp):
-    """Edge from state s by move k: (cost, next state)."""
-    heads = ip[IP_HEADS]
-    cost, nxt = edge_cost(mult, rows, cols, s // heads, s % heads, k, ip, fp)
-    if nxt < 0:
-        return INF, -1
-    return cost, nxt * heads + (k if heads == 8 else 0)
+@njit(cache=True, inline="always")
+def _predecessor(rows, cols, r, c, head, k, hmask):
+    """The k-th edge into a state at cell (r, c) entered with `head`.
+
+    Returns (row, col, heading) of the state it leaves and its move; row is -1 when that
+    state lies off the map. Plain grid: the move is k, from heading 0; lattice: the move is
+    `head`, from heading k.
+    """
+    move = head if hmask else k
+    r0 = r - DR[move]
+    c0 = c - DC[move]
+    if r0 < 0 or r0 >= rows or c0 < 0 or c0 >= cols:
+        return -1, -1, 0, move
+    return r0, c0, k & hmask, move
 
 
-@njit(cache=True)
-def _predecessor(mult, rows, cols, s, k, ip, fp):
-    """The k-th edge into state s: (cost, previous state); -1 when it leaves the map."""
-    heads = ip[IP_HEADS]
-    cell = s // heads
-    move = s % heads if heads == 8 else k
-    r = cell // cols - DR[move]
-    c = cell % cols - DC[move]
-    if r < 0 or r >= rows or c < 0 or c >= cols:
-        return INF, -1
-    prev_head = k if heads == 8 else 0
-    cost, _ = edge_cost(mult, rows, cols, r * cols + c, prev_head, move, ip, fp)
-    return cost, (r * cols + c) * heads + prev_head
-
-
-@njit(cache=True)
-def _is_goal(s, ip, cols):
-    cell = s // ip[IP_HEADS]
-    return cell == ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-
-
-@njit(cache=True)
-def _best_rhs(mult, rows, cols, s, g, ip, fp):
+@njit(cache=True, inline="always")
+def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
+    """min over the edges out of the state at cell (r, c) with `head` of cost + g(successor)."""
     best = INF
     for k in range(8):
-        cost, nxt = _successor(mult, rows, cols, s, k, ip, fp)
+        cost = edge_cost(mult, rows, cols, r, c, head, k, model)
         if cost < INF:
+            nxt = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
             v = cost + g[nxt]
             if v < best:
                 best = v
     return best
 
 
-@njit(cache=True)
-def _key(s, g, rhs, start, km, cols, fp, heads):
-    """D* Lite's key with a focussing tie-break that keeps the search exact.
+@njit(cache=True, inline="always")
+def _key_params(start, km, cols, fp, shift):
+    """What every key needs: (start row, start col, km, quantized diagonal, weight b/a)."""
+    scell = start >> shift
+    sr = scell // cols
+    return sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W]
+
+
+@njit(cache=True, inline="always")
+def _key_at(s, r, c, g, rhs, key_params):
+    """D* Lite's key of state `s` at cell (r, c).
 
     k1 = min(g, rhs) + h(start, s) + km. On equal k1, under-consistent states (g < rhs,
     whose stale g could mislead the path) come first; among the rest the one nearer the
     start (larger cost-to-goal) comes first, so open floors expand only a corridor.
     """
+    sr, sc, km, qdiag, w = key_params
     m = min(g[s], rhs[s])
-    k1 = m + heuristic(start // heads, s // heads, cols, fp) + km
+    k1 = m + _octile(sr, sc, r, c, qdiag, w) + km
     k2 = -INF if g[s] < rhs[s] else -m
     return k1, k2
 
 
 @njit(cache=True)
-def _update_vertex(s, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads):
-    if g[s] != rhs[s]:
-        k1, k2 = _key(s, g, rhs, start, km, cols, fp, heads)
-        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
-    else:
-        heap_remove(hk1, hk2, hnode, hpos, cnt, s)
+def _key(s, g, rhs, start, km, cols, fp, heads):
+    """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
+    shift = 3 if heads == 8 else 0
+    cell = s >> shift
+    r = cell // cols
+    return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, fp, shift))
 
 
 @njit(cache=True)
@@ -260,32 +296,43 @@ def dstar_update_cells(
     A cell's multiplier prices the edges into it and, by the corner rule, the diagonals
     between its neighbours: both kinds leave from the cell's 8 neighbours (and the cell).
     """
+    model = _model(ip, fp)
     heads = ip[IP_HEADS]
+    shift = _state_shift(ip)
+    hmask = heads - 1
+    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
+    key_params = _key_params(start, km, cols, fp, shift)
     for i in range(cells.shape[0]):
-        cell = cells[i]
-        r0 = cell // cols
-        c0 = cell % cols
-        for dr in range(-1, 2):
-            r = r0 + dr
-            if r < 0 or r >= rows:
-                continue
-            for dc in range(-1, 2):
-                c = c0 + dc
-                if c < 0 or c >= cols:
-                    continue
+        r0 = cells[i] // cols
+        c0 = cells[i] - r0 * cols
+        for r in range(max(r0 - 1, 0), min(r0 + 2, rows)):
+            for c in range(max(c0 - 1, 0), min(c0 + 2, cols)):
+                cell = r * cols + c
                 for h in range(heads):
-                    s = (r * cols + c) * heads + h
-                    if not _is_goal(s, ip, cols):
-                        rhs[s] = _best_rhs(mult, rows, cols, s, g, ip, fp)
-                    _update_vertex(
-                        s, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
-                    )
+                    s = (cell << shift) | h
+                    if cell != goal_cell:
+                        rhs[s] = _best_rhs(mult, rows, cols, r, c, h, g, model, shift, hmask)
+                    if g[s] != rhs[s]:
+                        k1, k2 = _key_at(s, r, c, g, rhs, key_params)
+                        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+                    elif hpos[s] >= 0:
+                        heap_remove(hk1, hk2, hnode, hpos, cnt, s)
 
 
 @njit(cache=True)
 def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, log):
-    """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order."""
-    heads = ip[IP_HEADS]
+    """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
+
+    An expansion lowers g to rhs (over-consistent state) or raises it to +inf
+    (under-consistent) and then updates the predecessors whose rhs may follow: after a
+    lowering, those it now offers a cheaper edge; after a raise, those whose rhs came
+    through it.
+    """
+    model = _model(ip, fp)
+    hmask = ip[IP_HEADS] - 1
+    shift = _state_shift(ip)
+    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
+    key_params = _key_params(start, km, cols, fp, shift)
     cap = log.shape[0]
     cnt[C_EXP] = 0
     while cnt[C_HEAP] > 0:
@@ -297,45 +344,59 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
         top_less = tk1 < sk1 or (tk1 == sk1 and tk2 < sk2)
         if not top_less and rhs[start] == g[start]:
             break
-        u = hnode[0]
-        nk1, nk2 = _key(u, g, rhs, start, km, cols, fp, heads)
+        u = int(hnode[0])
+        cell = u >> shift
+        r = cell // cols
+        c = cell - r * cols
+        nk1, nk2 = _key_at(u, r, c, g, rhs, key_params)
         if tk1 < nk1 or (tk1 == nk1 and tk2 < nk2):
             heap_set(hk1, hk2, hnode, hpos, cnt, u, nk1, nk2)
             continue
         cnt[C_EXP] += 1
-        cell = u // heads
-        if g[u] > rhs[u]:
+        g_old = g[u]
+        lowered = g_old > rhs[u]
+        if lowered:
             g[u] = rhs[u]
             heap_remove(hk1, hk2, hnode, hpos, cnt, u)
-            if cnt[C_LOG] < cap:
-                log[cnt[C_LOG]] = cell
-                cnt[C_LOG] += 1
-            for k in range(8):
-                cost, p = _predecessor(mult, rows, cols, u, k, ip, fp)
-                if p < 0 or cost == INF or _is_goal(p, ip, cols):
-                    continue
-                v = cost + g[u]
-                if v < rhs[p]:
-                    rhs[p] = v
-                    _update_vertex(
-                        p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
-                    )
+            logged = cell
         else:
-            g_old = g[u]
             g[u] = INF
-            if cnt[C_LOG] < cap:
-                log[cnt[C_LOG]] = ~cell
-                cnt[C_LOG] += 1
-            _update_vertex(u, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads)
-            for k in range(8):
-                cost, p = _predecessor(mult, rows, cols, u, k, ip, fp)
-                if p < 0 or cost == INF or _is_goal(p, ip, cols):
+            if g[u] != rhs[u]:
+                k1, k2 = _key_at(u, r, c, g, rhs, key_params)
+                heap_set(hk1, hk2, hnode, hpos, cnt, u, k1, k2)
+            else:
+                heap_remove(hk1, hk2, hnode, hpos, cnt, u)
+            logged = ~cell
+        if cnt[C_LOG] < cap:
+            log[cnt[C_LOG]] = logged
+            cnt[C_LOG] += 1
+        g_u = g[u]
+        head = u & hmask
+        for k in range(8):
+            pr, pc, ph, move = _predecessor(rows, cols, r, c, head, k, hmask)
+            if pr < 0:
+                continue
+            pcell = pr * cols + pc
+            if pcell == goal_cell:
+                continue
+            cost = edge_cost(mult, rows, cols, pr, pc, ph, move, model)
+            if cost == INF:
+                continue
+            p = (pcell << shift) | ph
+            if lowered:
+                v = cost + g_u
+                if not v < rhs[p]:
                     continue
-                if rhs[p] == cost + g_old:
-                    rhs[p] = _best_rhs(mult, rows, cols, p, g, ip, fp)
-                    _update_vertex(
-                        p, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, cols, fp, heads
-                    )
+                rhs[p] = v
+            elif rhs[p] == cost + g_old:
+                rhs[p] = _best_rhs(mult, rows, cols, pr, pc, ph, g, model, shift, hmask)
+            else:
+                continue
+            if g[p] != rhs[p]:
+                k1, k2 = _key_at(p, pr, pc, g, rhs, key_params)
+                heap_set(hk1, hk2, hnode, hpos, cnt, p, k1, k2)
+            elif hpos[p] >= 0:
+                heap_remove(hk1, hk2, hnode, hpos, cnt, p)
 
 
 @njit(cache=True)
@@ -349,42 +410,63 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
     out = np.empty(0, dtype=np.int64)
     if g[start] == INF:
         return out
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    hmask = ip[IP_HEADS] - 1
+    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
     buf = np.empty(1024, dtype=np.int64)
-    n = 0
     s = start
-    for n in range(n_states):  # noqa: B007 - n is the path length so far
+    cell = s >> shift
+    r = cell // cols
+    c = cell - r * cols
+    head = s & hmask
+    for n in range(n_states):
         if n == buf.shape[0]:
             grown = np.empty(2 * n, dtype=np.int64)
             grown[:n] = buf
             buf = grown
         buf[n] = s
-        if _is_goal(s, ip, cols):
+        if cell == goal_cell:
             return buf[: n + 1].copy()
         best = INF
-        best_s = -1
+        best_k = -1
         for i in range(8):
-            cost, nxt = _successor(mult, rows, cols, s, ORDER[i], ip, fp)
+            k = ORDER[i]
+            cost = edge_cost(mult, rows, cols, r, c, head, k, model)
             if cost < INF:
-                v = cost + g[nxt]
+                v = cost + g[(((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)]
                 if v < best:
                     best = v
-                    best_s = nxt
-        if best_s < 0:
+                    best_k = k
+        if best_k < 0:
             return out
-        s = best_s
+        r += DR[best_k]
+        c += DC[best_k]
+        head = best_k & hmask
+        cell = r * cols + c
+        s = (cell << shift) | head
     return out
 
 
 @njit(cache=True)
 def path_cost(mult, rows, cols, states, ip, fp):
     """Sum of edge costs along a state sequence (inf if any edge is missing)."""
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    hmask = ip[IP_HEADS] - 1
     total = 0.0
     for i in range(states.shape[0] - 1):
+        cell = states[i] >> shift
+        r = cell // cols
+        c = cell - r * cols
         found = INF
         for k in range(8):
-            cost, nxt = _successor(mult, rows, cols, states[i], k, ip, fp)
-            if nxt == states[i + 1]:
-                found = cost
+            nr = r + DR[k]
+            nc = c + DC[k]
+            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+                continue
+            if (((nr * cols + nc) << shift) | (k & hmask)) == states[i + 1]:
+                found = edge_cost(mult, rows, cols, r, c, states[i] & hmask, k, model)
                 break
         total += found
     return total
@@ -399,14 +481,20 @@ def astar(mult, rows, cols, start, ip, fp, log):
 
     Ties on f go to the larger cost-so-far (deeper first), so on open floors the search
     expands little more than the corridor around the path. Returns (states, cost,
-    expansions, logged).
+    expansions, logged). Only `hpos` is initialised in full: it tells unseen states (-1, whose
+    g and parent are not set), queued ones (their heap slot) and closed ones (CLOSED) apart.
     """
-    heads = ip[IP_HEADS]
-    n_states = rows * cols * heads
-    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    g = np.full(n_states, INF)
-    parent = np.full(n_states, -1, dtype=np.int64)
-    closed = np.zeros(n_states, dtype=np.bool_)
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    hmask = ip[IP_HEADS] - 1
+    n_states = (rows * cols) << shift
+    gr = ip[IP_GOAL_R]
+    gc = ip[IP_GOAL_C]
+    goal_cell = gr * cols + gc
+    qdiag = quantize(fp[FP_DIAG])
+    w = fp[FP_HEUR_W]
+    g = np.empty(n_states)
+    parent = np.empty(n_states, dtype=np.int64)
     hk1 = np.empty(n_states)
     hk2 = np.empty(n_states)
     hnode = np.empty(n_states, dtype=np.int32)
@@ -414,29 +502,45 @@ def astar(mult, rows, cols, start, ip, fp, log):
     cnt = np.zeros(3, dtype=np.int64)
     cap = log.shape[0]
     g[start] = 0.0
-    heap_set(hk1, hk2, hnode, hpos, cnt, start, heuristic(start // heads, goal_cell, cols, fp), 0.0)
+    parent[start] = -1
+    scell = start >> shift
+    sr = scell // cols
+    h0 = _octile(sr, scell - sr * cols, gr, gc, qdiag, w)
+    heap_set(hk1, hk2, hnode, hpos, cnt, start, h0, 0.0)
     expansions = 0
     found = -1
     while cnt[C_HEAP] > 0:
-        u = hnode[0]
+        u = int(hnode[0])
         heap_remove(hk1, hk2, hnode, hpos, cnt, u)
-        closed[u] = True
+        hpos[u] = CLOSED
         expansions += 1
+        cell = u >> shift
         if cnt[C_LOG] < cap:
-            log[cnt[C_LOG]] = u // heads
+            log[cnt[C_LOG]] = cell
             cnt[C_LOG] += 1
-        if u // heads == goal_cell:
+        if cell == goal_cell:
             found = u
             break
+        r = cell // cols
+        c = cell - r * cols
+        head = u & hmask
+        g_u = g[u]
         for i in range(8):
-            cost, v = _successor(mult, rows, cols, u, ORDER[i], ip, fp)
-            if cost == INF or closed[v]:
+            k = ORDER[i]
+            cost = edge_cost(mult, rows, cols, r, c, head, k, model)
+            if cost == INF:
                 continue
-            nv = g[u] + cost
-            if nv < g[v]:
+            nr = r + DR[k]
+            nc = c + DC[k]
+            v = ((nr * cols + nc) << shift) | (k & hmask)
+            pos = hpos[v]
+            if pos == CLOSED:
+                continue
+            nv = g_u + cost
+            if pos == -1 or nv < g[v]:
                 g[v] = nv
                 parent[v] = u
-                f = nv + heuristic(v // heads, goal_cell, cols, fp)
+                f = nv + _octile(nr, nc, gr, gc, qdiag, w)
                 heap_set(hk1, hk2, hnode, hpos, cnt, v, f, -nv)
     if found < 0:
         return np.empty(0, dtype=np.int64), INF, expansions, cnt[C_LOG]

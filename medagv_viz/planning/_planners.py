@@ -284,10 +284,22 @@ class DStarLite(_GridSearch):
         if cells.size == 0:
             return
         k.dstar_update_cells(
-            self._mult, self._rows, self._cols, cells, self._g, self._rhs, self._hk1,
-            self._hk2, self._hnode, self._hpos, self._cnt, self._start_state(), self._km,
-            self._ip, self._fp,
-        )  # fmt: skip
+            self._mult,
+            self._rows,
+            self._cols,
+            cells,
+            self._g,
+            self._rhs,
+            self._hk1,
+            self._hk2,
+            self._hnode,
+            self._hpos,
+            self._cnt,
+            self._start_state(),
+            self._km,
+            self._ip,
+            self._fp,
+        )
 
     def replan(self) -> PlanResult:
         if self.start is None or self.goal is None:
@@ -296,9 +308,22 @@ class DStarLite(_GridSearch):
         self._cnt[k.C_LOG] = 0
         start = self._start_state()
         k.dstar_compute(
-            self._mult, self._rows, self._cols, self._g, self._rhs, self._hk1, self._hk2,
-            self._hnode, self._hpos, self._cnt, start, self._km, self._ip, self._fp, self._log,
-        )  # fmt: skip
+            self._mult,
+            self._rows,
+            self._cols,
+            self._g,
+            self._rhs,
+            self._hk1,
+            self._hk2,
+            self._hnode,
+            self._hpos,
+            self._cnt,
+            start,
+            self._km,
+            self._ip,
+            self._fp,
+            self._log,
+        )
         states = k.extract_path(
             self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
         )

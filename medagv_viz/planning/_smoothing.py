@@ -32,6 +32,7 @@ SmoothingMethod = Literal["chord", "paper"]
 SMOOTHING_METHODS: tuple[SmoothingMethod, ...] = ("chord", "paper")
 
 _MAX_REFITS = 64
+_MAX_KNOT_GAP = 8  # steps between knots on a straight run
 _CORNER_EPS = 1e-9  # cells: a polyline through a cell corner touches all four cells
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
@@ -121,12 +122,20 @@ def _drop_repeats(pts: NDArray[np.float64]) -> NDArray[np.float64]:
     return pts[keep]
 
 
-def _turning_points(pts: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Mask of the start, the end and every point where the step direction changes."""
+def _turning_points(pts: NDArray[np.float64], max_gap: int = _MAX_KNOT_GAP) -> NDArray[np.bool_]:
+    """Mask of the start, the end and every point where the step direction changes.
+
+    Long straight runs also keep a point every `max_gap` steps: with knots only at the
+    corners a cubic swings wide of a long straight leg, which an AGV would drive as an S.
+    """
     steps = np.diff(pts, axis=0)
     unit = steps / np.linalg.norm(steps, axis=1, keepdims=True)
     mask = np.ones(len(pts), dtype=bool)
     mask[1:-1] = np.linalg.norm(unit[1:] - unit[:-1], axis=1) > 1e-9
+    knots = np.flatnonzero(mask)
+    for a, b in zip(knots[:-1], knots[1:], strict=True):
+        if b - a > max_gap:
+            mask[a + max_gap : b - max_gap // 2 : max_gap] = True
     return mask
 
 

@@ -12,7 +12,7 @@ import math
 import struct
 import threading
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -121,8 +121,11 @@ class Simulation:
         self.config = config = config or SimConfig()
         self.time = 0.0
         self.steps = 0
-        self.events: list[Event] = []
+        self.events: deque[Event] = deque(maxlen=2000)  # the most recent, for display
+        self.listeners: list[Callable[[Event], None]] = []
+        self._step_events: list[Event] = []
         self._pending: deque[Edit] = deque()
+        self._batch = 0
         self._lock = threading.Lock()
         self._rng = np.random.default_rng(config.seed)
         self._defaults = config.planner or ward.planner
@@ -188,12 +191,13 @@ class Simulation:
 
     # ------------------------------------------------------------------ edit API
 
-    def submit(self, edit: Edit) -> None:
+    def submit(self, edit: Edit, check: bool = True) -> None:
         """Queue an edit (thread-safe); it is applied at the start of the next step.
 
         Raises EditRefused at once for an edit that can be judged now (off the map, on the AGV).
         """
-        self.validate(edit)
+        if check:
+            self.validate(edit)
         with self._lock:
             self._pending.append(edit)
 
@@ -319,19 +323,32 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
 
-    def step(self) -> list[Event]:
-        """Advance one time step; returns the events it produced."""
-        first_event = len(self.events)
-        dt = self.config.dt
+    def apply_pending(self) -> None:
+        """Apply the queued edits now (and replan if they ask for it) without advancing time.
+
+        `step()` starts with this; a paused app calls it so edits show at once. Each call is
+        one batch of the current step, which the session log records, so replays repeat it.
+        """
         with self._lock:
             edits = list(self._pending)
             self._pending.clear()
+        if not edits:
+            return
         for edit in edits:
             try:
                 self._apply(edit)
-                self._emit("edit", edit=edit)
+                self._emit("edit", edit=edit, step=self.steps, batch=self._batch)
             except EditRefused as exc:
                 self._emit("refused", edit=edit, reason=str(exc))
+        self._batch += 1
+        if self._needs_replan and self.mode not in ("done", "dwelling"):
+            self._replan("edit")
+
+    def step(self) -> list[Event]:
+        """Advance one time step; returns the events it produced."""
+        self._step_events = []
+        dt = self.config.dt
+        self.apply_pending()
         self._step_pedestrians(dt)
         self._sense()
         if self.mode not in ("done", "dwelling") and (self._needs_replan or self._retry_due(dt)):
@@ -339,8 +356,9 @@ class Simulation:
         self._drive(dt)
         self.time = round(self.time + dt, 9)
         self.steps += 1
+        self._batch = 0
         self._record_trajectory()
-        return self.events[first_event:]
+        return self._step_events
 
     def run(self, until: float, stop_when_done: bool = True) -> Outcome:
         while self.time < until - 1e-9 and not (stop_when_done and self.mode == "done"):
@@ -369,7 +387,11 @@ class Simulation:
     # ------------------------------------------------------------------ internals
 
     def _emit(self, kind: str, **data: Any) -> None:
-        self.events.append(Event(self.time, kind, data))
+        event = Event(self.time, kind, data)
+        self.events.append(event)
+        self._step_events.append(event)
+        for listener in self.listeners:
+            listener(event)
 
     def _place(self, name: str) -> tuple[float, float]:
         if name.startswith("goal@"):
@@ -448,8 +470,14 @@ class Simulation:
             self.mode = "waiting"
             self.smoothed = None
             self.follower.clear()
-            self._emit("replan", reason=reason, ms=result.plan_ms, expanded=result.expanded,
-                       reachable=False, wavefront=result.wavefront)  # fmt: skip
+            self._emit(
+                "replan",
+                reason=reason,
+                ms=result.plan_ms,
+                expanded=result.expanded,
+                reachable=False,
+                wavefront=result.wavefront,
+            )
             return
         points = result.points.copy()
         points[0] = (self.agv.x, self.agv.y)
@@ -464,8 +492,14 @@ class Simulation:
         if self.mode == "waiting":
             self._emit("path-found")
             self.mode = "driving"
-        self._emit("replan", reason=reason, ms=result.plan_ms, expanded=result.expanded,
-                   reachable=True, wavefront=result.wavefront)  # fmt: skip
+        self._emit(
+            "replan",
+            reason=reason,
+            ms=result.plan_ms,
+            expanded=result.expanded,
+            reachable=True,
+            wavefront=result.wavefront,
+        )
 
     def _step_pedestrians(self, dt: float) -> None:
         """Walk everyone. People do not give way to the AGV, but they do not walk into it
@@ -683,17 +717,3 @@ class Simulation:
         keys = list(self._static_handles) + list(self.user_obstacles)
         circles = self.field.circles
         return [circles[k] for k in keys if k in circles]
-
-
-def run_headless(ward: Ward, config: SimConfig, edits: Iterable[tuple[int, Edit]] = (),
-                 until: float = 600.0) -> Simulation:  # fmt: skip
-    """Run a simulation applying `(step, edit)` pairs before the given steps."""
-    sim = Simulation(ward, config)
-    schedule = sorted(edits, key=lambda pair: pair[0])
-    i = 0
-    while sim.time < until - 1e-9 and sim.mode != "done":
-        while i < len(schedule) and schedule[i][0] <= sim.steps:
-            sim.submit(schedule[i][1])
-            i += 1
-        sim.step()
-    return sim

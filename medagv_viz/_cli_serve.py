@@ -1,0 +1,61 @@
+"""`medagv-viz serve` (and bare `medagv-viz`): the live browser view."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from medagv_viz._cli_common import (
+    DEFAULT_MAP,
+    MAPS_DIR,
+    UsageError,
+    add_model_options,
+    open_map,
+    planner_defaults,
+)
+from medagv_viz.simulation import SessionFormatError, SimConfig, load_session
+
+
+def add_serve_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="serve the live view in the browser (the default command)")
+    p.add_argument("--map", default=str(DEFAULT_MAP), help="default: the hospital ward")
+    p.add_argument("--host", default="127.0.0.1", help="default 127.0.0.1 (this machine only)")
+    p.add_argument("--port", type=int, default=8080)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--record", metavar="DIR", help="record the session from the start into DIR")
+    p.add_argument("--replay", metavar="SESSION", help="play a recorded session .jsonl live")
+    p.add_argument("--paused", action="store_true", help="start paused")
+    add_model_options(p)
+    p.set_defaults(run=run_serve)
+
+
+def run_serve(args: argparse.Namespace) -> int:
+    from medagv_viz.app import LiveApp, PortBusyError
+
+    replay = None
+    if args.replay:
+        try:
+            replay = load_session(args.replay)
+        except SessionFormatError as exc:
+            raise UsageError(str(exc)) from None
+        ward = replay.load_ward()
+        config = replay.config
+    else:
+        ward = open_map(args.map)
+        defaults = planner_defaults(ward, args)
+        config = SimConfig(seed=args.seed, preset=defaults.preset, planner=defaults)
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port {args.port}: expected 0..65535")
+    try:
+        app = LiveApp(
+            ward, host=args.host, port=args.port, config=config, maps_dir=MAPS_DIR,
+            record_dir=Path(args.record) if args.record else None, replay=replay,
+            autoplay=not args.paused,
+        )  # fmt: skip
+    except PortBusyError as exc:
+        raise UsageError(str(exc)) from None
+    print(f"medagv-viz: serving {ward.source or ward.name} at {app.url}  (Ctrl+C to stop)",
+          flush=True)  # fmt: skip
+    app.start()
+    app.serve_forever()
+    return 0

@@ -1,0 +1,529 @@
+"""The live view: one simulation stepped by a background thread, one scene shared by every
+browser, and a panel through which anyone connected can steer it.
+
+Callbacks never touch the simulation: edits go through `Simulation.submit` (applied between
+steps) and panel commands through a queue that the simulation thread drains each tick.
+"""
+
+from __future__ import annotations
+
+import queue
+import socket
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import viser
+
+from medagv_viz.app._panel import LAYERS, Panel, build_panel
+from medagv_viz.app._recording import Recording
+from medagv_viz.app._scene import WardScene
+from medagv_viz.planning import AStar, CostField, CostModel, DStarLite, path_metrics
+from medagv_viz.simulation import (
+    AddObstacle,
+    AddPedestrian,
+    Edit,
+    EditRefused,
+    Event,
+    MovePedestrian,
+    ReleasePedestrian,
+    RemoveObstacle,
+    Replayer,
+    Session,
+    SetGoal,
+    SetPlanner,
+    SimConfig,
+    Simulation,
+)
+from medagv_viz.ward import GridFrame, Ward, load_ward
+
+TICK_S = 0.05
+NOTIFY = {
+    "no-path": ("No path", "The AGV waits; it retries as the world changes.", "red"),
+    "path-found": ("Path found", "The AGV drives on.", "green"),
+    "e-stop": ("E-stop", "Someone is within the stop distance: the AGV stops.", "orange"),
+    "arrived": ("Stop reached", "", "blue"),
+    "mission-done": ("Mission done", "The AGV completed its mission.", "green"),
+    "discovered": ("Obstacle discovered", "An unknown obstacle was sensed; replanning.", "grape"),
+}
+
+
+class PortBusyError(OSError):
+    """The requested port is taken; viser would silently move elsewhere."""
+
+
+def check_port(host: str, port: int) -> None:
+    if port == 0:
+        return
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError:
+            raise PortBusyError(
+                f"port {port} on {host} is busy (another medagv-viz?); pass --port N"
+            ) from None
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) every planner kernel on a tiny grid."""
+    frame = GridFrame(4, 4, 1.0)
+    for model in (CostModel(), CostModel(c=0.5, turn="angle"), CostModel(c=0.5, turn="deviation")):
+        field = CostField(frame, np.zeros((4, 4), bool), model)
+        for planner in (DStarLite(field), AStar(field)):
+            planner.plan((0, 0), (3, 3))
+
+
+class LiveApp:
+    """Serve a ward live: `LiveApp(ward, ...).start()` then `serve_forever()` or `stop()`."""
+
+    def __init__(
+        self,
+        ward: Ward,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        config: SimConfig | None = None,
+        maps_dir: Path | None = None,
+        record_dir: Path | None = None,
+        replay: Session | None = None,
+        autoplay: bool = True,
+    ) -> None:
+        check_port(host, port)
+        self.ward = ward
+        self.config = config or SimConfig()
+        self.maps = sorted(maps_dir.glob("*.toml")) if maps_dir and maps_dir.is_dir() else []
+        self.record_dir = record_dir or Path("recordings")
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.gui.set_panel_label("medagv-viz")
+        self.panel: Panel = build_panel(self.server, self.maps, ward.source, ward.planner)
+        self.scene = WardScene(self.server, ward)
+        self.simulation: Simulation | None = None
+        self.replayer: Replayer | None = None
+        self._replay_session = replay
+        self.recording: Recording | None = None
+        self._record_on_start = record_dir is not None
+        self.playing = autoplay
+        self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
+        self._stop = threading.Event()
+        self.ready = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="medagv-sim", daemon=True)
+        self._shown_result: object = None
+        self._shown_circles: tuple = ()
+        self._replaying_wavefront: tuple[np.ndarray, np.ndarray, float] | None = None
+        self._plot: list[tuple[float, float, float]] = []
+        self._last_metrics = 0.0
+        self.frame_ms: list[float] = []
+        self._wire()
+
+    # ------------------------------------------------------------------ lifecycle
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def serve_forever(self) -> None:
+        try:
+            while not self._stop.wait(1.0):
+                pass
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.stop()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+        if self.recording is not None and self.simulation is not None:
+            self._finish_recording()
+        self.server.stop()
+
+    def run_in_sim_thread(self, command: Callable[[], None]) -> None:
+        self._commands.put(command)
+
+    # ------------------------------------------------------------------ the simulation thread
+
+    def _run(self) -> None:
+        self.panel.status.content = (
+            "**Preparing the planner** (compiling once, ~15 s on the first start; the page "
+            "stays live meanwhile)..."
+        )
+        print("medagv-viz: preparing the planner (first start compiles it, ~15 s)...",
+              file=sys.stderr, flush=True)  # fmt: skip
+        warm_up()
+        self._new_simulation()
+        self.ready.set()
+        next_tick = time.perf_counter()
+        while not self._stop.is_set():
+            while True:
+                try:
+                    self._commands.get_nowait()()
+                except queue.Empty:
+                    break
+            if self.playing:
+                steps = max(1, round(self.panel.speed.value * TICK_S / self.config.dt))
+                for _ in range(steps):
+                    self._advance()
+            else:
+                assert self.simulation is not None
+                self.simulation.apply_pending()
+                self._handle_events(self.simulation._step_events)
+                self.simulation._step_events = []
+            self._render()
+            next_tick += TICK_S
+            delay = next_tick - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_tick = time.perf_counter()
+
+    def _new_simulation(self) -> None:
+        if self.recording is not None:
+            self._finish_recording()
+        if self._replay_session is not None:
+            self.replayer = Replayer(self._replay_session)
+            self.simulation = self.replayer.simulation
+        else:
+            self.replayer = None
+            self.simulation = Simulation(self.ward, self.config)
+        self._shown_result = None
+        self._shown_circles = ()
+        self._plot = []
+        self.panel.status.content = self._status_text()
+        if self._record_on_start:
+            self._record_on_start = False
+            self._start_recording()
+
+    def _advance(self) -> None:
+        sim = self.simulation
+        assert sim is not None
+        events = self.replayer.step() if self.replayer is not None else sim.step()
+        self._handle_events(events)
+        if self.replayer is not None and self.replayer.finished:
+            self.playing = False
+            self.panel.play.label = "Play"
+            self._notify("Replay finished", "Press Play to continue live; edits branch off.")
+
+    def _handle_events(self, events: list[Event]) -> None:
+        for event in events:
+            if event.kind == "replan":
+                wavefront = event.data["wavefront"]
+                cells = wavefront.cells
+                xy = self.ward.frame.cells_to_world(
+                    np.column_stack((cells // self.ward.frame.cols, cells % self.ward.frame.cols))
+                )
+                self.scene.set_wavefront(xy, wavefront.raised)
+                self._last_wavefront = (xy, wavefront.raised)
+                self._plot.append((event.time, event.data["ms"], self._heading_change()))
+            elif event.kind == "refused":
+                self._notify("Edit refused", event.data["reason"], "red")
+            elif event.kind in NOTIFY:
+                title, body, color = NOTIFY[event.kind]
+                if event.kind == "arrived":
+                    body = f"Reached {event.data['place']}."
+                self._notify(title, body, color)
+
+    def _heading_change(self) -> float:
+        sim = self.simulation
+        if sim is None or sim.smoothed is None:
+            return 0.0
+        return path_metrics(sim.smoothed.xy, sim.field, yaw=sim.smoothed.yaw).heading_change_deg
+
+    def _notify(self, title: str, body: str, color: str = "blue") -> None:
+        for client in self.server.get_clients().values():
+            client.add_notification(title, body, auto_close_seconds=4.0, color=color)
+
+    # ------------------------------------------------------------------ drawing
+
+    def _render(self) -> None:
+        sim = self.simulation
+        assert sim is not None
+        t0 = time.perf_counter()
+        with self.server.atomic():
+            self.scene.set_agv(sim.agv.x, sim.agv.y, sim.agv.yaw)
+            crowd = sim.crowd
+            tracked = {name: t.handle.circle.radius for name, t in sim._tracked.items()}
+            self.scene.set_pedestrians(
+                crowd.positions(),
+                crowd.radii(),
+                np.array([tracked.get(n, 0.0) for n in crowd.names]),
+            )
+            circles = (tuple(sim.user_obstacles.values()), tuple(sim.discovered))
+            if circles != self._shown_circles:
+                self._shown_circles = circles
+                self.scene.set_circles("static", list(circles[0]))
+                self.scene.set_circles("discovered", list(circles[1]))
+            if sim.result is not self._shown_result:
+                self._shown_result = sim.result
+                raw = sim.result.points if sim.result is not None else np.zeros((0, 2))
+                smooth = sim.smoothed.xy if sim.smoothed is not None else raw
+                self.scene.set_paths(raw, smooth)
+                self._goal_gizmo.position = (*sim.goal, 0.05)
+                if self.panel.layers["Threat heat map"].value:
+                    self.scene.set_threat(sim.field.threat)
+            if self._replaying_wavefront is not None:
+                xy, raised, started = self._replaying_wavefront
+                k = int((time.perf_counter() - started) / 4.0 * len(xy)) + 1
+                self.scene.wavefront_until(min(k, len(xy)))
+                if k >= len(xy):
+                    self._replaying_wavefront = None
+            else:
+                self.scene.tick()
+        if self.recording is not None:
+            self.recording.frame(TICK_S)
+        self.frame_ms.append((time.perf_counter() - t0) * 1e3)
+        del self.frame_ms[:-2000]
+        now = time.perf_counter()
+        if now - self._last_metrics > 0.25:
+            self._last_metrics = now
+            self.panel.metrics.content = self._metrics_text()
+            if self._plot:
+                data = np.asarray(self._plot[-300:]).T
+                self.panel.plot.data = (data[0], data[1], data[2])
+
+    def _status_text(self) -> str:
+        mode = "replaying " + self._replay_session.path.name if self.replayer else "live"
+        name = self.ward.source.name if self.ward.source else self.ward.name
+        return f"**{name}** ({mode}). Click the floor to use the tool; drag people and the goal."
+
+    def _metrics_text(self) -> str:
+        sim = self.simulation
+        assert sim is not None
+        result = sim.result
+        last = sim.replan_log[-1] if sim.replan_log else (0.0, 0.0, 0)
+        path = sim.smoothed.xy if sim.smoothed is not None else None
+        if path is not None and len(path) > 1:
+            m = path_metrics(path, sim.field, yaw=sim.smoothed.yaw)
+            length, heading, threat = m.length_m, m.heading_change_deg, m.threat_exposure
+        else:
+            length = heading = threat = 0.0
+        lines = [
+            f"Sim time: {sim.time:.1f} s",
+            f"AGV state: {sim.mode}",
+            f"Obstacles: {len(sim.removable_obstacles()) + len(sim.discovered)}",
+            f"Pedestrians: {len(sim.crowd)}",
+            f"Replans: {len(sim.replan_log)}",
+            f"Last replan: {last[1]:.2f} ms, {last[2]} expansions",
+            f"Path length: {length:.2f} m"
+            + ("" if result is None or result.reachable else " (no path)"),  # fmt: skip
+            f"Heading change: {heading:.0f} deg",
+            f"Threat exposure: {threat:.2f}",
+        ]
+        if self.recording is not None:
+            lines.append(f"Recording: {self.recording.stem.name}")
+        return "  \n".join(lines)
+
+    # ------------------------------------------------------------------ interactions
+
+    def _wire(self) -> None:
+        panel, server = self.panel, self.server
+        self._wire_scene_only()
+
+        @server.scene.on_click()
+        def _(event: viser.ScenePointerEvent) -> None:
+            point = self.scene.floor_point(event.ray_origin, event.ray_direction)
+            if point is None:
+                self._notify_client(event.client, "Outside the map", "Click on the floor.")
+                return
+            x, y = point
+            if self.scene.pick_pedestrian(x, y) is not None:
+                return  # a click on a person is the start of a drag, not an edit
+            tool = panel.tool.value
+            edit: Edit
+            if tool == "Add obstacle":
+                edit = AddObstacle(x, y, float(panel.radius.value))
+            elif tool == "Remove obstacle":
+                edit = RemoveObstacle(x, y, reach=max(1.0, float(panel.radius.value)))
+            elif tool == "Add pedestrian":
+                edit = AddPedestrian(x, y, mode="manual")
+            else:
+                edit = SetGoal(x, y)
+            self.submit(edit, event.client)
+
+        @panel.play.on_click
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._toggle_play)
+
+        @panel.step.on_click
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._step_once)
+
+        @panel.reset.on_click
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._new_simulation)
+
+        @panel.apply_planner.on_click
+        def _(event: viser.GuiEvent) -> None:
+            weights = tuple(float(w.value) for w in panel.weights)
+            try:
+                edit = SetPlanner(panel.preset.value, weights, panel.threat.value, panel.turn.value)
+            except EditRefused as exc:
+                self._notify_client(event.client, "Refused", str(exc))
+                return
+            self.submit(edit, event.client)
+
+        for label, checkbox in panel.layers.items():
+            checkbox.on_update(self._layer_toggle(label))
+
+        @panel.replay_wavefront.on_click
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._replay_last_wavefront)
+
+        @panel.map_picker.on_update
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._switch_map)
+
+        @panel.record.on_click
+        def _(_event: object) -> None:
+            self.run_in_sim_thread(self._toggle_recording)
+
+    def submit(
+        self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
+    ) -> bool:
+        """Hand an edit to the simulation; a refusal becomes a notification."""
+        sim = self.simulation
+        if sim is None:
+            return False
+        if self.replayer is not None and not isinstance(edit, ReleasePedestrian):
+            self.run_in_sim_thread(self._take_over)
+        try:
+            sim.submit(edit)
+            return True
+        except EditRefused as exc:
+            if not quiet:
+                if client is not None:
+                    self._notify_client(client, "Edit refused", str(exc))
+                else:
+                    self._notify("Edit refused", str(exc), "red")
+            return False
+
+    def _notify_client(self, client: viser.ClientHandle, title: str, body: str) -> None:
+        client.add_notification(title, body, auto_close_seconds=4.0, color="red")
+
+    def _layer_toggle(self, label: str) -> Callable[[object], None]:
+        def toggle(_event: object) -> None:
+            visible = bool(self.panel.layers[label].value)
+            self.scene.layers[LAYERS[label]].visible = visible
+            if label == "Threat heat map" and visible and self.simulation is not None:
+                self.scene.set_threat(self.simulation.field.threat)
+
+        return toggle
+
+    def _toggle_play(self) -> None:
+        self.playing = not self.playing
+        self.panel.play.label = "Pause" if self.playing else "Play"
+        self.panel.play.icon = viser.Icon.PLAYER_PAUSE if self.playing else viser.Icon.PLAYER_PLAY
+
+    def _step_once(self) -> None:
+        if self.playing:
+            self._toggle_play()
+        self._advance()
+
+    def _replay_last_wavefront(self) -> None:
+        last = getattr(self, "_last_wavefront", None)
+        if last is not None and len(last[0]):
+            self._replaying_wavefront = (last[0], last[1], time.perf_counter())
+
+    def _take_over(self) -> None:
+        """The user edits a replay: stop feeding the log and branch a new recording."""
+        replayer = self.replayer
+        if replayer is None or self.simulation is None:
+            return
+        applied = replayer.applied_edits
+        replayer.take_over()
+        self.replayer = None
+        session = self._replay_session
+        self._replay_session = None
+        self.recording = Recording(
+            self.server, session.path.parent, self.ward, self.config, self.simulation,
+            branch_of=session, applied=applied,
+        )  # fmt: skip
+        self.panel.recording_status.content = f"Branched into **{self.recording.stem.name}**"
+        self.panel.status.content = self._status_text()
+        self._notify("Took over", f"Your edits branch into {self.recording.stem.name}.jsonl")
+
+    def _switch_map(self) -> None:
+        chosen = next((p for p in self.maps if p.name == self.panel.map_picker.value), None)
+        if chosen is None or chosen == self.ward.source:
+            return
+        try:
+            ward = load_ward(chosen)
+        except ValueError as exc:
+            self._notify("Cannot open map", str(exc), "red")
+            return
+        if self.recording is not None:
+            self._finish_recording()
+        self.ward = ward
+        self.config = replace(self.config, planner=None)
+        self._replay_session = None
+        self.server.scene.reset()
+        self.scene = WardScene(self.server, ward)
+        self._wire_scene_only()
+        for client in self.server.get_clients().values():
+            self.scene.reset_camera(client)
+        self._new_simulation()
+
+    def _wire_scene_only(self) -> None:
+        """Re-attach what lives in the scene after a map switch cleared it."""
+        self._goal_gizmo = self.server.scene.add_transform_controls(
+            "/goal_gizmo", scale=max(self.ward.frame.width_m, self.ward.frame.height_m) / 25,
+            active_axes=(True, True, False), disable_rotations=True, depth_test=False,
+            position=(*self.ward.places.get("goal", (0.0, 0.0)), 0.05),
+        )  # fmt: skip
+
+        @self._goal_gizmo.on_drag_end
+        def _(_event: object) -> None:
+            x, y = float(self._goal_gizmo.position[0]), float(self._goal_gizmo.position[1])
+            self.submit(SetGoal(x, y))
+
+        @self.scene.on_pedestrian_drag
+        def _(index: int, x: float, y: float, phase: str) -> None:
+            sim = self.simulation
+            if sim is None or index >= len(sim.crowd.names):
+                return
+            name = sim.crowd.names[index]
+            self.submit(MovePedestrian(name, x, y), quiet=True)
+            if phase == "end":
+                self.submit(ReleasePedestrian(name), quiet=True)
+
+    def _toggle_recording(self) -> None:
+        if self.recording is None:
+            self._start_recording()
+        else:
+            self._finish_recording()
+
+    def _start_recording(self) -> None:
+        assert self.simulation is not None
+        if self.ward.source is None:
+            self._notify("Cannot record", "Only maps loaded from a file can be recorded.", "red")
+            return
+        self.recording = Recording(
+            self.server, self.record_dir, self.ward, self.config, self.simulation
+        )
+        self.panel.record.label = "Stop recording"
+        self.panel.recording_status.content = f"Recording **{self.recording.stem.name}**"
+
+    def _finish_recording(self) -> None:
+        assert self.recording is not None and self.simulation is not None
+        paths = self.recording.finish(self.simulation.outcome())
+        self.recording = None
+        self.panel.record.label = "Record"
+        names = ", ".join(p.name for p in paths)
+        self.panel.recording_status.content = f"Saved {names} in {paths[0].parent}"
+        print(f"medagv-viz: recorded {', '.join(map(str, paths))}", file=sys.stderr)
+
+    def frame_stats(self) -> dict[str, float]:
+        ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)
+        return {"p50_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}

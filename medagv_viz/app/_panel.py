@@ -1,0 +1,121 @@
+"""The control panel: its widgets, built once on the shared `server.gui`.
+
+The panel only holds handles; `LiveApp` wires their callbacks, so that what a button does
+is read in one place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import viser
+import viser.uplot
+
+from medagv_viz.ward import PlannerDefaults
+
+TOOLS = ("Add obstacle", "Remove obstacle", "Add pedestrian", "Set goal")
+LAYERS = {
+    "Walls": "walls",
+    "Obstacles": "obstacles",
+    "Inflation halos": "inflation",
+    "Pedestrians": "pedestrians",
+    "Conservative discs": "conservative",
+    "Raw path": "raw_path",
+    "Smoothed path": "smoothed_path",
+    "Wavefront": "wavefront",
+    "Places": "places",
+    "Threat heat map": "threat",
+}
+
+
+@dataclass
+class Panel:
+    status: viser.GuiMarkdownHandle
+    play: viser.GuiButtonHandle
+    step: viser.GuiButtonHandle
+    reset: viser.GuiButtonHandle
+    speed: viser.GuiSliderHandle
+    tool: viser.GuiDropdownHandle
+    radius: viser.GuiSliderHandle
+    preset: viser.GuiDropdownHandle
+    weights: tuple[viser.GuiNumberHandle, ...]
+    threat: viser.GuiDropdownHandle
+    turn: viser.GuiDropdownHandle
+    apply_planner: viser.GuiButtonHandle
+    layers: dict[str, viser.GuiCheckboxHandle]
+    replay_wavefront: viser.GuiButtonHandle
+    metrics: viser.GuiMarkdownHandle
+    plot: viser.GuiUplotHandle
+    map_picker: viser.GuiDropdownHandle
+    record: viser.GuiButtonHandle
+    recording_status: viser.GuiMarkdownHandle
+
+
+def build_panel(server: viser.ViserServer, maps: list[Path], current: Path | None,
+                defaults: PlannerDefaults) -> Panel:  # fmt: skip
+    gui = server.gui
+    gui.configure_theme(control_width="medium")
+    status = gui.add_markdown("**Starting...**")
+    with gui.add_folder("Run"):
+        play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
+        step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
+        reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
+        speed = gui.add_slider("Speed (x)", min=0.25, max=8.0, step=0.25, initial_value=1.0)
+    with gui.add_folder("Edit"):
+        tool = gui.add_dropdown("Click tool", TOOLS, initial_value=TOOLS[0])
+        radius = gui.add_slider("Obstacle radius (m)", min=0.2, max=5.0, step=0.1,
+                                initial_value=0.8)  # fmt: skip
+    with gui.add_folder("Planner"):
+        preset = gui.add_dropdown("Preset", ("improved", "traditional", "astar"),
+                                  initial_value=defaults.preset)  # fmt: skip
+        labels = ("a (cost so far)", "b (heuristic)", "c (turn)", "d (threat)")
+        weights = tuple(
+            gui.add_number(label, initial_value=float(value), min=0.0, step=0.1)
+            for label, value in zip(labels, defaults.weights, strict=True)
+        )
+        threat = gui.add_dropdown("Threat model", ("decay", "paper"),
+                                  initial_value=defaults.threat)  # fmt: skip
+        turn = gui.add_dropdown("Turn model", ("angle", "deviation"), initial_value=defaults.turn)
+        apply_planner = gui.add_button("Apply planner settings")
+    with gui.add_folder("Layers", expand_by_default=False):
+        layers = {
+            label: gui.add_checkbox(label, initial_value=label != "Threat heat map")
+            for label in LAYERS
+        }
+        replay_wavefront = gui.add_button("Replay last wavefront (slow motion)")
+    with gui.add_folder("Metrics"):
+        metrics = gui.add_markdown("")
+        plot = gui.add_uplot(
+            data=(np.zeros(1), np.zeros(1), np.zeros(1)),
+            series=(
+                viser.uplot.Series(label="sim time (s)"),
+                viser.uplot.Series(label="replan ms", stroke="#d9480f", width=2, scale="ms"),
+                viser.uplot.Series(
+                    label="heading change (deg)", stroke="#1971c2", width=2, scale="deg"
+                ),  # fmt: skip
+            ),
+            scales={"x": {"time": False}, "ms": {"auto": True}, "deg": {"auto": True}},
+            axes=(
+                viser.uplot.Axis(),
+                viser.uplot.Axis(scale="ms", label="ms"),
+                viser.uplot.Axis(scale="deg", side=1, label="deg"),
+            ),
+            aspect=1.6,
+        )
+    with gui.add_folder("Session"):
+        names = [p.name for p in maps] or ["(no maps found)"]
+        map_picker = gui.add_dropdown(
+            "Map", names, initial_value=current.name if current and current.name in names
+            else names[0],
+        )  # fmt: skip
+        record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD)
+        recording_status = gui.add_markdown("")
+    return Panel(
+        status=status, play=play, step=step, reset=reset, speed=speed, tool=tool,
+        radius=radius, preset=preset, weights=weights, threat=threat, turn=turn,
+        apply_planner=apply_planner, layers=layers, replay_wavefront=replay_wavefront,
+        metrics=metrics, plot=plot, map_picker=map_picker, record=record,
+        recording_status=recording_status,
+    )  # fmt: skip

@@ -1,0 +1,711 @@
+"""The live view's 3D scene: the ward, obstacles, AGV, pedestrians, paths and the wavefront.
+
+Drawing only: the scene takes plain numpy arrays (world metres on the z = 0 floor, REP-103:
+x east, y north, yaw counter-clockwise) and imports nothing from the simulation. Every node
+is added once in `__init__`; updates assign handle properties, which viser merges and sends
+in ~1/60 s windows, so a frame of AGV + pedestrians + wavefront fade costs about 1 ms.
+Layers hang under one group node each (`layers`), so a panel can toggle `.visible` without
+fighting the scene, which hides and shows the leaf nodes itself (e.g. an empty path).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import numpy as np
+import trimesh
+import viser
+from numpy.typing import ArrayLike, NDArray
+
+from medagv_viz.app._assets import FOOTPRINT_RADIUS, agv_glb_bytes
+from medagv_viz.ward import Circle, GridFrame, Ward
+
+CircleKind = Literal["map", "static", "discovered", "dynamic"]
+"""Circle layers: the map's own circles, user-added ones, revealed unknown obstacles (the
+construction site) and the paper's dynamic (black) circles."""
+
+DragPhase = Literal["start", "update", "end"]
+PedestrianDragCallback = Callable[[int, float, float, DragPhase], None]
+"""`callback(index, x, y, phase)`: pedestrian `index` is being dragged to world (x, y)."""
+
+RGB = tuple[int, int, int]
+
+FLOOR_RGB: RGB = (246, 246, 243)
+WALL_RGB: RGB = (62, 68, 82)
+_GRID_LINE_RGB: RGB = (228, 229, 224)
+CIRCLE_RGB: dict[CircleKind, RGB] = {
+    "map": (112, 40, 150),
+    "static": (150, 50, 190),
+    "discovered": (225, 100, 10),
+    "dynamic": (30, 30, 32),
+}
+PEDESTRIAN_RGB: RGB = (10, 135, 115)
+_HEAD_RGB: RGB = (200, 140, 100)
+PLACE_RGB: RGB = (25, 145, 75)
+RAW_PATH_RGB: RGB = (127, 140, 141)
+SMOOTH_PATH_RGB: RGB = (214, 40, 90)
+WAVE_LOWERED_RGB: RGB = (52, 130, 219)
+WAVE_RAISED_RGB: RGB = (243, 140, 18)
+_AGV_DISC_RGB: RGB = (38, 110, 190)
+
+# Heights (m) of the flat layers. Three.js sorts transparent nodes by their origin's depth,
+# which for a top-down camera is their height: node origins carry the layer's height.
+_Z_THREAT = 0.004
+_Z_HALO = 0.008
+_Z_CONSERVATIVE = 0.012
+_Z_WAVE = 0.016
+_Z_RAW_PATH = 0.03
+_Z_SMOOTH_PATH = 0.04
+_Z_AGV_DISC = 0.02
+
+CAMERA_FOV = math.radians(16.0)
+"""Narrow vertical fov: viser has no orthographic camera, so look down from high above."""
+_DEFAULT_ASPECT = 4 / 3  # a conservative guess: wider windows get side margins
+_VIEW_MARGIN = 1.06
+_MIN_FLOOR_PIXELS = 1200
+_PEDESTRIAN_HEIGHT = 1.45
+_HEAD_RADIUS = 0.11
+_IDENTITY_WXYZ = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
+_FLOOR = np.asarray(FLOOR_RGB, dtype=np.float32)
+
+
+def top_down_camera(
+    frame: GridFrame, aspect: float = _DEFAULT_ASPECT, fov: float = CAMERA_FOV
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Camera position and look-at that frame the whole map, north up.
+
+    The tiny -y offset gives the orbit controls a defined "screen up" (+y) while the view
+    stays straight down.
+    """
+    cx = frame.origin[0] + frame.width_m / 2
+    cy = frame.origin[1] + frame.height_m / 2
+    half_h = _VIEW_MARGIN * max(frame.height_m, frame.width_m / aspect) / 2
+    height = half_h / math.tan(fov / 2)
+    return np.array([cx, cy - 1e-3, height]), np.array([cx, cy, 0.0])
+
+
+def occupied_boxes(occupied: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Cover the occupied cells with few boxes: row runs, then identical runs merged upwards.
+
+    Returns `(B, 4)` half-open `[row0, row1, col0, col1]` boxes that tile `occupied` exactly.
+    """
+    padded = np.zeros((occupied.shape[0], occupied.shape[1] + 2), dtype=np.int8)
+    padded[:, 1:-1] = occupied
+    step = np.diff(padded, axis=1)
+    rows, c0 = np.nonzero(step == 1)  # row-major order, so starts and ends pair up
+    _, c1 = np.nonzero(step == -1)
+    if rows.size == 0:
+        return np.empty((0, 4), dtype=np.int64)
+    order = np.lexsort((rows, c0, c1))
+    rows, c0, c1 = rows[order], c0[order], c1[order]
+    new = np.ones(rows.size, dtype=bool)
+    new[1:] = (c0[1:] != c0[:-1]) | (c1[1:] != c1[:-1]) | (rows[1:] != rows[:-1] + 1)
+    starts = np.flatnonzero(new)
+    ends = np.append(starts[1:], rows.size) - 1
+    return np.column_stack((rows[starts], rows[ends] + 1, c0[starts], c1[starts])).astype(np.int64)
+
+
+# Unit cube corners (bit 0: x, bit 1: y, bit 2: z) and its faces wound outwards; no bottom.
+_CUBE = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], dtype=np.float64)
+_CUBE_FACES = np.array(
+    [
+        [4, 5, 7],
+        [4, 7, 6],
+        [0, 1, 5],
+        [0, 5, 4],
+        [2, 7, 3],
+        [2, 6, 7],
+        [0, 4, 6],
+        [0, 6, 2],
+        [1, 3, 7],
+        [1, 7, 5],
+    ],
+    dtype=np.int64,
+)
+
+
+def wall_mesh(frame: GridFrame, occupied: NDArray[np.bool_], height: float) -> trimesh.Trimesh:
+    """The occupied cells extruded to `height` as one mesh (open at the bottom)."""
+    boxes = occupied_boxes(occupied)
+    res, (ox, oy) = frame.resolution, frame.origin
+    lo = np.column_stack((ox + boxes[:, 2] * res, oy + boxes[:, 0] * res, np.zeros(len(boxes))))
+    hi = np.column_stack(
+        (ox + boxes[:, 3] * res, oy + boxes[:, 1] * res, np.full(len(boxes), height))
+    )
+    vertices = lo[:, None, :] + _CUBE[None, :, :] * (hi - lo)[:, None, :]
+    faces = _CUBE_FACES[None, :, :] + 8 * np.arange(len(boxes))[:, None, None]
+    return trimesh.Trimesh(vertices.reshape(-1, 3), faces.reshape(-1, 3), process=False)
+
+
+def floor_image(frame: GridFrame, occupied: NDArray[np.bool_]) -> NDArray[np.uint8]:
+    """The occupancy grid as an RGB image (row 0 at the bottom, as viser lays images down).
+
+    Upsampled with np.repeat so that viser's texture smoothing keeps cell edges sharp, with
+    faint lines every world metre once a metre spans enough pixels to carry them.
+    """
+    factor = max(1, math.ceil(_MIN_FLOOR_PIXELS / max(frame.rows, frame.cols)))
+    image = np.empty((*occupied.shape, 3), dtype=np.uint8)
+    image[:] = FLOOR_RGB
+    big = image.repeat(factor, axis=0).repeat(factor, axis=1)
+    px_per_m = factor / frame.resolution
+    if px_per_m >= 8:
+        for axis, origin, size in (
+            (1, frame.origin[0], frame.width_m),
+            (0, frame.origin[1], frame.height_m),
+        ):
+            metres = np.arange(math.ceil(origin), math.floor(origin + size) + 1)
+            idx = np.round((metres - origin) * px_per_m).astype(np.int64)
+            idx = idx[(idx >= 0) & (idx < big.shape[axis])]
+            if axis == 1:
+                big[:, idx] = _GRID_LINE_RGB
+            else:
+                big[idx, :] = _GRID_LINE_RGB
+    walls = occupied.repeat(factor, axis=0).repeat(factor, axis=1)
+    big[walls] = WALL_RGB
+    return big
+
+
+def threat_image(threat: NDArray[np.floating]) -> NDArray[np.uint8]:
+    """Threat as RGBA: clear where 0, yellow to red with rising opacity, dark red where infinite."""
+    threat = np.asarray(threat, dtype=np.float64)
+    finite = np.isfinite(threat)
+    top = float(threat[finite].max()) if finite.any() else 0.0
+    t = np.where(finite & (threat > 0), threat / top if top > 0 else 0.0, 0.0)[..., None]
+    rgba = np.empty((*threat.shape, 4), dtype=np.float64)
+    rgba[..., :3] = (1 - t) * np.array([255, 226, 90]) + t * np.array([214, 40, 40])
+    rgba[..., 3] = np.where(t[..., 0] > 0, 50 + 150 * t[..., 0], 0)
+    rgba[~finite] = (140, 20, 30, 120)
+    return rgba.astype(np.uint8)
+
+
+def planar_wxyz(yaw: float) -> NDArray[np.float64]:
+    """Viser's quaternion order (w, x, y, z) for a rotation of `yaw` about +z."""
+    return np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+
+
+def _ray_to_plane(origin: ArrayLike, direction: ArrayLike, z: float) -> NDArray[np.float64] | None:
+    """Where a ray meets the horizontal plane at height z, or None if it never does."""
+    o, d = np.asarray(origin, dtype=np.float64), np.asarray(direction, dtype=np.float64)
+    if abs(d[2]) < 1e-9:
+        return None
+    t = (z - o[2]) / d[2]
+    return None if t < 0 else o[:2] + t * d[:2]
+
+
+def _unit_cylinder(sections: int = 32) -> trimesh.Trimesh:
+    """Radius 1, z from 0 to 1: scale per instance by (r, r, height)."""
+    return trimesh.creation.cylinder(
+        radius=1.0,
+        height=1.0,
+        sections=sections,
+        transform=trimesh.transformations.translation_matrix((0, 0, 0.5)),
+    )
+
+
+def _unit_disc(sections: int = 48) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A radius-1 disc at z = 0 facing up, as (vertices, faces)."""
+    angles = np.linspace(0.0, 2 * math.pi, sections, endpoint=False)
+    rim = np.column_stack((np.cos(angles), np.sin(angles), np.zeros(sections)))
+    vertices = np.vstack(([0.0, 0.0, 0.0], rim))
+    idx = np.arange(1, sections + 1)
+    faces = np.column_stack((np.zeros(sections, dtype=np.int64), idx, np.roll(idx, -1)))
+    return vertices, faces
+
+
+def _as_circles(circles: Sequence[Circle] | NDArray[np.floating]) -> NDArray[np.float64]:
+    if isinstance(circles, np.ndarray):
+        return np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    return np.array([(c.x, c.y, c.radius) for c in circles], dtype=np.float64).reshape(-1, 3)
+
+
+class _Batch:
+    """A batched mesh whose instance count may change; hidden (not emptied) when it has none."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        name: str,
+        vertices: NDArray[np.floating],
+        faces: NDArray[np.integer],
+        rgb: RGB,
+        *,
+        z: float = 0.0,
+        opacity: float | None = None,
+    ) -> None:
+        self.handle = server.scene.add_batched_meshes_simple(
+            name,
+            vertices,
+            faces,
+            batched_wxyzs=_IDENTITY_WXYZ[None, :],
+            batched_positions=np.zeros((1, 3), dtype=np.float32),
+            batched_scales=np.ones((1, 3), dtype=np.float32),
+            batched_colors=rgb,
+            opacity=opacity,
+            flat_shading=True,  # smooth normals round a cylinder's cap into a dome
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, z),
+            visible=False,
+        )
+        self._count = 1
+
+    def update(self, positions: NDArray[np.floating], scales: NDArray[np.floating]) -> None:
+        """Positions `(N, 3)` relative to the node, scales `(N, 3)`; N = 0 hides the node."""
+        n = len(positions)
+        if n == 0:
+            self.handle.visible = False
+            return
+        handle = self.handle
+        if n != self._count:
+            handle.batched_wxyzs = np.broadcast_to(_IDENTITY_WXYZ, (n, 4))
+            self._count = n
+        handle.batched_positions = positions
+        handle.batched_scales = scales
+        handle.visible = True
+
+
+class WardScene:
+    """Draws a `Ward` into a viser server and keeps the dynamic layers up to date.
+
+    Call the `set_*` methods and `tick` from any thread (they share one lock); wrap one
+    frame's calls in `server.atomic()` so that clients apply them together.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        ward: Ward,
+        *,
+        wall_height: float = 1.0,
+        wavefront_fade: float = 1.5,
+    ) -> None:
+        self.server = server
+        self.ward = ward
+        self.frame = ward.frame
+        self.wavefront_fade = wavefront_fade
+        self._lock = threading.RLock()
+        self._drag_callbacks: list[PedestrianDragCallback] = []
+        self._drags: dict[int, tuple[int, NDArray[np.float64], NDArray[np.float64]]] = {}
+        scene = server.scene
+        self.layers: dict[str, viser.SceneNodeHandle] = {
+            name: scene.add_frame(f"/{path}", show_axes=False)
+            for name, path in (
+                ("floor", "floor"),
+                ("walls", "walls"),
+                ("threat", "threat"),
+                ("obstacles", "obstacles"),
+                ("inflation", "inflation"),
+                ("places", "places"),
+                ("wavefront", "wavefront"),
+                ("raw_path", "paths/raw"),
+                ("smoothed_path", "paths/smoothed"),
+                ("pedestrians", "pedestrians"),
+                ("conservative", "pedestrians/conservative"),
+                ("agv", "agv"),
+            )
+        }
+        self.layers["threat"].visible = False
+        self._set_initial_camera()
+        self._set_lighting()
+        self._add_map(wall_height)
+        self._add_circle_layers()
+        self._add_agv()
+        self._add_pedestrians()
+        self._add_places()
+        self._add_paths()
+        self._add_wavefront()
+
+    # -- camera ------------------------------------------------------------------------
+
+    def _set_initial_camera(self) -> None:
+        position, look_at = top_down_camera(self.frame)
+        cam = self.server.initial_camera
+        cam.fov = CAMERA_FOV
+        cam.up = (0.0, 0.0, 1.0)
+        cam.position = position
+        cam.look_at = look_at
+        cam.near = max(0.05, position[2] / 400)
+        cam.far = max(1000.0, 20 * position[2])
+
+    def _set_lighting(self) -> None:
+        """Default lights without shadows plus a hemisphere fill, and no environment map.
+
+        Prefiltering viser's default HDR environment took 6-7 s of software WebGL before the
+        first frame (against 0.3 s without), and its bright sky washed out the top faces,
+        which is all a top-down view shows.
+        """
+        scene = self.server.scene
+        scene.configure_environment_map(None)
+        scene.configure_default_lights(enabled=True, cast_shadow=False)
+        scene.add_light_hemisphere(
+            "/lights/fill",
+            sky_color=(255, 255, 255),
+            ground_color=(120, 120, 120),
+            intensity=1.5,
+            position=(0.0, 0.0, 1.0),  # three.js takes the sky direction from the position
+        )
+
+    def reset_camera(self, client: viser.ClientHandle) -> None:
+        """Back to the top-down view of the whole map, fitted to this client's aspect."""
+        try:
+            aspect = client.camera.aspect
+        except (AssertionError, ZeroDivisionError):
+            return  # no camera report yet: the client starts from the initial top-down view
+        position, look_at = top_down_camera(self.frame, aspect)
+        with client.atomic():
+            client.camera.fov = CAMERA_FOV
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+            client.camera.position = position
+            client.camera.look_at = look_at
+
+    # -- static map --------------------------------------------------------------------
+
+    def _add_map(self, wall_height: float) -> None:
+        f, scene = self.frame, self.server.scene
+        centre = (f.origin[0] + f.width_m / 2, f.origin[1] + f.height_m / 2)
+        scene.add_image(
+            "/floor/grid",
+            floor_image(f, self.ward.occupied),
+            f.width_m,
+            f.height_m,
+            format="png",
+            position=(*centre, 0.0),
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+        walls = wall_mesh(f, self.ward.occupied, wall_height)
+        if len(walls.faces):
+            scene.add_mesh_simple(
+                "/walls/mesh",
+                walls.vertices,
+                walls.faces,
+                color=WALL_RGB,
+                flat_shading=True,
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+        self._threat = scene.add_image(
+            "/threat/heat",
+            np.zeros((1, 1, 4), dtype=np.uint8),
+            f.width_m,
+            f.height_m,
+            format="png",
+            position=(*centre, _Z_THREAT),
+            cast_shadow=False,
+            receive_shadow=False,
+        )
+
+    def set_threat(self, threat: NDArray[np.floating]) -> None:
+        """Repaint the threat heat map from a `[row, col]` array (inf = blocked).
+
+        Costs tens of ms on a 400 x 250 grid (colouring plus PNG): call it when the field
+        changes, not every frame. The layer starts hidden: `layers["threat"].visible = True`.
+        """
+        if threat.shape != self.frame.shape:
+            raise ValueError(f"threat has shape {threat.shape}, the map is {self.frame.shape}")
+        self._threat.image = threat_image(threat)
+
+    # -- circles -----------------------------------------------------------------------
+
+    def _add_circle_layers(self) -> None:
+        cylinder = _unit_cylinder()
+        disc_v, disc_f = _unit_disc()
+        self._circle_height = 0.8  # lower than the walls: no z-fighting where they overlap
+        self._circle_bodies: dict[CircleKind, _Batch] = {}
+        self._circle_halos: dict[CircleKind, _Batch] = {}
+        for kind, rgb in CIRCLE_RGB.items():
+            self._circle_bodies[kind] = _Batch(
+                self.server, f"/obstacles/{kind}", cylinder.vertices, cylinder.faces, rgb
+            )
+            self._circle_halos[kind] = _Batch(
+                self.server, f"/inflation/{kind}", disc_v, disc_f, rgb, z=_Z_HALO, opacity=0.22
+            )
+        self.set_circles("map", self.ward.static_obstacles)
+
+    def set_circles(
+        self, kind: CircleKind, circles: Sequence[Circle] | NDArray[np.floating]
+    ) -> None:
+        """Replace one circle layer: `Circle`s or an `(N, 3)` array of x, y, radius.
+
+        Each circle also gets its inflation halo of radius r + the AGV's radius.
+        """
+        xyr = _as_circles(circles)
+        positions = np.column_stack((xyr[:, :2], np.zeros(len(xyr))))
+        r = xyr[:, 2:3]
+        halo = r + self.ward.agv.radius
+        with self._lock, self.server.atomic():
+            self._circle_bodies[kind].update(
+                positions, np.column_stack((r, r, np.full(len(xyr), self._circle_height)))
+            )
+            self._circle_halos[kind].update(
+                positions, np.column_stack((halo, halo, np.ones(len(xyr))))
+            )
+
+    # -- AGV ---------------------------------------------------------------------------
+
+    def _add_agv(self) -> None:
+        radius = self.ward.agv.radius
+        scene = self.server.scene
+        self._agv = scene.add_frame("/agv/pose", show_axes=False, visible=False)
+        scene.add_glb("/agv/pose/body", agv_glb_bytes(), scale=radius / FOOTPRINT_RADIUS)
+        disc_v, disc_f = _unit_disc()
+        scene.add_mesh_simple(
+            "/agv/pose/footprint",
+            disc_v * (radius, radius, 1.0),
+            disc_f,
+            color=_AGV_DISC_RGB,
+            opacity=0.25,
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, _Z_AGV_DISC),
+        )
+
+    def set_agv(self, x: float, y: float, yaw: float) -> None:
+        """Place the AGV at (x, y) heading `yaw` (rad, counter-clockwise from +x)."""
+        with self._lock, self.server.atomic():
+            self._agv.position = (x, y, 0.0)
+            self._agv.wxyz = planar_wxyz(yaw)
+            self._agv.visible = True
+
+    # -- pedestrians -------------------------------------------------------------------
+
+    def _add_pedestrians(self) -> None:
+        body = _unit_cylinder(20)
+        head = trimesh.creation.icosphere(subdivisions=2, radius=_HEAD_RADIUS)
+        head.apply_translation((0.0, 0.0, _PEDESTRIAN_HEIGHT + _HEAD_RADIUS * 0.8))
+        disc_v, disc_f = _unit_disc()
+        self._ped_bodies = _Batch(
+            self.server, "/pedestrians/bodies", body.vertices, body.faces, PEDESTRIAN_RGB
+        )
+        self._ped_heads = _Batch(
+            self.server, "/pedestrians/heads", head.vertices, head.faces, _HEAD_RGB
+        )
+        self._ped_discs = _Batch(
+            self.server,
+            "/pedestrians/conservative/discs",
+            disc_v,
+            disc_f,
+            PEDESTRIAN_RGB,
+            z=_Z_CONSERVATIVE,
+            opacity=0.2,
+        )
+        self._ped_xy = np.empty((0, 2))
+        self._ped_radii = np.empty(0)
+        for batch in (self._ped_bodies, self._ped_heads):
+            batch.handle.on_drag(self._on_pedestrian_drag)
+
+    def set_pedestrians(
+        self,
+        xy: NDArray[np.floating],
+        radii: NDArray[np.floating],
+        conservative_radii: NDArray[np.floating] | None = None,
+    ) -> None:
+        """Pedestrian centres `(N, 2)`, body radii `(N,)` and optional conservative discs `(N,)`."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(xy),))
+        with self._lock, self.server.atomic():
+            self._ped_xy, self._ped_radii = xy.copy(), radii.copy()
+            positions = np.column_stack((xy, np.zeros(len(xy))))
+            ones = np.ones(len(xy))
+            self._ped_bodies.update(
+                positions, np.column_stack((radii, radii, _PEDESTRIAN_HEIGHT * ones))
+            )
+            self._ped_heads.update(positions, np.column_stack((ones, ones, ones)))
+            if conservative_radii is None:
+                self._ped_discs.update(positions[:0], positions[:0])
+            else:
+                c = np.broadcast_to(np.asarray(conservative_radii, dtype=np.float64), (len(xy),))
+                self._ped_discs.update(positions, np.column_stack((c, c, ones)))
+
+    def pick_pedestrian(self, x: float, y: float, tolerance: float = 0.15) -> int | None:
+        """The pedestrian whose body, grown by `tolerance`, covers floor point (x, y)."""
+        with self._lock:
+            if len(self._ped_xy) == 0:
+                return None
+            d = np.hypot(self._ped_xy[:, 0] - x, self._ped_xy[:, 1] - y) - self._ped_radii
+            best = int(np.argmin(d))
+            return best if d[best] <= tolerance else None
+
+    def on_pedestrian_drag(self, callback: PedestrianDragCallback) -> PedestrianDragCallback:
+        """Call `callback(index, x, y, phase)` while the user drags a pedestrian (~20 Hz).
+
+        The callback runs on viser's event loop, in phase order: keep it short (record the
+        position, hand work to the simulation thread). The dragged figure moves at once; the
+        next `set_pedestrians` call overrides it. Usable as a decorator.
+        """
+        self._drag_callbacks.append(callback)
+        return callback
+
+    async def _on_pedestrian_drag(self, event: viser.SceneNodeDragEvent) -> None:
+        """Keep the grabbed point under the cursor: move by the cursor's shift on the grab plane.
+
+        `end_position` lies on a camera-facing plane, so re-intersect the camera ray with the
+        horizontal plane through the grab point (async: phases arrive in order).
+        """
+        key = event.client_id
+        if event.phase == "start":
+            index = event.instance_index
+            with self._lock:
+                if index is None or index >= len(self._ped_xy):
+                    return
+                xy0 = self._ped_xy[index].copy()
+            self._drags[key] = (index, np.asarray(event.start_position, dtype=np.float64), xy0)
+        state = self._drags.pop(key, None) if event.phase == "end" else self._drags.get(key)
+        if state is None:
+            return
+        index, grab, xy0 = state
+        camera = np.asarray(event.client.camera.position, dtype=np.float64)
+        hit = _ray_to_plane(camera, np.asarray(event.end_position) - camera, float(grab[2]))
+        if hit is None:
+            return
+        f = self.frame
+        x = float(np.clip(xy0[0] + hit[0] - grab[0], f.origin[0], f.origin[0] + f.width_m))
+        y = float(np.clip(xy0[1] + hit[1] - grab[1], f.origin[1], f.origin[1] + f.height_m))
+        with self._lock:
+            if index < len(self._ped_xy):
+                self._ped_xy[index] = (x, y)
+                positions = np.column_stack((self._ped_xy, np.zeros(len(self._ped_xy))))
+                with self.server.atomic():
+                    for batch in (self._ped_bodies, self._ped_heads, self._ped_discs):
+                        if batch.handle.visible:
+                            batch.handle.batched_positions = positions
+        for callback in self._drag_callbacks:
+            callback(index, x, y, event.phase)
+
+    # -- places ------------------------------------------------------------------------
+
+    def _add_places(self) -> None:
+        places = self.ward.places
+        if not places:
+            return
+        xy = np.array(list(places.values()), dtype=np.float64).reshape(-1, 2)
+        marker = trimesh.creation.cone(radius=1.0, height=1.0, sections=24)
+        marker.apply_transform(trimesh.transformations.rotation_matrix(math.pi, (1.0, 0.0, 0.0)))
+        marker.apply_translation((0.0, 0.0, 1.0))  # an upside-down cone: a pin touching the floor
+        batch = _Batch(self.server, "/places/markers", marker.vertices, marker.faces, PLACE_RGB)
+        size = np.tile((0.18, 0.18, 0.45), (len(xy), 1))
+        batch.update(np.column_stack((xy, np.zeros(len(xy)))), size)
+        for i, (name, (x, y)) in enumerate(places.items()):
+            self.server.scene.add_label(
+                f"/places/label_{i}",
+                name,
+                position=(x, y + 0.25, 0.5),
+                anchor="bottom-center",
+                font_screen_scale=0.85,
+            )
+
+    # -- paths -------------------------------------------------------------------------
+
+    def _add_paths(self) -> None:
+        dummy = np.zeros((1, 2, 3), dtype=np.float32)
+        scene = self.server.scene
+        self._raw_path = scene.add_line_segments(
+            "/paths/raw/lines",
+            dummy,
+            RAW_PATH_RGB,
+            thickness=0.05,
+            position=(0, 0, _Z_RAW_PATH),
+            visible=False,
+        )
+        self._smooth_path = scene.add_line_segments(
+            "/paths/smoothed/lines",
+            dummy,
+            SMOOTH_PATH_RGB,
+            thickness=0.09,
+            position=(0, 0, _Z_SMOOTH_PATH),
+            visible=False,
+        )
+
+    def set_paths(self, raw_xy: NDArray[np.floating], smoothed_xy: NDArray[np.floating]) -> None:
+        """The planner's raw cell path and the smoothed curve, each `(N, 2)` world points."""
+        with self._lock, self.server.atomic():
+            for handle, xy in ((self._raw_path, raw_xy), (self._smooth_path, smoothed_xy)):
+                xy = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
+                if len(xy) < 2:
+                    handle.visible = False
+                    continue
+                xyz = np.column_stack((xy, np.zeros(len(xy), dtype=np.float32)))
+                handle.points = np.stack((xyz[:-1], xyz[1:]), axis=1)
+                handle.visible = True
+
+    # -- wavefront ---------------------------------------------------------------------
+
+    def _add_wavefront(self) -> None:
+        self._wave = self.server.scene.add_point_cloud(
+            "/wavefront/cells",
+            np.zeros((1, 3), dtype=np.float32),
+            np.zeros((1, 3), dtype=np.uint8),
+            point_size=self.frame.resolution,
+            point_shape="square",
+            point_shading="flat",
+            precision="float32",
+            position=(0.0, 0.0, _Z_WAVE),
+            visible=False,
+        )
+        self._wave_xyz = np.zeros((0, 3), dtype=np.float32)
+        self._wave_rgb = np.zeros((0, 3), dtype=np.float32)
+        self._wave_shown = 0
+        self._wave_t0: float | None = None
+
+    def set_wavefront(
+        self, xy: NDArray[np.floating], raised: NDArray[np.bool_], now: float | None = None
+    ) -> None:
+        """Show a replan's expanded cells `(K, 2)` in expansion order; `raised` marks the cells
+        whose cost rose. They fade out over `wavefront_fade` s as `tick` is called; `now` is
+        on the clock `tick` uses (default `time.monotonic()`).
+        """
+        xy = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
+        raised = np.asarray(raised, dtype=bool).reshape(-1)
+        if len(raised) != len(xy):
+            raise ValueError(f"{len(xy)} cells but {len(raised)} raised flags")
+        rgb = np.where(raised[:, None], WAVE_RAISED_RGB, WAVE_LOWERED_RGB).astype(np.float32)
+        with self._lock:
+            self._wave_xyz = np.column_stack((xy, np.zeros(len(xy), dtype=np.float32)))
+            self._wave_rgb = rgb
+            self._wave_shown = -1  # force a points update
+            self.wavefront_until(len(xy), now)
+
+    def wavefront_until(self, k: int, now: float | None = None) -> None:
+        """Show only the first k expanded cells (a slow-motion replay) and restart the fade."""
+        with self._lock, self.server.atomic():
+            k = int(np.clip(k, 0, len(self._wave_xyz)))
+            self._wave_t0 = time.monotonic() if now is None else now
+            if k == 0:
+                self._wave.visible = False
+            else:
+                if k != self._wave_shown:
+                    self._wave.points = self._wave_xyz[:k]
+                self._wave.colors = self._wave_rgb[:k].astype(np.uint8)
+                self._wave.visible = True
+            self._wave_shown = k
+
+    def tick(self, now: float | None = None) -> None:
+        """Advance the wavefront fade: blend the cells' colours toward the floor, then hide them."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            if self._wave_t0 is None or self._wave_shown <= 0:
+                return
+            age = now - self._wave_t0
+            if age >= self.wavefront_fade:
+                self._wave.visible = False
+                self._wave_t0 = None
+                return
+            base = self._wave_rgb[: self._wave_shown]
+            a = max(age, 0.0) / self.wavefront_fade
+            self._wave.colors = (base + a * (_FLOOR - base)).astype(np.uint8)
+
+    # -- clicks ------------------------------------------------------------------------
+
+    def floor_point(
+        self, ray_origin: ArrayLike, ray_direction: ArrayLike
+    ) -> tuple[float, float] | None:
+        """Where a click ray meets the floor (z = 0), or None if it misses the map."""
+        hit = _ray_to_plane(ray_origin, ray_direction, 0.0)
+        if hit is None or not self.frame.contains_point(float(hit[0]), float(hit[1])):
+            return None
+        return float(hit[0]), float(hit[1])

@@ -1,0 +1,759 @@
+"""`medagv-viz bench`: how fast the planner is, measured against baselines in the same process.
+
+Every figure sits beside a baseline timed on the same map, the same cost model and the same
+machine seconds earlier: from-scratch A* (this package's compiled A*, same edge costs) for
+the initial plan and for every replan, and the C++ `pyastar2d` where it is installed. The
+figure functions take a map and return plain dicts, so the tests can run them on tiny maps;
+`run_bench` only chooses the maps and prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from medagv_viz._cli_common import MAPS_DIR, UsageError, print_json, run_guarded
+from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError
+from medagv_viz.simulation import SimConfig, Simulation
+from medagv_viz.ward import Circle, GridFrame, Pedestrian, Ward, load_ward
+
+PLAIN = "plain 2D"
+IMPROVED = "improved"
+SCENARIOS = ("pedestrian_step", "obstacle_added", "obstacle_removed")
+SCENARIO_TITLES = {
+    "pedestrian_step": "pedestrian step",
+    "obstacle_added": "obstacle added",
+    "obstacle_removed": "obstacle removed",
+}
+DEFAULT_SIZES = (100, 500, 1000)
+QUICK_SIZES = (100, 200)
+MIN_SIZE = 64
+
+
+@dataclass(frozen=True)
+class BenchMap:
+    """One benchmark map: the grid, its circles, the query, and the two cost models to time."""
+
+    name: str
+    frame: GridFrame
+    occupied: NDArray[np.bool_]
+    circles: tuple[Circle, ...]
+    start: Cell
+    goal: Cell
+    models: dict[str, CostModel]
+    seed: int | None = None
+
+    @property
+    def heading(self) -> float:
+        """The start heading: facing the goal, so the lattice's first turn is not an artefact."""
+        (sx, sy), (gx, gy) = (self.frame.cell_to_world(*c) for c in (self.start, self.goal))
+        return math.atan2(gy - sy, gx - sx)
+
+    def field(self, model: CostModel) -> CostField:
+        """A fresh field: the replan scenarios edit it, so each model gets its own."""
+        return CostField(self.frame, self.occupied, model, self.circles)
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "rows": self.frame.rows,
+            "cols": self.frame.cols,
+            "resolution_m": self.frame.resolution,
+            "occupied_cells": int(self.occupied.sum()),
+            "circles": len(self.circles),
+            "seed": self.seed,
+            "start_cell": list(self.start),
+            "goal_cell": list(self.goal),
+        }
+
+
+@dataclass
+class CostCheck:
+    """Collects every D* vs A* cost comparison: both are optimal, so any difference is a bug."""
+
+    checked: int = 0
+    mismatches: list[str] = field(default_factory=list)
+
+    def __call__(self, where: str, dstar: float, astar: float) -> None:
+        self.checked += 1
+        same = (math.isinf(dstar) and math.isinf(astar)) or math.isclose(
+            dstar, astar, rel_tol=1e-9, abs_tol=1e-9
+        )
+        if not same:
+            self.mismatches.append(f"{where}: D* cost {dstar!r} != A* cost {astar!r}")
+
+
+# ---------------------------------------------------------------------------------- maps
+
+
+def _nearest_free(blocked: NDArray[np.bool_], *cells: Cell) -> list[Cell]:
+    """The free cell nearest to each of `cells` (the cell itself when free)."""
+    if blocked.all():
+        raise PlanningError("the map has no free cell")
+    _, (rows, cols) = ndimage.distance_transform_edt(blocked, return_indices=True)
+    return [(int(rows[cell]), int(cols[cell])) for cell in cells]
+
+
+def _connected(blocked: NDArray[np.bool_], a: Cell, b: Cell) -> bool:
+    """Whether a path exists; 4-connectivity is exact because no model here cuts corners."""
+    labels, _ = ndimage.label(~blocked)
+    return bool(labels[a] > 0 and labels[a] == labels[b])
+
+
+def random_map(size: int, seed: int = 0, density: float = 1.5, tries: int = 1000) -> BenchMap:
+    """A size² map of 1 m cells with `density * size` random circles of radius 1-6 m.
+
+    Start and goal lie near (5 %, 5 %) and (95 %, 95 %), moved to the nearest free cells; a
+    seed whose start and goal are not connected is replaced by the next one.
+    """
+    frame = GridFrame(size, size, 1.0)
+    occupied = np.zeros(frame.shape, dtype=np.bool_)
+    plain = CostModel(d=1.0, threat_margin=2.0, robot_radius=0.5)
+    improved = CostModel(c=0.5, d=1.0, threat_margin=2.0, robot_radius=0.5)
+    count = round(density * size)
+    near, far = int(0.05 * size), min(round(0.95 * size), size - 1)
+    for attempt in range(seed, seed + tries):
+        rng = np.random.default_rng(attempt)
+        centres = rng.uniform(0.0, size, (count, 2))
+        radii = rng.uniform(1.0, 6.0, count)
+        circles = tuple(
+            Circle(float(x), float(y), float(r)) for (x, y), r in zip(centres, radii, strict=True)
+        )
+        blocked = CostField(frame, occupied, plain, circles).blocked
+        if blocked.all():
+            continue
+        start, goal = _nearest_free(blocked, (near, near), (far, far))
+        if start != goal and _connected(blocked, start, goal):
+            models = {PLAIN: plain, IMPROVED: improved}
+            return BenchMap(
+                f"random {size}²", frame, occupied, circles, start, goal, models, attempt
+            )
+    raise PlanningError(
+        f"random {size}² map: no seed in {seed}..{seed + tries - 1} connects start and goal; "
+        "use a larger size"
+    )
+
+
+def ward_map(ward: Ward) -> BenchMap:
+    """A bundled map: its static circles, its start and goal places, its own improved model;
+    "plain 2D" is the same model without the turn term (c = 0), so it runs on the plain grid."""
+    improved = CostModel.preset("improved", ward.planner, ward.agv.radius)
+    plain = replace(improved, c=0.0)
+    blocked = CostField(ward.frame, ward.occupied, plain, ward.static_obstacles).blocked
+    start, goal = _nearest_free(
+        blocked, *(ward.frame.world_to_cell(*ward.places[name]) for name in ("start", "goal"))
+    )
+    return BenchMap(
+        ward.name,
+        ward.frame,
+        ward.occupied,
+        tuple(ward.static_obstacles),
+        start,
+        goal,
+        {PLAIN: plain, IMPROVED: improved},
+    )
+
+
+# ---------------------------------------------------------------------------------- timing
+
+
+def _pct(values: Iterable[float], q: float) -> float:
+    data = list(values)
+    return float(np.percentile(data, q)) if data else math.nan
+
+
+def _ratio(num: float, den: float) -> float:
+    return num / den if den > 0 else math.inf
+
+
+def warm_up() -> None:
+    """Load (or compile) every numba kernel on a tiny map, so no timing includes compilation."""
+    frame = GridFrame(12, 12, 1.0)
+    occupied = np.zeros(frame.shape, dtype=np.bool_)
+    for model in (CostModel(d=1.0), CostModel(c=0.5, d=1.0)):
+        space = CostField(frame, occupied, model)
+        dstar = DStarLite(space, model)
+        dstar.plan((1, 1), (10, 10))
+        _, changed = space.add_circle(Circle(6.0, 6.0, 1.0))
+        dstar.notify_changed(changed)
+        dstar.replan()
+        AStar(space, model).plan((1, 1), (10, 10))
+
+
+def _timed(call: Callable[[], Any]) -> tuple[Any, float]:
+    t0 = time.perf_counter()
+    out = call()
+    return out, (time.perf_counter() - t0) * 1e3
+
+
+def initial_plan_figures(
+    bmap: BenchMap, model: CostModel, repeat: int, check: CostCheck, where: str
+) -> dict[str, Any]:
+    """Median time of a first plan by D* Lite and by A*, each with a fresh planner per repeat
+    (the planner's constructor, which only allocates, is not timed)."""
+    space = bmap.field(model)
+    d_ms: list[float] = []
+    a_ms: list[float] = []
+    for _ in range(repeat):
+        dstar = DStarLite(space, model)
+        d_res, ms = _timed(lambda p=dstar: p.plan(bmap.start, bmap.goal, bmap.heading))
+        d_ms.append(ms)
+        astar = AStar(space, model)
+        a_res, ms = _timed(lambda p=astar: p.plan(bmap.start, bmap.goal, bmap.heading))
+        a_ms.append(ms)
+        check(f"{where} initial plan", d_res.cost, a_res.cost)
+    dstar_ms, astar_ms = _pct(d_ms, 50), _pct(a_ms, 50)
+    return {
+        "states": dstar.n_states,
+        "reachable": d_res.reachable,
+        "cost": d_res.cost,
+        "path_cells": int(d_res.cells.shape[0]),
+        "dstar_ms": dstar_ms,
+        "dstar_expanded": d_res.expanded,
+        "astar_ms": astar_ms,
+        "astar_expanded": a_res.expanded,
+        "ratio_dstar_astar": _ratio(dstar_ms, astar_ms),
+        "bytes_per_cell": dstar.bytes_per_cell,
+    }
+
+
+def pyastar2d_figures(bmap: BenchMap, model: CostModel, repeat: int) -> dict[str, Any] | None:
+    """Median time of `pyastar2d.astar_path` on the model's multipliers; None if not installed.
+
+    Its weights are the cell multipliers (inf = blocked), but it prices a diagonal like an
+    orthogonal step and cuts corners: a speed reference, not the same optimisation problem.
+    """
+    try:
+        import pyastar2d
+    except ImportError:
+        return None
+    weights = bmap.field(model).multiplier.astype(np.float32)
+    times: list[float] = []
+    path = None
+    for _ in range(repeat):
+        path, ms = _timed(
+            lambda: pyastar2d.astar_path(weights, bmap.start, bmap.goal, allow_diagonal=True)
+        )
+        times.append(ms)
+    return {"ms": _pct(times, 50), "path_cells": 0 if path is None else int(path.shape[0])}
+
+
+def _crossing_route(cells: NDArray[np.int64], shape: tuple[int, int], ahead: int) -> list[Cell]:
+    """Cells of a walk across the path `ahead` cells in front of the robot, 4 cells each side,
+    one cell per move: a person crossing in front of the AGV, within 20 cells of it."""
+    i = min(ahead, max(cells.shape[0] // 3, 1))
+    before, after = cells[max(i - 1, 0)], cells[min(i + 1, cells.shape[0] - 1)]
+    sr, sc = np.sign(after - before)
+    perp = (-int(sc), int(sr))
+    route = []
+    for j in range(-4, 5):
+        r, c = int(cells[i, 0]) + j * perp[0], int(cells[i, 1]) + j * perp[1]
+        if 0 <= r < shape[0] and 0 <= c < shape[1]:
+            route.append((r, c))
+    return route
+
+
+def _bounce(step: int, length: int) -> int:
+    """Index into a route walked back and forth."""
+    if length < 2:
+        return 0
+    k = step % (2 * (length - 1))
+    return k if k < length else 2 * (length - 1) - k
+
+
+@dataclass
+class _Samples:
+    """The per-change timings of one replanning scenario."""
+
+    field_ms: list[float] = field(default_factory=list)
+    dstar_ms: list[float] = field(default_factory=list)
+    dstar_expanded: list[int] = field(default_factory=list)
+    astar_ms: list[float] = field(default_factory=list)
+    astar_expanded: list[int] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        dstar_p50, astar_p50 = _pct(self.dstar_ms, 50), _pct(self.astar_ms, 50)
+        return {
+            "changes": len(self.dstar_ms),
+            "field_update_ms_p50": _pct(self.field_ms, 50),
+            "field_update_ms_p99": _pct(self.field_ms, 99),
+            "dstar_ms_p50": dstar_p50,
+            "dstar_ms_p99": _pct(self.dstar_ms, 99),
+            "dstar_expanded_p50": _pct(self.dstar_expanded, 50),
+            "astar_ms_p50": astar_p50,
+            "astar_ms_p99": _pct(self.astar_ms, 99),
+            "astar_expanded_p50": _pct(self.astar_expanded, 50),
+            "ratio_astar_dstar": _ratio(astar_p50, dstar_p50),
+        }
+
+
+def replan_figures(
+    bmap: BenchMap,
+    model: CostModel,
+    check: CostCheck,
+    where: str,
+    moves: int = 50,
+    placements: int = 10,
+) -> dict[str, Any]:
+    """Replan times after (i) a pedestrian steps one cell near the robot, (ii) an obstacle
+    appears mid-path, (iii) it goes away; each beside an A* plan from scratch on the same
+    changed field. The robot stays at the start, so the D* repair is all that is measured.
+
+    D* is timed over `notify_changed` + `replan()`; the field update (`add/move/remove_circle`)
+    is timed on its own, since every planner needs it.
+    """
+    space = bmap.field(model)
+    dstar = DStarLite(space, model)
+    astar = AStar(space, model)
+    base = dstar.plan(bmap.start, bmap.goal, bmap.heading)
+    if not base.reachable:
+        raise PlanningError(f"{where}: the goal is not reachable")
+    frame = space.frame
+    samples = {name: _Samples() for name in SCENARIOS}
+
+    def after_change(name: str, changed: NDArray[np.int64], field_ms: float) -> None:
+        s = samples[name]
+
+        def repair() -> Any:
+            dstar.notify_changed(changed)
+            return dstar.replan()
+
+        d_res, d_ms = _timed(repair)
+        a_res, a_ms = _timed(lambda: astar.plan(bmap.start, bmap.goal, bmap.heading))
+        check(f"{where} {SCENARIO_TITLES[name]} #{len(s.dstar_ms)}", d_res.cost, a_res.cost)
+        s.field_ms.append(field_ms)
+        s.dstar_ms.append(d_ms)
+        s.dstar_expanded.append(d_res.expanded)
+        s.astar_ms.append(a_ms)
+        s.astar_expanded.append(a_res.expanded)
+
+    route = _crossing_route(base.cells, frame.shape, ahead=10)
+    radius = max(0.3, 0.75 * frame.resolution)
+    handle, changed = space.add_circle(Circle(*frame.cell_to_world(*route[0]), radius))
+    dstar.notify_changed(changed)
+    dstar.replan()
+    for step in range(1, moves + 1):
+        x, y = frame.cell_to_world(*route[_bounce(step, len(route))])
+        (handle, changed), ms = _timed(lambda h=handle, x=x, y=y: space.move_circle(h, x, y))
+        after_change("pedestrian_step", changed, ms)
+    dstar.notify_changed(space.remove_circle(handle))
+    dstar.replan()
+
+    last = base.cells.shape[0] - 1
+    spots = np.unique(np.round(np.linspace(0.3, 0.7, placements) * last).astype(np.int64))
+    for i in spots:
+        circle = Circle(*frame.cell_to_world(*base.cells[i]), 3.0 * frame.resolution)
+        (handle, changed), ms = _timed(lambda c=circle: space.add_circle(c))
+        after_change("obstacle_added", changed, ms)
+        changed, ms = _timed(lambda h=handle: space.remove_circle(h))
+        after_change("obstacle_removed", changed, ms)
+    return {name: s.summary() for name, s in samples.items()}
+
+
+def model_figures(
+    bmap: BenchMap, label: str, repeat: int, check: CostCheck, moves: int, placements: int
+) -> dict[str, Any]:
+    """All planner figures of one map under one cost model."""
+    model = bmap.models[label]
+    where = f"{bmap.name} {label}"
+    out: dict[str, Any] = {
+        "lattice": model.uses_lattice,
+        "initial": initial_plan_figures(bmap, model, repeat, check, where),
+        "pyastar2d": None,
+    }
+    if not model.uses_lattice:
+        pya = pyastar2d_figures(bmap, model, repeat)
+        if pya is not None:
+            pya["ratio_dstar_pyastar2d"] = _ratio(out["initial"]["dstar_ms"], pya["ms"])
+        out["pyastar2d"] = pya
+    out["replan"] = replan_figures(bmap, model, check, where, moves, placements)
+    return out
+
+
+# ---------------------------------------------------------------------------------- simulation
+
+
+def with_crossing_pedestrians(
+    ward: Ward, count: int = 4, half_width: float = 3.0, radius: float = 0.3
+) -> Ward:
+    """The ward plus `count` people bouncing across its start->goal path, evenly spaced.
+
+    The path is the plain-2D A* path on the static map, so the AGV meets every one of them;
+    a crossing slides along the path until its whole route keeps clear of the walls and of
+    every circle (static, unknown and dynamic), so nobody walks through an obstacle.
+    """
+    bmap = ward_map(ward)
+    model = bmap.models[PLAIN]
+    points = AStar(bmap.field(model), model).plan(bmap.start, bmap.goal).points
+    walls = CostField(ward.frame, ward.occupied, CostModel(robot_radius=radius))
+    obstacles = (*ward.static_obstacles, *ward.unknown_obstacles, *ward.dynamic_obstacles)
+    keep_out = np.array([(c.x, c.y, c.radius + radius + 0.2) for c in obstacles]).reshape(-1, 3)
+
+    def free(a: NDArray[np.float64], b: NDArray[np.float64]) -> bool:
+        samples = np.linspace(a, b, 25)
+        gaps = np.hypot(*(samples[:, None, :] - keep_out[None, :, :2]).transpose(2, 0, 1))
+        clear = bool((gaps > keep_out[None, :, 2]).all())
+        return clear and all(walls.is_free(float(x), float(y)) for x, y in samples)
+
+    people = list(ward.pedestrians)
+    inner = range(1, points.shape[0] - 1)
+    for k in range(count):
+        centre = (k + 1) / (count + 1) * (points.shape[0] - 1)
+        for i in sorted(inner, key=lambda i: abs(i - centre)):
+            dx, dy = points[i + 1] - points[i - 1]
+            offset = np.array([-dy, dx]) * (half_width / math.hypot(dx, dy))
+            a, b = points[i] - offset, points[i] + offset
+            if free(a, b):
+                route = ((float(a[0]), float(a[1])), (float(b[0]), float(b[1])))
+                people.append(Pedestrian(f"crosser {k + 1}", route, 1.0, "bounce", radius))
+                break
+    return replace(ward, pedestrians=tuple(people))
+
+
+def sim_figures(ward: Ward, label: str, seconds: float, seed: int = 0) -> dict[str, Any]:
+    """Steps per second of the whole simulation (pedestrians, sensing, replans, smoothing,
+    driving) over `seconds` of sim time; building the simulation is not timed."""
+    sim = Simulation(ward, SimConfig(seed=seed))
+    times: list[float] = []
+    while sim.time < seconds - 1e-9 and sim.mode != "done":
+        _, ms = _timed(sim.step)
+        times.append(ms)
+    total_s = sum(times) / 1e3
+    return {
+        "name": label,
+        "pedestrians": len(ward.pedestrians),
+        "dt_s": sim.config.dt,
+        "sim_seconds": sim.time,
+        "steps": len(times),
+        "steps_per_s": len(times) / total_s if total_s > 0 else math.inf,
+        "ms_per_step_p50": _pct(times, 50),
+        "ms_per_step_p99": _pct(times, 99),
+        "replans": len(sim.replan_log),
+    }
+
+
+# ---------------------------------------------------------------------------------- report
+
+
+PAPER_SIM = "paper_100 + 4 pedestrians"
+
+
+def _target(text: str, value: float | None, op: str, limit: float, unit: str) -> dict[str, Any]:
+    met = None if value is None else (value <= limit if op == "≤" else value >= limit)
+    return {"target": text, "value": value, "op": op, "limit": limit, "unit": unit, "met": met}
+
+
+def evaluate_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """The goals the planner is built to, each checked against this run (None: not run)."""
+    maps = {m["map"]["name"]: m["models"] for m in report["maps"]}
+
+    def fig(name: str | None, label: str, *keys: str) -> float | None:
+        value: Any = maps.get(name or "", {}).get(label)
+        for key in keys:
+            if value is None:
+                return None
+            value = value[key]
+        return value
+
+    randoms = [m["map"] for m in report["maps"] if m["map"]["seed"] is not None]
+    largest = max(randoms, key=lambda d: d["rows"] * d["cols"])["name"] if randoms else None
+    sims = {s["name"]: s["steps_per_s"] for s in report["simulation"]}
+    step = ("replan", "pedestrian_step")
+    return [
+        _target(
+            "1000² initial plan (plain 2D D*)",
+            fig("random 1000²", PLAIN, "initial", "dstar_ms"),
+            "≤",
+            100.0,
+            "ms",
+        ),
+        _target(
+            "1000² D* within 3× of pyastar2d",
+            fig("random 1000²", PLAIN, "pyastar2d", "ratio_dstar_pyastar2d"),
+            "≤",
+            3.0,
+            "×",
+        ),
+        _target(
+            f"pedestrian-step replan p50 ({largest}, plain 2D)",
+            fig(largest, PLAIN, *step, "dstar_ms_p50"),
+            "≤",
+            0.1,
+            "ms",
+        ),
+        _target(
+            f"pedestrian-step replan p99 ({largest}, plain 2D)",
+            fig(largest, PLAIN, *step, "dstar_ms_p99"),
+            "≤",
+            5.0,
+            "ms",
+        ),
+        _target(
+            "paper_100 initial plan (plain 2D D*)",
+            fig("paper_100", PLAIN, "initial", "dstar_ms"),
+            "≤",
+            1.0,
+            "ms",
+        ),
+        _target(
+            "D* state on the plain 2D grid",
+            report["memory"]["plain_2d_bytes_per_cell"],
+            "≤",
+            40.0,
+            "bytes/cell",
+        ),
+        _target(
+            "500² heading-lattice initial plan (improved D*)",
+            fig("random 500²", IMPROVED, "initial", "dstar_ms"),
+            "≤",
+            250.0,
+            "ms",
+        ),
+        _target(f"simulation on {PAPER_SIM}", sims.get(PAPER_SIM), "≥", 2000.0, "steps/s"),
+    ]
+
+
+def build_report(
+    bmaps: Iterable[BenchMap],
+    sims: Iterable[tuple[str, Ward]],
+    repeat: int = 5,
+    sim_seconds: float = 20.0,
+    moves: int = 50,
+    placements: int = 10,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Every figure for the given maps and simulations, as one JSON-ready dict."""
+    say = progress or (lambda _msg: None)
+    load = os.getloadavg()[0]  # before the run: other work on the machine skews every figure
+    warm_up()
+    check = CostCheck()
+    maps = []
+    for bmap in bmaps:
+        models = {}
+        for label in (PLAIN, IMPROVED):
+            say(f"{bmap.name}, {label}")
+            models[label] = model_figures(bmap, label, repeat, check, moves, placements)
+        maps.append({"map": bmap.describe(), "models": models})
+    simulation = []
+    for label, ward in sims:
+        say(f"simulation, {label}")
+        simulation.append(sim_figures(ward, label, sim_seconds))
+    first = maps[0]["models"]
+    report: dict[str, Any] = {
+        "machine": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": numba.__version__,
+            "cpus": os.cpu_count(),
+            "load_average_before": load,
+            "platform": platform.platform(),
+        },
+        "settings": {
+            "repeat": repeat,
+            "sim_seconds": sim_seconds,
+            "pedestrian_moves": moves,
+            "obstacle_placements": placements,
+        },
+        "maps": maps,
+        "memory": {
+            "plain_2d_bytes_per_cell": first[PLAIN]["initial"]["bytes_per_cell"],
+            "lattice_bytes_per_cell": first[IMPROVED]["initial"]["bytes_per_cell"],
+        },
+        "simulation": simulation,
+        "cost_checks": check.checked,
+        "mismatches": check.mismatches,
+    }
+    report["targets"] = evaluate_targets(report)
+    return report
+
+
+def run_all(
+    sizes: Iterable[int],
+    repeat: int = 5,
+    sim_seconds: float = 20.0,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """The whole benchmark: random maps of the given sides, then the two bundled maps."""
+    paper = load_ward(MAPS_DIR / "paper_100.toml")
+    hospital = load_ward(MAPS_DIR / "hospital_ward.toml")
+    bmaps = [random_map(n, seed) for n in sizes] + [ward_map(paper), ward_map(hospital)]
+    sims = [(PAPER_SIM, with_crossing_pedestrians(paper)), ("hospital_ward", hospital)]
+    return build_report(bmaps, sims, repeat, sim_seconds, progress=progress)
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if math.isinf(value):
+        return "inf"
+    if abs(value) >= 1000 or float(value).is_integer():
+        return f"{value:,.0f}"
+    return f"{value:.{digits}f}" if abs(value) >= 0.1 else f"{value:.{digits + 1}f}"
+
+
+def _x(value: float | None) -> str:
+    return "n/a" if value is None else f"{_num(value, 1)}×"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """The human-readable report: figures, their baselines and ratios, what each means."""
+    m, s = report["machine"], report["settings"]
+    lines = [
+        "medagv-viz bench: planner speed beside baselines timed in this same process",
+        f"  Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, {m['cpus']} CPUs, "
+        f"load average {m['load_average_before']:.2f} before the run",
+        f"  medians of {s['repeat']} runs; numba kernels warmed up before timing",
+        "",
+        "Maps (1 m cells for the random maps; start and goal moved to the nearest free cell)",
+    ]
+    for entry in report["maps"]:
+        d = entry["map"]
+        seed = f", seed {d['seed']}" if d["seed"] is not None else ""
+        lines.append(
+            f"  {d['name']:<15} {d['cols']}×{d['rows']} cells of {d['resolution_m']:g} m, "
+            f"{d['occupied_cells']:,} wall cells, {d['circles']} circles{seed}, "
+            f"start {tuple(d['start_cell'])} -> goal {tuple(d['goal_cell'])} (row, col)"
+        )
+    lines += [
+        "",
+        "Initial plan: a fresh planner each run; ms = median, exp = cells (states) expanded",
+        f"  {'map':<15} {'model':<9} {'states':>9} {'D* ms':>8} {'D* exp':>9} {'A* ms':>8} "
+        f"{'A* exp':>9} {'D*/A*':>6} {'pya ms':>7} {'D*/pya':>7}",
+    ]
+    for entry in report["maps"]:
+        for label, f in entry["models"].items():
+            i, p = f["initial"], f["pyastar2d"]
+            lines.append(
+                f"  {entry['map']['name']:<15} {label:<9} {i['states']:>9,} "
+                f"{_num(i['dstar_ms']):>8} {i['dstar_expanded']:>9,} {_num(i['astar_ms']):>8} "
+                f"{i['astar_expanded']:>9,} {_x(i['ratio_dstar_astar']):>6} "
+                f"{_num(p['ms']) if p else '-':>7} "
+                f"{_x(p['ratio_dstar_pyastar2d']) if p else '-':>7}"
+            )
+    lines += [
+        "",
+        "Replanning, robot at the start: ms p50/p99 of D* notify_changed + replan(), beside A*",
+        "from scratch on the same changed field; field = the cost-field update both need",
+        f"  {'map':<15} {'model':<9} {'change':<17} {'n':>3} {'field p50':>9} {'D* p50':>8} "
+        f"{'D* p99':>8} {'D* exp':>7} {'A* p50':>8} {'A* exp':>9} {'A*/D*':>8}",
+    ]
+    for entry in report["maps"]:
+        for label, f in entry["models"].items():
+            for name in SCENARIOS:
+                r = f["replan"][name]
+                lines.append(
+                    f"  {entry['map']['name']:<15} {label:<9} {SCENARIO_TITLES[name]:<17} "
+                    f"{r['changes']:>3} {_num(r['field_update_ms_p50']):>9} "
+                    f"{_num(r['dstar_ms_p50']):>8} {_num(r['dstar_ms_p99']):>8} "
+                    f"{_num(r['dstar_expanded_p50']):>7} {_num(r['astar_ms_p50']):>8} "
+                    f"{_num(r['astar_expanded_p50']):>9} {_x(r['ratio_astar_dstar']):>8}"
+                )
+    mem = report["memory"]
+    lines += [
+        "",
+        f"Memory: D* Lite keeps {_num(mem['plain_2d_bytes_per_cell'])} bytes per cell on the "
+        f"plain grid, {_num(mem['lattice_bytes_per_cell'])} on the heading lattice (8 states "
+        "per cell)",
+        "",
+        f"Simulation: sim.step() timed over {_num(s['sim_seconds'])} s of sim time",
+    ]
+    for sim in report["simulation"]:
+        lines.append(
+            f"  {sim['name']:<27} {sim['pedestrians']:>2} pedestrians {sim['steps']:>5} steps "
+            f"of {sim['dt_s']:g} s  {_num(sim['steps_per_s'], 0):>7} steps/s  ms/step p50 "
+            f"{_num(sim['ms_per_step_p50'])} p99 {_num(sim['ms_per_step_p99'])}  "
+            f"{sim['replans']} replans"
+        )
+    lines += ["", "Targets"]
+    for t in report["targets"]:
+        mark = {True: "✓", False: "✗", None: "-"}[t["met"]]
+        value = "not run" if t["value"] is None else f"{_num(t['value'])} {t['unit']}"
+        lines.append(f"  {mark} {t['target']}: {value} ({t['op']} {_num(t['limit'])} {t['unit']})")
+    lines += ["", f"Cost check: D* and A* costs compared {report['cost_checks']} times"]
+    if report["mismatches"]:
+        lines.append(f"  ✗ {len(report['mismatches'])} MISMATCHES (a planner bug):")
+        lines += [f"    {msg}" for msg in report["mismatches"]]
+    else:
+        lines.append("  ✓ identical every time (both are optimal under the same cost model)")
+    lines += [
+        "",
+        "Notes",
+        "  A* is this package's compiled A* with the same cost model: the from-scratch baseline",
+        "  an incremental planner must beat on replans (A*/D* > 1× means D* is faster).",
+        "  pyastar2d (C++) gets the same cell multipliers but prices diagonals like straight",
+        "  steps and cuts corners: a speed reference on a simpler problem, plain 2D only.",
+        "  'improved' adds the turn term (c > 0) and so searches the heading lattice.",
+    ]
+    if all(e["models"][PLAIN]["pyastar2d"] is None for e in report["maps"]):
+        lines.append(
+            "  pyastar2d is not installed (pip install 'medagv-viz[bench]'): no pya columns."
+        )
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------- CLI
+
+
+def _parse_sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        sizes = []
+    if not sizes or min(sizes) < MIN_SIZE:
+        raise UsageError(
+            f"--sizes {text!r}: expected comma-separated map sides >= {MIN_SIZE}, "
+            "e.g. --sizes 100,500,1000"
+        )
+    return sizes
+
+
+def add_bench_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="time the planners against from-scratch A* and pyastar2d")
+    p.add_argument("--sizes", help="sides of the random maps (default 100,500,1000)")
+    p.add_argument("--repeat", type=int, help="runs per initial-plan figure (default 5)")
+    p.add_argument(
+        "--quick", action="store_true", help="a smoke run: sizes 100,200, repeat 2, 5 s simulations"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(run=run_bench)
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    """Run the benchmark and print it; exit code 1 if D* and A* ever disagreed on a cost."""
+    default_sizes = QUICK_SIZES if args.quick else DEFAULT_SIZES
+    sizes = _parse_sizes(args.sizes) if args.sizes else list(default_sizes)
+    repeat = args.repeat if args.repeat is not None else (2 if args.quick else 5)
+    if repeat < 1:
+        raise UsageError(f"--repeat {repeat}: expected a count >= 1")
+    report = run_all(
+        sizes,
+        repeat=repeat,
+        sim_seconds=5.0 if args.quick else 20.0,
+        progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
+    )
+    if args.json:
+        print_json(report)
+    else:
+        print(format_report(report))
+    return 1 if report["mismatches"] else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run `bench` on its own, before it is wired into `medagv-viz`."""
+    parser = argparse.ArgumentParser(prog="medagv-viz")
+    add_bench_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
+    return run_guarded(lambda: args.run(args))

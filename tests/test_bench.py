@@ -1,0 +1,150 @@
+"""The benchmark's figure functions on tiny maps: structure and sanity, never speed."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from medagv_viz._cli_common import MAPS_DIR, UsageError
+from medagv_viz.bench import (
+    IMPROVED,
+    PAPER_SIM,
+    PLAIN,
+    SCENARIOS,
+    BenchMap,
+    CostCheck,
+    _parse_sizes,
+    add_bench_parser,
+    build_report,
+    format_report,
+    model_figures,
+    random_map,
+    ward_map,
+    with_crossing_pedestrians,
+)
+from medagv_viz.planning import CostField
+from medagv_viz.ward import load_ward
+
+
+@pytest.fixture(scope="module")
+def tiny() -> BenchMap:
+    return random_map(40, seed=0, density=0.3)
+
+
+@pytest.fixture(scope="module")
+def report(tiny: BenchMap) -> dict[str, Any]:
+    paper = load_ward(MAPS_DIR / "paper_100.toml")
+    sims = [(PAPER_SIM, with_crossing_pedestrians(paper))]
+    return build_report([tiny], sims, repeat=2, sim_seconds=0.5, moves=6, placements=3)
+
+
+def test_random_map_connects_free_start_and_goal(tiny: BenchMap) -> None:
+    blocked = CostField(tiny.frame, tiny.occupied, tiny.models[PLAIN], tiny.circles).blocked
+    assert tiny.frame.shape == (40, 40)
+    assert len(tiny.circles) == 12
+    assert not blocked[tiny.start] and not blocked[tiny.goal]
+    assert max(abs(a - b) for a, b in zip(tiny.start, (2, 2), strict=True)) <= 10
+    assert not tiny.models[PLAIN].uses_lattice and tiny.models[IMPROVED].uses_lattice
+    again = random_map(40, seed=0, density=0.3)
+    assert again.circles == tiny.circles and again.seed == tiny.seed
+
+
+def test_model_figures_agree_with_astar_on_both_models(tiny: BenchMap) -> None:
+    for label in (PLAIN, IMPROVED):
+        check = CostCheck()
+        figures = model_figures(tiny, label, repeat=2, check=check, moves=8, placements=4)
+        assert check.mismatches == []
+        # initial plan x repeat, one per pedestrian move, one per add and per remove
+        assert check.checked == 2 + 8 + 2 * figures["replan"]["obstacle_added"]["changes"]
+        initial = figures["initial"]
+        assert initial["reachable"] and math.isfinite(initial["cost"])
+        assert initial["states"] == 40 * 40 * (8 if figures["lattice"] else 1)
+        assert initial["ratio_dstar_astar"] == pytest.approx(
+            initial["dstar_ms"] / initial["astar_ms"]
+        )
+        for name in SCENARIOS:
+            r = figures["replan"][name]
+            assert r["changes"] > 0
+            for key, value in r.items():
+                assert value >= 0, (label, name, key)
+            assert r["dstar_ms_p50"] <= r["dstar_ms_p99"]
+            assert r["ratio_astar_dstar"] == pytest.approx(r["astar_ms_p50"] / r["dstar_ms_p50"])
+        assert figures["replan"]["pedestrian_step"]["changes"] == 8
+
+
+def test_pyastar2d_only_on_the_plain_grid(tiny: BenchMap) -> None:
+    pytest.importorskip("pyastar2d")
+    check = CostCheck()
+    plain = model_figures(tiny, PLAIN, repeat=1, check=check, moves=2, placements=1)
+    lattice = model_figures(tiny, IMPROVED, repeat=1, check=check, moves=2, placements=1)
+    p = plain["pyastar2d"]
+    assert p["path_cells"] > 0
+    assert p["ratio_dstar_pyastar2d"] == pytest.approx(plain["initial"]["dstar_ms"] / p["ms"])
+    assert lattice["pyastar2d"] is None
+
+
+def test_cost_check_reports_a_mismatch() -> None:
+    check = CostCheck()
+    check("same", 12.5, 12.5)
+    check("both unreachable", math.inf, math.inf)
+    check("off", 12.5, 12.75)
+    assert check.checked == 3
+    assert len(check.mismatches) == 1 and check.mismatches[0].startswith("off:")
+
+
+def test_ward_map_uses_the_maps_places_and_models() -> None:
+    ward = load_ward(MAPS_DIR / "paper_100.toml")
+    bmap = ward_map(ward)
+    assert bmap.start == ward.frame.world_to_cell(*ward.places["start"])
+    assert bmap.goal == ward.frame.world_to_cell(*ward.places["goal"])
+    assert bmap.circles == ward.static_obstacles
+    assert bmap.models[PLAIN].c == 0 and bmap.models[IMPROVED].c == ward.planner.weights[2]
+
+
+def test_crossing_pedestrians_walk_free_routes() -> None:
+    ward = load_ward(MAPS_DIR / "paper_100.toml")
+    crowded = with_crossing_pedestrians(ward, count=4)
+    added = crowded.pedestrians[len(ward.pedestrians) :]
+    assert len(added) == 4 and all(p.mode == "bounce" for p in added)
+    circles = (*ward.static_obstacles, *ward.dynamic_obstacles)
+    for person in added:
+        (ax, ay), (bx, by) = person.route
+        for x, y in np.linspace((ax, ay), (bx, by), 9):
+            assert all(math.hypot(x - c.x, y - c.y) > c.radius for c in circles)
+
+
+def test_report_holds_every_figure_and_formats(report: dict[str, Any]) -> None:
+    assert report["mismatches"] == [] and report["cost_checks"] > 0
+    memory = report["memory"]
+    assert memory["lattice_bytes_per_cell"] > memory["plain_2d_bytes_per_cell"] > 0
+    models = report["maps"][0]["models"]
+    assert memory["plain_2d_bytes_per_cell"] == models[PLAIN]["initial"]["bytes_per_cell"]
+    (sim,) = report["simulation"]
+    assert sim["name"] == PAPER_SIM and sim["pedestrians"] == 4
+    assert sim["steps"] == 10 and sim["steps_per_s"] > 0
+    assert 0 <= sim["ms_per_step_p50"] <= sim["ms_per_step_p99"]
+    targets = {t["target"]: t for t in report["targets"]}
+    assert targets["1000² initial plan (plain 2D D*)"]["met"] is None  # not run
+    memory_target = targets["D* state on the plain 2D grid"]
+    assert memory_target["met"] == (memory["plain_2d_bytes_per_cell"] <= 40)
+    step = targets["pedestrian-step replan p50 (random 40², plain 2D)"]
+    assert step["value"] == models[PLAIN]["replan"]["pedestrian_step"]["dstar_ms_p50"]
+    text = format_report(report)
+    for needle in ("Initial plan", "Replanning", "Memory", "Simulation", "Targets", "random 40²"):
+        assert needle in text
+    assert "MISMATCH" not in text
+
+
+def test_parser_and_size_validation() -> None:
+    parser = argparse.ArgumentParser()
+    add_bench_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["bench", "--quick", "--json", "--sizes", "100,300"])
+    assert args.quick and args.json and args.repeat is None and callable(args.run)
+    assert _parse_sizes("100, 300") == [100, 300]
+    for bad in ("", "abc", "10,100"):
+        with pytest.raises(UsageError):
+            _parse_sizes(bad)

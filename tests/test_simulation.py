@@ -1,0 +1,202 @@
+"""The simulation end to end: missions, sensing, pedestrians, safety, determinism, edits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from medagv_viz._cli_sim import claim_holds, compare
+from medagv_viz.planning import AStar
+from medagv_viz.simulation import (
+    AddObstacle,
+    AddPedestrian,
+    EditRefused,
+    MovePedestrian,
+    ReleasePedestrian,
+    RemoveObstacle,
+    RemovePedestrian,
+    SetGoal,
+    SetPlanner,
+    SimConfig,
+    Simulation,
+)
+from medagv_viz.ward import AgvSpec, Circle, GridFrame, Stop, Ward, load_ward
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
+
+
+@pytest.fixture(scope="module")
+def hospital() -> Ward:
+    return load_ward(MAPS / "hospital_ward.toml")
+
+
+@pytest.fixture(scope="module")
+def paper() -> Ward:
+    return load_ward(MAPS / "paper_100.toml")
+
+
+def _trajectory_clearance(sim: Simulation, circle: Circle) -> float:
+    traj = np.asarray(sim.trajectory)[:, :2]
+    return float(np.hypot(*(traj - (circle.x, circle.y)).T).min() - circle.radius)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_hospital_scenario_completes_without_collisions(hospital: Ward, seed: int) -> None:
+    sim = Simulation(hospital, SimConfig(seed=seed))
+    outcome = sim.run(600.0)
+    assert outcome.collisions == 0
+    assert outcome.done, f"seed {seed}: stuck in mode {sim.mode} at {sim.agv}"
+    assert [r["place"] for r in outcome.reached] == ["conveyor", "lab"]
+    assert outcome.min_separation_pedestrians_m >= 0.0
+
+
+def test_construction_obstacle_is_discovered_and_avoided(hospital: Ward) -> None:
+    construction = hospital.unknown_obstacles[0]
+    sim = Simulation(hospital, SimConfig(seed=0))
+    # unknown to the static map: the first plan drives straight through it
+    first = sim.result
+    assert first is not None and first.reachable
+    gaps = np.hypot(*(first.points - (construction.x, construction.y)).T)
+    assert gaps.min() < construction.radius
+    sim.run(600.0)
+    kinds = [(e.kind, e.data) for e in sim.events]
+    discovered = [d for k, d in kinds if k == "discovered"]
+    assert discovered and discovered[0]["x"] == construction.x
+    assert _trajectory_clearance(sim, construction) >= hospital.agv.radius - 0.05
+    assert sim.outcome().done
+
+
+def test_a_pedestrian_placed_on_the_path_forces_a_replan(paper: Ward) -> None:
+    sim = Simulation(paper, SimConfig(seed=0))
+    for _ in range(20):
+        sim.step()
+    assert sim.result is not None
+    ahead = sim.result.points[min(4, len(sim.result.points) - 1)]
+    sim.submit(AddPedestrian(float(ahead[0]), float(ahead[1]), name="blocker"))
+    events = sim.step()
+    replans = [e for e in events if e.kind == "replan"]
+    assert replans, "a person on the path must trigger a replan"
+    person = sim.crowd["blocker"]
+    gaps = np.hypot(*(sim.result.points - person.position).T)
+    assert gaps.min() > person.radius + paper.agv.radius
+
+
+def _walled_goal_ward() -> Ward:
+    frame = GridFrame(40, 60, 0.25)
+    occupied = np.zeros(frame.shape, dtype=bool)
+    occupied[20:36, 40] = occupied[20:36, 56] = True  # a room around the goal
+    occupied[20, 40:57] = occupied[35, 40:57] = True
+    occupied[26:30, 40] = False  # its door ...
+    return Ward(
+        name="walled",
+        frame=frame,
+        occupied=occupied,
+        static_obstacles=(Circle(10.0, 7.0, 0.6),),  # ... closed by this obstacle
+        places={"start": (2.0, 2.0), "goal": (12.0, 7.0)},
+        agv=AgvSpec(radius=0.3, sensor_range=3.0),
+        mission=(Stop("goal"),),
+    )
+
+
+def test_walled_in_goal_makes_the_agv_wait_then_resume() -> None:
+    ward = _walled_goal_ward()
+    sim = Simulation(ward, SimConfig(seed=0))
+    assert sim.mode == "waiting" and sim.result is not None and not sim.result.reachable
+    for _ in range(100):
+        sim.step()
+    assert sim.mode == "waiting" and math.hypot(sim.agv.x - 2.0, sim.agv.y - 2.0) < 0.05
+    assert any(e.kind == "no-path" for e in sim.events)
+    sim.submit(RemoveObstacle(10.0, 7.0))
+    outcome = sim.run(120.0)
+    assert outcome.done and outcome.collisions == 0
+    assert any(e.kind == "path-found" for e in sim.events)
+
+
+def test_same_seed_same_hash_other_seed_other_hash(hospital: Ward) -> None:
+    def run(seed: int) -> str:
+        return Simulation(hospital, SimConfig(seed=seed)).run(30.0).trajectory_sha256
+
+    assert run(3) == run(3)
+    assert run(3) != run(4)
+
+
+def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> None:
+    sim = Simulation(hospital, SimConfig(seed=0))
+    outcome = sim.run(600.0)
+    kinds = [e.kind for e in sim.events]
+    assert outcome.e_stops >= 1 and "e-stop" in kinds
+    last_stop = len(kinds) - 1 - kinds[::-1].index("e-stop")
+    assert "resume" in kinds[last_stop:] or "arrived" in kinds[last_stop:]
+    assert outcome.collisions == 0 and outcome.done
+
+
+def test_the_papers_claim_on_paper_100(paper: Ward) -> None:
+    rows = compare(paper, [0, 1, 3], seed=0, until=300.0)
+    assert all(r["reached"] and r["collisions"] == 0 for r in rows)
+    for count in (0, 1, 3):
+        smoothed = claim_holds(rows, count, "smoothed")
+        assert smoothed == {"heading_change": True, "threat_exposure": True}, count
+        assert claim_holds(rows, count, "raw")["threat_exposure"], count
+    assert claim_holds(rows, 0, "raw")["heading_change"]
+
+
+def test_edit_refusals_are_clear(paper: Ward) -> None:
+    sim = Simulation(paper, SimConfig(seed=0))
+    with pytest.raises(EditRefused, match="outside the map"):
+        sim.submit(AddObstacle(500.0, 5.0, 1.0))
+    with pytest.raises(EditRefused, match="overlap the AGV"):
+        sim.submit(AddObstacle(sim.agv.x, sim.agv.y, 1.0))
+    with pytest.raises(EditRefused, match="no pedestrian named"):
+        sim.submit(MovePedestrian("nobody", 5.0, 5.0))
+    with pytest.raises(EditRefused, match="inside an obstacle"):
+        c = paper.static_obstacles[0]
+        sim.submit(SetGoal(c.x, c.y))
+    with pytest.raises(EditRefused, match="preset"):
+        SetPlanner(preset="dijkstra")
+
+
+def test_edit_fuzz_keeps_the_invariants(paper: Ward) -> None:
+    """Random edits at random times over 10k steps never raise, never collide, and the
+    planner always agrees with a from-scratch A* on the current field."""
+    ward = replace(paper, mission=(Stop("goal"), Stop("start"), Stop("goal"), Stop("start")))
+    sim = Simulation(ward, SimConfig(seed=5))
+    rng = np.random.default_rng(11)
+    names: list[str] = []
+    checks = 0
+    for step in range(10_000):
+        if rng.random() < 0.02:
+            x, y = (float(v) for v in rng.uniform(1, 99, 2))
+            kind = int(rng.integers(7))
+            edit = [
+                lambda: AddObstacle(x, y, float(rng.uniform(0.5, 3.0))),
+                lambda: RemoveObstacle(x, y, reach=5.0),
+                lambda: AddPedestrian(
+                    x, y, name=f"p{step}", mode=str(rng.choice(["manual", "random"]))
+                ),
+                lambda: MovePedestrian(str(rng.choice(names)), x, y) if names else SetGoal(x, y),
+                lambda: ReleasePedestrian(str(rng.choice(names))) if names else SetGoal(x, y),
+                lambda: RemovePedestrian(names.pop()) if names else SetGoal(x, y),
+                lambda: SetPlanner(preset=str(rng.choice(["improved", "traditional", "astar"]))),
+            ][kind]()
+            try:
+                sim.submit(edit)
+                if isinstance(edit, AddPedestrian):
+                    names.append(edit.name)
+            except EditRefused:
+                pass
+        sim.step()
+        if step % 500 == 0 and sim.result is not None and sim.mode == "driving":
+            start = sim.ward.frame.world_to_cell(sim.agv.x, sim.agv.y)
+            goal = sim.ward.frame.world_to_cell(*sim.goal)
+            if not sim.field.blocked[start] and not sim.field.blocked[goal]:
+                fresh = AStar(sim.field, sim.model).plan(start, goal, sim.agv.yaw)
+                sim.planner.move_start(start, sim.agv.yaw)
+                current = sim.planner.replan()
+                assert current.cost == pytest.approx(fresh.cost, abs=1e-6)
+                checks += 1
+    assert sim.collisions == 0
+    assert checks >= 3
