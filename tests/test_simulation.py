@@ -159,6 +159,26 @@ def test_edit_refusals_are_clear(paper: Ward) -> None:
         SetPlanner(preset="dijkstra")
 
 
+def _random_edit(
+    rng: np.random.Generator, kind: int, x: float, y: float, new_name: str, names: list[str]
+):
+    if kind == 0:
+        return AddObstacle(x, y, float(rng.uniform(0.5, 3.0)))
+    if kind == 1:
+        return RemoveObstacle(x, y, reach=5.0)
+    if kind == 2:
+        return AddPedestrian(x, y, name=new_name, mode=str(rng.choice(["manual", "random"])))
+    if kind == 6:
+        return SetPlanner(preset=str(rng.choice(["improved", "traditional", "astar"])))
+    if not names:
+        return SetGoal(x, y)
+    if kind == 3:
+        return MovePedestrian(str(rng.choice(names)), x, y)
+    if kind == 4:
+        return ReleasePedestrian(str(rng.choice(names)))
+    return RemovePedestrian(names.pop())
+
+
 def test_edit_fuzz_keeps_the_invariants(paper: Ward) -> None:
     """Random edits at random times over 10k steps never raise, never collide, and the
     planner always agrees with a from-scratch A* on the current field."""
@@ -170,18 +190,7 @@ def test_edit_fuzz_keeps_the_invariants(paper: Ward) -> None:
     for step in range(10_000):
         if rng.random() < 0.02:
             x, y = (float(v) for v in rng.uniform(1, 99, 2))
-            kind = int(rng.integers(7))
-            edit = [
-                lambda: AddObstacle(x, y, float(rng.uniform(0.5, 3.0))),
-                lambda: RemoveObstacle(x, y, reach=5.0),
-                lambda: AddPedestrian(
-                    x, y, name=f"p{step}", mode=str(rng.choice(["manual", "random"]))
-                ),
-                lambda: MovePedestrian(str(rng.choice(names)), x, y) if names else SetGoal(x, y),
-                lambda: ReleasePedestrian(str(rng.choice(names))) if names else SetGoal(x, y),
-                lambda: RemovePedestrian(names.pop()) if names else SetGoal(x, y),
-                lambda: SetPlanner(preset=str(rng.choice(["improved", "traditional", "astar"]))),
-            ][kind]()
+            edit = _random_edit(rng, int(rng.integers(7)), x, y, f"p{step}", names)
             try:
                 sim.submit(edit)
                 if isinstance(edit, AddPedestrian):

@@ -107,6 +107,9 @@ class LiveApp:
         self.recording: Recording | None = None
         self._record_on_start = record_dir is not None
         self.playing = autoplay
+        if not autoplay:
+            self.panel.play.label = "Play"
+            self.panel.play.icon = viser.Icon.PLAYER_PLAY
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._stop = threading.Event()
         self.ready = threading.Event()
@@ -441,14 +444,13 @@ class LiveApp:
         replayer = self.replayer
         if replayer is None or self.simulation is None:
             return
-        applied = replayer.applied_edits
         replayer.take_over()
         self.replayer = None
         session = self._replay_session
         self._replay_session = None
         self.recording = Recording(
             self.server, session.path.parent, self.ward, self.config, self.simulation,
-            branch_of=session, applied=applied,
+            branch_of=session,
         )  # fmt: skip
         self.panel.recording_status.content = f"Branched into **{self.recording.stem.name}**"
         self.panel.status.content = self._status_text()
@@ -483,8 +485,10 @@ class LiveApp:
             position=(*self.ward.places.get("goal", (0.0, 0.0)), 0.05),
         )  # fmt: skip
 
-        @self._goal_gizmo.on_drag_end
-        def _(_event: object) -> None:
+        @self._goal_gizmo.on_update
+        def _(event: viser.TransformControlsEvent) -> None:
+            if event.phase != "end":
+                return
             x, y = float(self._goal_gizmo.position[0]), float(self._goal_gizmo.position[1])
             self.submit(SetGoal(x, y))
 

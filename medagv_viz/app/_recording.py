@@ -33,7 +33,11 @@ def write_atomically(path: Path, data: bytes) -> None:
 
 class Recording:
     """One recording in progress: edits go to the session log as they are applied, scene
-    messages to viser's serializer; `frame(dt)` advances the recording's clock."""
+    messages to viser's serializer; `frame(dt)` advances the recording's clock.
+
+    The session log always replays from step 0 (it starts with the edits made before the
+    Record button was pressed); the `.viser` scene recording shows from the press onwards.
+    """
 
     def __init__(
         self,
@@ -43,13 +47,13 @@ class Recording:
         config: SimConfig,
         simulation: Simulation,
         branch_of: Session | None = None,
-        applied: tuple = (),
     ) -> None:
         self.stem = unique_stem(directory)
         self.log = SessionLog(
             self.stem, ward, config, parent=str(branch_of.path) if branch_of else None
         )
-        for step, batch, edit in applied:  # a branch repeats what the replay applied so far
+        # The log replays from the start: it repeats every edit applied before it began.
+        for step, batch, edit in simulation.applied:
             self.log.write_edit(step, batch, step * config.dt, edit)
         self._simulation = simulation
         simulation.listeners.append(self.log.on_event)

@@ -81,39 +81,45 @@ def _deviation(k, dr, dc):
 
 
 @njit(cache=True, inline="always")
-def edge_cost(mult, rows, cols, r, c, head, k, model):
+def _on_map(rows, cols, r, c):
+    """Whether cell (r, c) lies on the map."""
+    return 0 <= r < rows and 0 <= c < cols
+
+
+@njit(cache=True, inline="always")
+def edge_cost(mult, cols, r, c, head, k, model):
     """Cost of leaving cell (r, c), arrived with `head`, by move `k`; +inf if there is no edge.
 
-    Entering a blocked cell, leaving the map, or (without corner cutting) a diagonal past a
-    blocked orthogonal neighbour costs +inf. A blocked cell can always be left, so that an
-    AGV that a new obstacle has swallowed can still escape. The step (1 or the diagonal)
-    times the multiplier of the entered cell, plus the turn term (the heading change on the
-    lattice, or the deviation from the bearing to the goal), is quantized. Every kernel
-    prices its edges here, so that the same edge always costs the same, bit for bit.
+    The move must stay on the map (callers check with `_on_map`). Entering a blocked cell or
+    (without corner cutting) a diagonal past a blocked orthogonal neighbour costs +inf. A
+    blocked cell can always be left, so that an AGV that a new obstacle has swallowed can
+    still escape. The step (1 or the diagonal) times the multiplier of the entered cell,
+    plus the turn term (the heading change on the lattice, or the deviation from the bearing
+    to the goal), is quantized. Every kernel prices its edges here, so that the same edge
+    always costs the same, bit for bit.
     """
     heads, corner, turn_model, gr, gc, diag, turn_w = model
     nr = r + DR[k]
     nc = c + DC[k]
-    cost = INF
-    if 0 <= nr < rows and 0 <= nc < cols:
-        m = mult[nr * cols + nc]
-        # The orthogonal neighbours a diagonal passes (the end cells of an orthogonal move).
-        side_a = mult[r * cols + nc]
-        side_b = mult[nr * cols + c]
-        if k & 1 == 0:
-            cost = m
-        elif corner != 0 or (side_a != INF and side_b != INF):
-            cost = diag * m
-        if cost != INF:
-            if turn_model == TURN_ANGLE and heads == 8:
-                d = abs(head - k)
-                if d > 4:
-                    d = 8 - d
-                cost += turn_w * d * (math.pi / 4.0)
-            elif turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
-                cost += turn_w * _deviation(k, gr - nr, gc - nc)
-            cost = quantize(cost)
-    return cost
+    m = mult[nr * cols + nc]
+    # The orthogonal neighbours a diagonal passes (the two end cells of an orthogonal move).
+    side_a = mult[r * cols + nc]
+    side_b = mult[nr * cols + c]
+    if m == INF:
+        return INF
+    cost = m
+    if k & 1:
+        if corner == 0 and (side_a == INF or side_b == INF):
+            return INF
+        cost = diag * m
+    if turn_model == TURN_ANGLE and heads == 8:
+        d = abs(head - k)
+        if d > 4:
+            d = 8 - d
+        cost += turn_w * d * (math.pi / 4.0)
+    elif turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
+        cost += turn_w * _deviation(k, gr - nr, gc - nc)
+    return quantize(cost)
 
 
 @njit(cache=True, inline="always")
@@ -246,12 +252,14 @@ def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
     """min over the edges out of the state at cell (r, c) with `head` of cost + g(successor)."""
     best = INF
     for k in range(8):
-        cost = edge_cost(mult, rows, cols, r, c, head, k, model)
-        if cost < INF:
-            nxt = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
-            v = cost + g[nxt]
-            if v < best:
-                best = v
+        nr = r + DR[k]
+        nc = c + DC[k]
+        if _on_map(rows, cols, nr, nc):
+            cost = edge_cost(mult, cols, r, c, head, k, model)
+            if cost < INF:
+                v = cost + g[((nr * cols + nc) << shift) | (k & hmask)]
+                if v < best:
+                    best = v
     return best
 
 
@@ -272,9 +280,11 @@ def _key_at(s, r, c, g, rhs, key_params):
     start (larger cost-to-goal) comes first, so open floors expand only a corridor.
     """
     sr, sc, km, qdiag, w = key_params
-    m = min(g[s], rhs[s])
+    g_s = g[s]
+    rhs_s = rhs[s]
+    m = min(g_s, rhs_s)
     k1 = m + _octile(sr, sc, r, c, qdiag, w) + km
-    k2 = -INF if g[s] < rhs[s] else -m
+    k2 = -INF if g_s < rhs_s else -m
     return k1, k2
 
 
@@ -379,7 +389,7 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
             pcell = pr * cols + pc
             if pcell == goal_cell:
                 continue
-            cost = edge_cost(mult, rows, cols, pr, pc, ph, move, model)
+            cost = edge_cost(mult, cols, pr, pc, ph, move, model)
             if cost == INF:
                 continue
             p = (pcell << shift) | ph
@@ -432,9 +442,13 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
         best_k = -1
         for i in range(8):
             k = ORDER[i]
-            cost = edge_cost(mult, rows, cols, r, c, head, k, model)
+            nr = r + DR[k]
+            nc = c + DC[k]
+            if not _on_map(rows, cols, nr, nc):
+                continue
+            cost = edge_cost(mult, cols, r, c, head, k, model)
             if cost < INF:
-                v = cost + g[(((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)]
+                v = cost + g[((nr * cols + nc) << shift) | (k & hmask)]
                 if v < best:
                     best = v
                     best_k = k
@@ -463,10 +477,10 @@ def path_cost(mult, rows, cols, states, ip, fp):
         for k in range(8):
             nr = r + DR[k]
             nc = c + DC[k]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
+            if not _on_map(rows, cols, nr, nc):
                 continue
-            if (((nr * cols + nc) << shift) | (k & hmask)) == states[i + 1]:
-                found = edge_cost(mult, rows, cols, r, c, states[i] & hmask, k, model)
+            if ((nr * cols + nc) << shift) | (k & hmask) == states[i + 1]:
+                found = edge_cost(mult, cols, r, c, states[i] & hmask, k, model)
                 break
         total += found
     return total
@@ -527,11 +541,13 @@ def astar(mult, rows, cols, start, ip, fp, log):
         g_u = g[u]
         for i in range(8):
             k = ORDER[i]
-            cost = edge_cost(mult, rows, cols, r, c, head, k, model)
-            if cost == INF:
-                continue
             nr = r + DR[k]
             nc = c + DC[k]
+            if not _on_map(rows, cols, nr, nc):
+                continue
+            cost = edge_cost(mult, cols, r, c, head, k, model)
+            if cost == INF:
+                continue
             v = ((nr * cols + nc) << shift) | (k & hmask)
             pos = hpos[v]
             if pos == CLOSED:

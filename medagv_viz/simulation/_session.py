@@ -246,10 +246,6 @@ class Replayer:
         """Stop feeding recorded edits: from here on the user steers."""
         self._next = len(self.session.edits)
 
-    @property
-    def applied_edits(self) -> tuple[tuple[int, int, Edit], ...]:
-        return self.session.edits[: self._next]
-
     def run(self, until: float = 3600.0) -> Outcome:
         while not self.finished and self.simulation.time < until - 1e-9:
             self.step()

@@ -126,6 +126,7 @@ class Simulation:
         self._step_events: list[Event] = []
         self._pending: deque[Edit] = deque()
         self._batch = 0
+        self.applied: list[tuple[int, int, Edit]] = []  # (step, batch, edit), for recordings
         self._lock = threading.Lock()
         self._rng = np.random.default_rng(config.seed)
         self._defaults = config.planner or ward.planner
@@ -337,6 +338,7 @@ class Simulation:
         for edit in edits:
             try:
                 self._apply(edit)
+                self.applied.append((self.steps, self._batch, edit))
                 self._emit("edit", edit=edit, step=self.steps, batch=self._batch)
             except EditRefused as exc:
                 self._emit("refused", edit=edit, reason=str(exc))

@@ -1,0 +1,143 @@
+"""The live app in real headless Chromium: it renders offline, clicks edit the world, drags
+move people, Play drives the AGV, and two browsers share one world."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from browser import canvas_is_blank, canvas_pixels, click_world, drag_world, open_viser, wait_for
+from playwright.sync_api import Browser, Page
+
+from medagv_viz.app import LiveApp
+from medagv_viz.simulation import SimConfig, load_session
+from medagv_viz.ward import load_ward
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
+
+
+@pytest.fixture
+def app(tmp_path: Path) -> Iterator[LiveApp]:
+    live = LiveApp(
+        load_ward(MAPS / "hospital_ward.toml"),
+        port=0,
+        config=SimConfig(seed=0),
+        maps_dir=MAPS,
+        record_dir=tmp_path / "recordings",
+        autoplay=False,
+    )
+    live._record_on_start = False  # recordings are started by the tests that want them
+    live.start()
+    assert live.ready.wait(120), "the planner did not get ready"
+    yield live
+    live.stop()
+
+
+def _path_cells(app: LiveApp) -> np.ndarray:
+    assert app.simulation is not None and app.simulation.result is not None
+    return app.simulation.result.cells.copy()
+
+
+def test_page_loads_offline_and_renders(app: LiveApp, page: Page) -> None:
+    page.route("**/*", lambda route: route.continue_() if "127.0.0.1" in route.request.url
+               else route.abort())  # fmt: skip
+    open_viser(page, app.port, app.server, collapse_panel=False)
+    wait_for(lambda: not canvas_is_blank(page), 20.0, "the canvas to show the ward")
+    assert page.get_by_text("hospital_ward.toml").count() >= 1
+
+
+def test_click_on_the_floor_adds_an_obstacle_and_the_path_changes(app: LiveApp, page: Page) -> None:
+    client = open_viser(page, app.port, app.server)
+    app.panel.radius.value = 0.4
+    before = _path_cells(app)
+    x, y = app.simulation.result.points[len(before) // 3]
+    t0 = time.perf_counter()
+    click_world(page, client, float(x), float(y))
+    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "the obstacle to be added")
+    wait_for(lambda: not np.array_equal(_path_cells(app), before), 10.0, "a new path")
+    print(f"click-to-new-path: {(time.perf_counter() - t0) * 1e3:.0f} ms")
+    (circle,) = app.simulation.user_obstacles.values()
+    assert abs(circle.x - x) < 0.2 and abs(circle.y - y) < 0.2 and circle.radius == 0.4
+    assert app.simulation.result.reachable
+    gaps = np.hypot(*(app.simulation.result.points - (circle.x, circle.y)).T)
+    assert gaps.min() > circle.radius
+
+
+def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:
+    client = open_viser(page, app.port, app.server)
+    sim = app.simulation
+    name = sim.crowd.names[0]
+    x0, y0 = sim.crowd[name].position
+    target = (x0 + 2.0, y0)
+    drag_world(page, client, (x0, y0, 1.0), (target[0], target[1], 1.0))
+    wait_for(lambda: abs(sim.crowd[name].position[0] - target[0]) < 0.5, 10.0, "the drag")
+    assert abs(sim.crowd[name].position[1] - y0) < 0.5
+
+
+def test_play_makes_the_agv_move(app: LiveApp, page: Page) -> None:
+    open_viser(page, app.port, app.server, collapse_panel=False)
+    x0, y0 = app.simulation.agv.x, app.simulation.agv.y
+    time.sleep(1.0)
+    assert (app.simulation.agv.x, app.simulation.agv.y) == (x0, y0)  # paused: no motion
+    page.get_by_role("button", name="Play").click()
+    wait_for(lambda: abs(app.simulation.agv.x - x0) + abs(app.simulation.agv.y - y0) > 0.3,
+             15.0, "the AGV to move")  # fmt: skip
+
+
+def test_two_pages_see_each_others_edits(app: LiveApp, browser: Browser) -> None:
+    pages = [browser.new_context(viewport={"width": 1000, "height": 700}).new_page()
+             for _ in range(2)]  # fmt: skip
+    clients = [open_viser(p, app.port, app.server) for p in pages]
+    path = app.simulation.result.points
+    spots = [path[len(path) // 6], path[len(path) // 3]]
+    for index in range(2):
+        other = pages[1 - index]
+        before = canvas_pixels(other).astype(int)
+        x, y = (float(v) for v in spots[index])
+        click_world(pages[index], clients[index], x, y)
+        wait_for(lambda n=index: len(app.simulation.user_obstacles) == n + 1, 10.0, "the edit")
+
+        def changed(other=other, before=before) -> bool:
+            return np.abs(canvas_pixels(other).astype(int) - before).sum() > 1000
+
+        wait_for(changed, 15.0, "the other page to show the edit")
+    for p in pages:
+        p.context.close()
+
+
+def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_path: Path) -> None:
+    from medagv_viz.simulation import Replayer
+
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    page.get_by_role("button", name="Record").click()
+    wait_for(lambda: app.recording is not None, 10.0, "recording to start")
+    page.get_by_role("button", name="Play").click()
+    wait_for(lambda: app.simulation.time > 2.0, 20.0, "the simulation to run")
+    page.locator("[data-testid=floating-panel] .tabler-icon-minus").first.click()
+    path = app.simulation.result.points
+    x, y = (float(v) for v in path[len(path) // 4])
+    click_world(page, client, x, y)
+    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "the click's obstacle")
+    app.run_in_sim_thread(app._toggle_play)  # pause for the drag: people stand still
+    wait_for(lambda: not app.playing, 5.0, "pause")
+    name = app.simulation.crowd.names[1]
+    px, py = app.simulation.crowd[name].position
+    drag_world(page, client, (px, py, 1.0), (px + 1.0, py, 1.0))
+    wait_for(lambda: abs(app.simulation.crowd[name].position[0] - px - 1.0) < 0.5, 10.0, "drag")
+    app.run_in_sim_thread(app._toggle_play)
+    time.sleep(1.0)
+    app.run_in_sim_thread(app._toggle_play)
+    wait_for(lambda: not app.playing, 5.0, "pause")
+    app.run_in_sim_thread(app._toggle_recording)
+    wait_for(lambda: app.recording is None, 20.0, "the recording to be written")
+    original = app.simulation.outcome().trajectory_sha256
+    (log,) = (tmp_path / "recordings").glob("*.jsonl")
+    session = load_session(log)
+    kinds = {type(e).__name__ for _, _, e in session.edits}
+    assert {"AddObstacle", "MovePedestrian"} <= kinds
+    assert Replayer(session).run().trajectory_sha256 == original
+    assert log.with_suffix(".viser").stat().st_size > 1000
+    assert log.with_suffix(".html").stat().st_size > 100_000
