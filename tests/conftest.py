@@ -6,10 +6,20 @@ where it is not installed.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pytest
+
+# The planner's kernels run with bounds checks in the tests (numba has none by default), in
+# a cache of their own so that the app never loads the slower checked build. Set before any
+# test module imports numba.
+os.environ.setdefault("NUMBA_BOUNDSCHECK", "1")
+os.environ.setdefault(
+    "NUMBA_CACHE_DIR", str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "numba")
+)
 
 if TYPE_CHECKING:
     from playwright.sync_api import Browser, Page

@@ -1,0 +1,61 @@
+"""Recordings play without Python: the HTML player opens from file:// in headless Chromium
+and its playback advances; `serve --replay` drives the recorded session live."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from browser import canvas_pixels, open_viser, wait_for
+from playwright.sync_api import Page
+
+from medagv_viz.app import LiveApp
+from medagv_viz.simulation import SimConfig, load_session
+from medagv_viz.ward import load_ward
+
+MAPS = Path(__file__).resolve().parent.parent / "maps"
+
+
+def _record(tmp_path: Path, seconds: float) -> Path:
+    app = LiveApp(load_ward(MAPS / "paper_100.toml"), port=0, config=SimConfig(seed=1),
+                  record_dir=tmp_path, autoplay=True)  # fmt: skip
+    app.start()
+    assert app.ready.wait(120)
+    wait_for(lambda: app.simulation.time >= seconds, 60.0, "the recorded run")
+    app.stop()  # stopping finishes the recording
+    (log,) = tmp_path.glob("*.jsonl")
+    return log
+
+
+def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
+    log = _record(tmp_path, 6.0)
+    html = log.with_suffix(".html")
+    print(f"{html.name}: {html.stat().st_size / 1e6:.2f} MB, "
+          f"{log.with_suffix('.viser').stat().st_size / 1e3:.0f} KB .viser")  # fmt: skip
+    page.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:")
+               or route.request.url.startswith("data:") or route.request.url.startswith("blob:")
+               else route.abort())  # fmt: skip
+    page.goto(html.as_uri())
+    page.wait_for_selector("canvas", state="attached", timeout=30_000)
+    wait_for(lambda: canvas_pixels(page).std() > 5, 30.0, "the player to draw")
+    first = canvas_pixels(page).astype(int)
+    time.sleep(3.0)
+    later = canvas_pixels(page).astype(int)
+    assert np.abs(later - first).sum() > 1000, "the playback did not advance"
+
+
+def test_serve_replay_plays_the_session_live(tmp_path: Path, page: Page) -> None:
+    log = _record(tmp_path / "rec", 3.0)
+    session = load_session(log)
+    app = LiveApp(session.load_ward(), port=0, config=session.config, replay=session)
+    app.start()
+    try:
+        assert app.ready.wait(120)
+        open_viser(page, app.port, app.server)
+        wait_for(lambda: app.replayer is None or app.replayer.finished, 60.0, "the replay")
+        assert app.simulation.steps == session.end_steps
+        recorded = session.end_outcome["trajectory_sha256"]
+        assert app.simulation.outcome().trajectory_sha256 == recorded
+    finally:
+        app.stop()
