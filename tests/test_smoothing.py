@@ -151,7 +151,7 @@ def test_refit_removes_a_collision_and_counts_it() -> None:
     assert out.refits >= 1
     assert not out.fallback
     assert blocked_samples(out.xy, field) == 0
-    assert len(out.knots) > _turning_points(points).sum()
+    assert len(out.knots) > _turning_points(points, 0.75 * frame.resolution).sum()
 
 
 def test_fallback_returns_the_raw_polyline_rather_than_a_colliding_curve() -> None:
@@ -211,10 +211,18 @@ def test_endpoints_are_preserved_exactly(method: str) -> None:
     assert np.array_equal(out.xy[-1], points[-1])
 
 
+def test_turning_points_drop_a_staircase_within_tolerance() -> None:
+    # a slanted line drawn on the grid: one step up every three across
+    cells = [(r // 3, r) for r in range(13)]
+    points = np.array([[c, r] for r, c in cells], dtype=float)
+    assert _turning_points(points, 0.75).tolist() == [1] + [0] * 11 + [1]  # the two ends
+    assert _turning_points(points, 0.1).sum() > 6
+
+
 def test_turning_points_drop_collinear_points() -> None:
     cells = [(0, 0), (0, 1), (0, 2), (1, 3), (2, 4), (3, 4), (4, 4), (4, 3)]
     points = np.array([[c, r] for r, c in cells], dtype=float)
-    assert _turning_points(points).tolist() == [1, 0, 1, 0, 1, 0, 1, 1]
+    assert _turning_points(points, 0.75).tolist() == [1, 0, 1, 0, 1, 0, 1, 1]
 
 
 @pytest.mark.parametrize("heading", [None, 0.3, -1.2])

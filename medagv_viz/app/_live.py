@@ -41,7 +41,7 @@ from medagv_viz.simulation import (
 )
 from medagv_viz.ward import GridFrame, Ward, load_ward
 
-TICK_S = 0.05
+TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
 NOTIFY = {
     "no-path": ("No path", "The AGV waits; it retries as the world changes.", "red"),
     "path-found": ("Path found", "The AGV drives on.", "green"),
@@ -107,6 +107,7 @@ class LiveApp:
         self.recording: Recording | None = None
         self._record_on_start = record_dir is not None
         self.playing = autoplay
+        self._due = 0.0  # simulation steps owed to the wall clock
         if not autoplay:
             self.panel.play.label = "Play"
             self.panel.play.icon = viser.Icon.PLAYER_PLAY
@@ -176,8 +177,9 @@ class LiveApp:
                 except queue.Empty:
                     break
             if self.playing:
-                steps = max(1, round(self.panel.speed.value * TICK_S / self.config.dt))
-                for _ in range(steps):
+                self._due += self.panel.speed.value * TICK_S / self.config.dt
+                while self._due >= 1.0 and self.playing:
+                    self._due -= 1.0
                     self._advance()
             else:
                 assert self.simulation is not None

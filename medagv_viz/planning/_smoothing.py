@@ -33,6 +33,7 @@ SMOOTHING_METHODS: tuple[SmoothingMethod, ...] = ("chord", "paper")
 
 _MAX_REFITS = 64
 _MAX_KNOT_GAP = 8  # steps between knots on a straight run
+_CORNER_TOLERANCE = 0.75  # cells: how far a staircase may stray from a dropped corner
 _CORNER_EPS = 1e-9  # cells: a polyline through a cell corner touches all four cells
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
@@ -93,7 +94,11 @@ def smooth_path(
     inside = (rows >= 0) & (rows < field.frame.rows) & (cols >= 0) & (cols < field.frame.cols)
     allowed[rows[inside], cols[inside]] = True
 
-    knots0 = _turning_points(pts) if method == "chord" else np.ones(len(pts), dtype=bool)
+    knots0 = (
+        _turning_points(pts, _CORNER_TOLERANCE * res)
+        if method == "chord"
+        else np.ones(len(pts), dtype=bool)
+    )
     refits = 0
     for heading in dict.fromkeys((start_heading, None)):  # clamped first, then free
         mask = knots0.copy()
@@ -122,16 +127,35 @@ def _drop_repeats(pts: NDArray[np.float64]) -> NDArray[np.float64]:
     return pts[keep]
 
 
-def _turning_points(pts: NDArray[np.float64], max_gap: int = _MAX_KNOT_GAP) -> NDArray[np.bool_]:
-    """Mask of the start, the end and every point where the step direction changes.
+def _turning_points(
+    pts: NDArray[np.float64], tolerance: float, max_gap: int = _MAX_KNOT_GAP
+) -> NDArray[np.bool_]:
+    """Mask of the path's corners: the start, the end and the vertices Douglas-Peucker keeps.
 
-    Long straight runs also keep a point every `max_gap` steps: with knots only at the
-    corners a cubic swings wide of a long straight leg, which an AGV would drive as an S.
+    A grid path approximates a slanted straight line by a staircase; a spline through every
+    step of it would wiggle. Points closer than `tolerance` to the line through their
+    neighbours are dropped. Long straight runs keep a point every `max_gap` steps: with
+    knots only at the corners a cubic swings wide of a long leg, which an AGV would drive
+    as an S.
     """
-    steps = np.diff(pts, axis=0)
-    unit = steps / np.linalg.norm(steps, axis=1, keepdims=True)
-    mask = np.ones(len(pts), dtype=bool)
-    mask[1:-1] = np.linalg.norm(unit[1:] - unit[:-1], axis=1) > 1e-9
+    mask = np.zeros(len(pts), dtype=bool)
+    mask[0] = mask[-1] = True
+    stack = [(0, len(pts) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        chord = pts[b] - pts[a]
+        rel = pts[a + 1 : b] - pts[a]
+        norm = float(np.hypot(*chord))
+        if norm > 0:
+            dist = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]) / norm
+        else:
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance:
+            mask[a + 1 + k] = True
+            stack += [(a, a + 1 + k), (a + 1 + k, b)]
     knots = np.flatnonzero(mask)
     for a, b in zip(knots[:-1], knots[1:], strict=True):
         if b - a > max_gap:
