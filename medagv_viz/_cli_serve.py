@@ -48,14 +48,20 @@ def run_serve(args: argparse.Namespace) -> int:
         raise UsageError(f"--port {args.port}: expected 0..65535")
     try:
         app = LiveApp(
-            ward, host=args.host, port=args.port, config=config, maps_dir=MAPS_DIR,
-            record_dir=Path(args.record) if args.record else None, replay=replay,
+            ward,
+            host=args.host,
+            port=args.port,
+            config=config,
+            maps_dir=MAPS_DIR,
+            record_dir=Path(args.record) if args.record else None,
+            replay=replay,
             autoplay=not args.paused,
-        )  # fmt: skip
+        )
     except PortBusyError as exc:
         raise UsageError(str(exc)) from None
-    print(f"medagv-viz: serving {ward.source or ward.name} at {app.url}  (Ctrl+C to stop)",
-          flush=True)  # fmt: skip
+    print(
+        f"medagv-viz: serving {ward.source or ward.name} at {app.url}  (Ctrl+C to stop)", flush=True
+    )
     app.start()
     app.serve_forever()
     return 0

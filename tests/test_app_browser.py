@@ -42,8 +42,10 @@ def _path_cells(app: LiveApp) -> np.ndarray:
 
 
 def test_page_loads_offline_and_renders(app: LiveApp, page: Page) -> None:
-    page.route("**/*", lambda route: route.continue_() if "127.0.0.1" in route.request.url
-               else route.abort())  # fmt: skip
+    page.route(
+        "**/*",
+        lambda route: route.continue_() if "127.0.0.1" in route.request.url else route.abort(),
+    )
     open_viser(page, app.port, app.server, collapse_panel=False)
     wait_for(lambda: not canvas_is_blank(page), 20.0, "the canvas to show the ward")
     assert page.get_by_text("hospital_ward.toml").count() >= 1
@@ -83,13 +85,17 @@ def test_play_makes_the_agv_move(app: LiveApp, page: Page) -> None:
     time.sleep(1.0)
     assert (app.simulation.agv.x, app.simulation.agv.y) == (x0, y0)  # paused: no motion
     page.get_by_role("button", name="Play").click()
-    wait_for(lambda: abs(app.simulation.agv.x - x0) + abs(app.simulation.agv.y - y0) > 0.3,
-             15.0, "the AGV to move")  # fmt: skip
+    wait_for(
+        lambda: abs(app.simulation.agv.x - x0) + abs(app.simulation.agv.y - y0) > 0.3,
+        15.0,
+        "the AGV to move",
+    )
 
 
 def test_two_pages_see_each_others_edits(app: LiveApp, browser: Browser) -> None:
-    pages = [browser.new_context(viewport={"width": 1000, "height": 700}).new_page()
-             for _ in range(2)]  # fmt: skip
+    pages = [
+        browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
+    ]
     clients = [open_viser(p, app.port, app.server) for p in pages]
     path = app.simulation.result.points
     spots = [path[len(path) // 6], path[len(path) // 3]]

@@ -18,8 +18,13 @@ MAPS = Path(__file__).resolve().parent.parent / "maps"
 
 
 def _record(tmp_path: Path, seconds: float) -> Path:
-    app = LiveApp(load_ward(MAPS / "paper_100.toml"), port=0, config=SimConfig(seed=1),
-                  record_dir=tmp_path, autoplay=True)  # fmt: skip
+    app = LiveApp(
+        load_ward(MAPS / "paper_100.toml"),
+        port=0,
+        config=SimConfig(seed=1),
+        record_dir=tmp_path,
+        autoplay=True,
+    )
     app.start()
     assert app.ready.wait(120)
     wait_for(lambda: app.simulation.time >= seconds, 60.0, "the recorded run")
@@ -31,11 +36,20 @@ def _record(tmp_path: Path, seconds: float) -> Path:
 def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
     log = _record(tmp_path, 6.0)
     html = log.with_suffix(".html")
-    print(f"{html.name}: {html.stat().st_size / 1e6:.2f} MB, "
-          f"{log.with_suffix('.viser').stat().st_size / 1e3:.0f} KB .viser")  # fmt: skip
-    page.route("**/*", lambda route: route.continue_() if route.request.url.startswith("file:")
-               or route.request.url.startswith("data:") or route.request.url.startswith("blob:")
-               else route.abort())  # fmt: skip
+    print(
+        f"{html.name}: {html.stat().st_size / 1e6:.2f} MB, "
+        f"{log.with_suffix('.viser').stat().st_size / 1e3:.0f} KB .viser"
+    )
+    page.route(
+        "**/*",
+        lambda route: (
+            route.continue_()
+            if route.request.url.startswith("file:")
+            or route.request.url.startswith("data:")
+            or route.request.url.startswith("blob:")
+            else route.abort()
+        ),
+    )
     page.goto(html.as_uri())
     page.wait_for_selector("canvas", state="attached", timeout=30_000)
     wait_for(lambda: canvas_pixels(page).std() > 5, 30.0, "the player to draw")

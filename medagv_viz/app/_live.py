@@ -164,8 +164,11 @@ class LiveApp:
             "**Preparing the planner** (compiling once, ~15 s on the first start; the page "
             "stays live meanwhile)..."
         )
-        print("medagv-viz: preparing the planner (first start compiles it, ~15 s)...",
-              file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            "medagv-viz: preparing the planner (first start compiles it, ~15 s)...",
+            file=sys.stderr,
+            flush=True,
+        )
         warm_up()
         self._new_simulation()
         self.ready.set()
@@ -322,7 +325,7 @@ class LiveApp:
             f"Replans: {len(sim.replan_log)}",
             f"Last replan: {last[1]:.2f} ms, {last[2]} expansions",
             f"Path length: {length:.2f} m"
-            + ("" if result is None or result.reachable else " (no path)"),  # fmt: skip
+            + ("" if result is None or result.reachable else " (no path)"),
             f"Heading change: {heading:.0f} deg",
             f"Threat exposure: {threat:.2f}",
         ]
@@ -451,9 +454,13 @@ class LiveApp:
         session = self._replay_session
         self._replay_session = None
         self.recording = Recording(
-            self.server, session.path.parent, self.ward, self.config, self.simulation,
+            self.server,
+            session.path.parent,
+            self.ward,
+            self.config,
+            self.simulation,
             branch_of=session,
-        )  # fmt: skip
+        )
         self.panel.recording_status.content = f"Branched into **{self.recording.stem.name}**"
         self.panel.status.content = self._status_text()
         self._notify("Took over", f"Your edits branch into {self.recording.stem.name}.jsonl")
@@ -482,10 +489,13 @@ class LiveApp:
     def _wire_scene_only(self) -> None:
         """Re-attach what lives in the scene after a map switch cleared it."""
         self._goal_gizmo = self.server.scene.add_transform_controls(
-            "/goal_gizmo", scale=max(self.ward.frame.width_m, self.ward.frame.height_m) / 25,
-            active_axes=(True, True, False), disable_rotations=True, depth_test=False,
+            "/goal_gizmo",
+            scale=max(self.ward.frame.width_m, self.ward.frame.height_m) / 25,
+            active_axes=(True, True, False),
+            disable_rotations=True,
+            depth_test=False,
             position=(*self.ward.places.get("goal", (0.0, 0.0)), 0.05),
-        )  # fmt: skip
+        )
 
         @self._goal_gizmo.on_update
         def _(event: viser.TransformControlsEvent) -> None:

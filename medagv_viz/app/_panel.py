@@ -53,8 +53,9 @@ class Panel:
     recording_status: viser.GuiMarkdownHandle
 
 
-def build_panel(server: viser.ViserServer, maps: list[Path], current: Path | None,
-                defaults: PlannerDefaults) -> Panel:  # fmt: skip
+def build_panel(
+    server: viser.ViserServer, maps: list[Path], current: Path | None, defaults: PlannerDefaults
+) -> Panel:
     gui = server.gui
     gui.configure_theme(control_width="medium")
     status = gui.add_markdown("**Starting...**")
@@ -65,18 +66,19 @@ def build_panel(server: viser.ViserServer, maps: list[Path], current: Path | Non
         speed = gui.add_slider("Speed (x)", min=0.25, max=8.0, step=0.25, initial_value=1.0)
     with gui.add_folder("Edit"):
         tool = gui.add_dropdown("Click tool", TOOLS, initial_value=TOOLS[0])
-        radius = gui.add_slider("Obstacle radius (m)", min=0.2, max=5.0, step=0.1,
-                                initial_value=0.8)  # fmt: skip
+        radius = gui.add_slider(
+            "Obstacle radius (m)", min=0.2, max=5.0, step=0.1, initial_value=0.8
+        )
     with gui.add_folder("Planner"):
-        preset = gui.add_dropdown("Preset", ("improved", "traditional", "astar"),
-                                  initial_value=defaults.preset)  # fmt: skip
+        preset = gui.add_dropdown(
+            "Preset", ("improved", "traditional", "astar"), initial_value=defaults.preset
+        )
         labels = ("a (cost so far)", "b (heuristic)", "c (turn)", "d (threat)")
         weights = tuple(
             gui.add_number(label, initial_value=float(value), min=0.0, step=0.1)
             for label, value in zip(labels, defaults.weights, strict=True)
         )
-        threat = gui.add_dropdown("Threat model", ("decay", "paper"),
-                                  initial_value=defaults.threat)  # fmt: skip
+        threat = gui.add_dropdown("Threat model", ("decay", "paper"), initial_value=defaults.threat)
         turn = gui.add_dropdown("Turn model", ("angle", "deviation"), initial_value=defaults.turn)
         apply_planner = gui.add_button("Apply planner settings")
     with gui.add_folder("Layers", expand_by_default=False):
@@ -94,7 +96,7 @@ def build_panel(server: viser.ViserServer, maps: list[Path], current: Path | Non
                 viser.uplot.Series(label="replan ms", stroke="#d9480f", width=2, scale="ms"),
                 viser.uplot.Series(
                     label="heading change (deg)", stroke="#1971c2", width=2, scale="deg"
-                ),  # fmt: skip
+                ),
             ),
             scales={"x": {"time": False}, "ms": {"auto": True}, "deg": {"auto": True}},
             axes=(
@@ -107,15 +109,30 @@ def build_panel(server: viser.ViserServer, maps: list[Path], current: Path | Non
     with gui.add_folder("Session"):
         names = [p.name for p in maps] or ["(no maps found)"]
         map_picker = gui.add_dropdown(
-            "Map", names, initial_value=current.name if current and current.name in names
-            else names[0],
-        )  # fmt: skip
+            "Map",
+            names,
+            initial_value=current.name if current and current.name in names else names[0],
+        )
         record = gui.add_button("Record", icon=viser.Icon.PLAYER_RECORD)
         recording_status = gui.add_markdown("")
     return Panel(
-        status=status, play=play, step=step, reset=reset, speed=speed, tool=tool,
-        radius=radius, preset=preset, weights=weights, threat=threat, turn=turn,
-        apply_planner=apply_planner, layers=layers, replay_wavefront=replay_wavefront,
-        metrics=metrics, plot=plot, map_picker=map_picker, record=record,
+        status=status,
+        play=play,
+        step=step,
+        reset=reset,
+        speed=speed,
+        tool=tool,
+        radius=radius,
+        preset=preset,
+        weights=weights,
+        threat=threat,
+        turn=turn,
+        apply_planner=apply_planner,
+        layers=layers,
+        replay_wavefront=replay_wavefront,
+        metrics=metrics,
+        plot=plot,
+        map_picker=map_picker,
+        record=record,
         recording_status=recording_status,
-    )  # fmt: skip
+    )

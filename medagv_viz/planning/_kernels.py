@@ -65,9 +65,14 @@ def _model(ip, fp):
     (heads, corner_cutting, turn model, goal row, goal col, diagonal step, turn weight c).
     """
     return (
-        ip[IP_HEADS], ip[IP_CORNER], ip[IP_TURN], ip[IP_GOAL_R], ip[IP_GOAL_C],
-        fp[FP_DIAG], fp[FP_TURN_W],
-    )  # fmt: skip
+        ip[IP_HEADS],
+        ip[IP_CORNER],
+        ip[IP_TURN],
+        ip[IP_GOAL_R],
+        ip[IP_GOAL_C],
+        fp[FP_DIAG],
+        fp[FP_TURN_W],
+    )
 
 
 # ---------------------------------------------------------------- edge costs
