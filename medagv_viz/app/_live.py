@@ -39,7 +39,7 @@ from medagv_viz.simulation import (
     SimConfig,
     Simulation,
 )
-from medagv_viz.ward import GridFrame, Ward, load_ward
+from medagv_viz.ward import Circle, GridFrame, Ward, load_ward
 
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
 NOTIFY = {
@@ -75,6 +75,10 @@ def warm_up() -> None:
         field = CostField(frame, np.zeros((4, 4), bool), model)
         for planner in (DStarLite(field), AStar(field)):
             planner.plan((0, 0), (3, 3))
+            handle, changed = field.add_circle(Circle(2.5, 1.5, 0.3))
+            planner.notify_changed(changed)
+            planner.replan()
+            planner.notify_changed(field.remove_circle(handle))
 
 
 class LiveApp:
@@ -121,6 +125,8 @@ class LiveApp:
         self._plot: list[tuple[float, float, float]] = []
         self._last_metrics = 0.0
         self.frame_ms: list[float] = []
+        self.click_to_path_ms: list[float] = []  # server side: click received -> path sent
+        self._clicked_at: float | None = None
         self._wire()
 
     # ------------------------------------------------------------------ lifecycle
@@ -275,6 +281,9 @@ class LiveApp:
                 self.scene.set_circles("discovered", list(circles[1]))
             if sim.result is not self._shown_result:
                 self._shown_result = sim.result
+                if self._clicked_at is not None:
+                    self.click_to_path_ms.append((time.perf_counter() - self._clicked_at) * 1e3)
+                    self._clicked_at = None
                 raw = sim.result.points if sim.result is not None else np.zeros((0, 2))
                 smooth = sim.smoothed.xy if sim.smoothed is not None else raw
                 self.scene.set_paths(raw, smooth)
@@ -346,6 +355,7 @@ class LiveApp:
                 self._notify_client(event.client, "Outside the map", "Click on the floor.")
                 return
             x, y = point
+            self._clicked_at = time.perf_counter()
             if self.scene.pick_pedestrian(x, y) is not None:
                 return  # a click on a person is the start of a drag, not an edit
             tool = panel.tool.value
