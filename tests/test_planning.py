@@ -104,7 +104,7 @@ MODELS = {
 def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
     model = MODELS[name]
     rng = np.random.default_rng(abs(hash(name)) % 2**32)
-    n_maps = 12 if model.uses_lattice else 50
+    n_maps = 50
     reachable = 0
     for _ in range(n_maps):
         size = int(rng.integers(8, 30))

@@ -11,11 +11,12 @@ early on a rounding tie.
 Speed notes. As `heads` is a power of two, a state splits with a shift and a mask, and the
 kernels carry a cell's row and column along rather than divide by the number of columns
 again (integer division is the slowest arithmetic in the inner loops). The small helpers are
-inlined by numba (`inline="always"`); numba then increfs the arrays passed to a helper and
-decrefs them after their last use, and LLVM prunes those pairs only if no loop separates
-them from a decref on some other path. So a helper that takes arrays either has no loop or
-ends in one place where all its arrays are used, and the heap operations, which loop, are
-called conditionally only from the kernels themselves (hence the open-coded UpdateVertex).
+inlined by LLVM (`forceinline=True`): a call would pass every array as seven arguments. Each
+helper is compiled, and its reference counting of the arrays it takes pruned, on its own
+before it is inlined; LLVM drops an incref/decref pair only if no loop lies between them on
+one path and an early exit on another. So a helper that takes arrays reads them before it
+branches (`edge_cost`, whose callers check the map bounds) or ends where all of its paths
+meet (`_place`, `heap_remove`, which requires a queued node).
 """
 
 from __future__ import annotations
@@ -46,33 +47,28 @@ C_HEAP, C_LOG, C_EXP = 0, 1, 2
 CLOSED = -2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def quantize(x: float) -> float:
     """`x` rounded to the nearest multiple of 2^-20 (halves upwards)."""
     return np.floor(x * QUANTUM + 0.5) / QUANTUM
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _state_shift(ip):
     """log2(heads): a state is `cell << shift | heading`."""
     return 3 if ip[IP_HEADS] == 8 else 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _model(ip, fp):
     """The parameters `edge_cost` needs, as scalars read once per kernel call.
 
     (heads, corner_cutting, turn model, goal row, goal col, diagonal step, turn weight c).
     """
     return (
-        ip[IP_HEADS],
-        ip[IP_CORNER],
-        ip[IP_TURN],
-        ip[IP_GOAL_R],
-        ip[IP_GOAL_C],
-        fp[FP_DIAG],
-        fp[FP_TURN_W],
-    )
+        ip[IP_HEADS], ip[IP_CORNER], ip[IP_TURN], ip[IP_GOAL_R], ip[IP_GOAL_C],
+        fp[FP_DIAG], fp[FP_TURN_W],
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------- edge costs
@@ -85,13 +81,13 @@ def _deviation(k, dr, dc):
     return abs((bearing - k * (math.pi / 4.0) + math.pi) % (2.0 * math.pi) - math.pi)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _on_map(rows, cols, r, c):
     """Whether cell (r, c) lies on the map."""
     return 0 <= r < rows and 0 <= c < cols
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def edge_cost(mult, cols, r, c, head, k, model):
     """Cost of leaving cell (r, c), arrived with `head`, by move `k`; +inf if there is no edge.
 
@@ -127,7 +123,7 @@ def edge_cost(mult, cols, r, c, head, k, model):
     return quantize(cost)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _octile(r0, c0, r1, c1, qdiag, w):
     """Eq. (8) between two cells, times the heuristic weight `w` = b/a (then quantized).
 
@@ -154,7 +150,13 @@ def heuristic(a_cell, b_cell, cols, fp):
 # ---------------------------------------------------------------- indexed binary heap
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
+def _before(a1, a2, b1, b2):
+    """Whether key (a1, a2) sorts strictly before key (b1, b2) (branch-free)."""
+    return (a1 < b1) | ((a1 == b1) & (a2 < b2))
+
+
+@njit(cache=True, forceinline=True)
 def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     """Put `node` with key (k1, k2) into the free slot `i` of a heap of `n` elements.
 
@@ -166,15 +168,16 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     up = False
     if 0 < i < n:
         p = (i - 1) >> 1
-        up = k1 < hk1[p] or (k1 == hk1[p] and k2 < hk2[p])
+        up = _before(k1, k2, hk1[p], hk2[p])
     if up:
         while i > 0:
             p = (i - 1) >> 1
             pk1 = hk1[p]
-            if not (k1 < pk1 or (k1 == pk1 and k2 < hk2[p])):
+            pk2 = hk2[p]
+            if not _before(k1, k2, pk1, pk2):
                 break
             hk1[i] = pk1
-            hk2[i] = hk2[p]
+            hk2[i] = pk2
             moved = hnode[p]
             hnode[i] = moved
             hpos[moved] = i
@@ -190,11 +193,11 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
             if right < n:
                 rk1 = hk1[right]
                 rk2 = hk2[right]
-                if rk1 < bk1 or (rk1 == bk1 and rk2 < bk2):
+                if _before(rk1, rk2, bk1, bk2):
                     best = right
                     bk1 = rk1
                     bk2 = rk2
-            if not (bk1 < k1 or (bk1 == k1 and bk2 < k2)):
+            if not _before(bk1, bk2, k1, k2):
                 break
             hk1[i] = bk1
             hk2[i] = bk2
@@ -208,7 +211,7 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     hpos[node] = i
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     """Insert `node` with key (k1, k2), or move it there if it is queued already."""
     i = hpos[node]
@@ -220,7 +223,7 @@ def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
     """Take the queued `node` out of the heap; the last element fills its slot.
 
@@ -236,7 +239,7 @@ def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
 # ---------------------------------------------------------------- D* Lite
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _predecessor(rows, cols, r, c, head, k, hmask):
     """The k-th edge into a state at cell (r, c) entered with `head`.
 
@@ -247,12 +250,12 @@ def _predecessor(rows, cols, r, c, head, k, hmask):
     move = head if hmask else k
     r0 = r - DR[move]
     c0 = c - DC[move]
-    if r0 < 0 or r0 >= rows or c0 < 0 or c0 >= cols:
+    if not _on_map(rows, cols, r0, c0):
         return -1, -1, 0, move
     return r0, c0, k & hmask, move
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
     """min over the edges out of the state at cell (r, c) with `head` of cost + g(successor)."""
     best = INF
@@ -260,15 +263,15 @@ def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
         nr = r + DR[k]
         nc = c + DC[k]
         if _on_map(rows, cols, nr, nc):
-            cost = edge_cost(mult, cols, r, c, head, k, model)
-            if cost < INF:
-                v = cost + g[((nr * cols + nc) << shift) | (k & hmask)]
+            g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
+            if g_next < best:  # costs are >= 0: else this edge cannot win
+                v = edge_cost(mult, cols, r, c, head, k, model) + g_next
                 if v < best:
                     best = v
     return best
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _key_params(start, km, cols, fp, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a)."""
     scell = start >> shift
@@ -276,7 +279,7 @@ def _key_params(start, km, cols, fp, shift):
     return sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, forceinline=True)
 def _key_at(s, r, c, g, rhs, key_params):
     """D* Lite's key of state `s` at cell (r, c).
 
@@ -300,6 +303,16 @@ def _key(s, g, rhs, start, km, cols, fp, heads):
     cell = s >> shift
     r = cell // cols
     return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, fp, shift))
+
+
+@njit(cache=True, forceinline=True)
+def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
+    """D* Lite's UpdateVertex: queue state `s` (at cell (r, c)) if inconsistent, else unqueue it."""
+    if g[s] != rhs[s]:
+        k1, k2 = _key_at(s, r, c, g, rhs, key_params)
+        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+    elif hpos[s] >= 0:
+        heap_remove(hk1, hk2, hnode, hpos, cnt, s)
 
 
 @njit(cache=True)
@@ -327,11 +340,7 @@ def dstar_update_cells(
                     s = (cell << shift) | h
                     if cell != goal_cell:
                         rhs[s] = _best_rhs(mult, rows, cols, r, c, h, g, model, shift, hmask)
-                    if g[s] != rhs[s]:
-                        k1, k2 = _key_at(s, r, c, g, rhs, key_params)
-                        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
-                    elif hpos[s] >= 0:
-                        heap_remove(hk1, hk2, hnode, hpos, cnt, s)
+                    _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
 @njit(cache=True)
@@ -356,15 +365,14 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
         sk2 = -ms
         tk1 = hk1[0]
         tk2 = hk2[0]
-        top_less = tk1 < sk1 or (tk1 == sk1 and tk2 < sk2)
-        if not top_less and rhs[start] == g[start]:
+        if not _before(tk1, tk2, sk1, sk2) and rhs[start] == g[start]:
             break
         u = int(hnode[0])
         cell = u >> shift
         r = cell // cols
         c = cell - r * cols
         nk1, nk2 = _key_at(u, r, c, g, rhs, key_params)
-        if tk1 < nk1 or (tk1 == nk1 and tk2 < nk2):
+        if _before(tk1, tk2, nk1, nk2):
             heap_set(hk1, hk2, hnode, hpos, cnt, u, nk1, nk2)
             continue
         cnt[C_EXP] += 1
@@ -376,11 +384,7 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
             logged = cell
         else:
             g[u] = INF
-            if g[u] != rhs[u]:
-                k1, k2 = _key_at(u, r, c, g, rhs, key_params)
-                heap_set(hk1, hk2, hnode, hpos, cnt, u, k1, k2)
-            else:
-                heap_remove(hk1, hk2, hnode, hpos, cnt, u)
+            _update_vertex(u, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
             logged = ~cell
         if cnt[C_LOG] < cap:
             log[cnt[C_LOG]] = logged
@@ -407,11 +411,7 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
                 rhs[p] = _best_rhs(mult, rows, cols, pr, pc, ph, g, model, shift, hmask)
             else:
                 continue
-            if g[p] != rhs[p]:
-                k1, k2 = _key_at(p, pr, pc, g, rhs, key_params)
-                heap_set(hk1, hk2, hnode, hpos, cnt, p, k1, k2)
-            elif hpos[p] >= 0:
-                heap_remove(hk1, hk2, hnode, hpos, cnt, p)
+            _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
 @njit(cache=True)
@@ -451,9 +451,9 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
             nc = c + DC[k]
             if not _on_map(rows, cols, nr, nc):
                 continue
-            cost = edge_cost(mult, cols, r, c, head, k, model)
-            if cost < INF:
-                v = cost + g[((nr * cols + nc) << shift) | (k & hmask)]
+            g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
+            if g_next < best:  # costs are >= 0: else this move cannot win
+                v = edge_cost(mult, cols, r, c, head, k, model) + g_next
                 if v < best:
                     best = v
                     best_k = k

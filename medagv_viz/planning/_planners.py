@@ -232,6 +232,8 @@ class DStarLite(_GridSearch):
         self._cnt = np.zeros(3, dtype=np.int64)
         self._km = 0.0
         self._last_start: int | None = None
+        # the last descent: (start state, states, sorted cells within one cell of the path)
+        self._path: tuple[int, NDArray[np.int64], NDArray[np.int64]] | None = None
 
     @property
     def bytes_per_cell(self) -> float:
@@ -254,6 +256,7 @@ class DStarLite(_GridSearch):
         self._hpos.fill(-1)
         self._cnt[:] = 0
         self._km = 0.0
+        self._path = None
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
@@ -283,6 +286,8 @@ class DStarLite(_GridSearch):
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         if cells.size == 0:
             return
+        if self._path is not None and self._touches_path(cells):
+            self._path = None
         k.dstar_update_cells(
             self._mult,
             self._rows,
@@ -300,6 +305,24 @@ class DStarLite(_GridSearch):
             self._ip,
             self._fp,
         )
+
+    def _neighbourhood(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
+        rows, cols = flat // self._cols, flat % self._cols
+        out = []
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                r, c = rows + dr, cols + dc
+                ok = (r >= 0) & (r < self._rows) & (c >= 0) & (c < self._cols)
+                out.append(r[ok] * self._cols + c[ok])
+        return np.unique(np.concatenate(out))
+
+    def _touches_path(self, cells: NDArray[np.int64]) -> bool:
+        """Whether a changed cell prices an edge of the cached path: one the path enters, or
+        one beside a diagonal step of it (the corner rule): both lie within one cell."""
+        assert self._path is not None
+        near = self._path[2]
+        i = np.searchsorted(near, cells)
+        return bool((near[np.minimum(i, len(near) - 1)] == cells).any()) if len(near) else False
 
     def replan(self) -> PlanResult:
         if self.start is None or self.goal is None:
@@ -324,9 +347,16 @@ class DStarLite(_GridSearch):
             self._fp,
             self._log,
         )
-        states = k.extract_path(
-            self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
-        )
+        if self._cnt[k.C_EXP] == 0 and self._path is not None and self._path[0] == start:
+            # Nothing was expanded and the robot has not moved: every g is as it was, so the
+            # previous descent is still optimal (a change touching it would have been
+            # expanded) and walking it again would be the whole cost of this replan.
+            states = self._path[1]
+        else:
+            states = k.extract_path(
+                self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
+            )
+            self._path = (start, states, self._neighbourhood(states // self.heads))
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(
             states, self._g[start], int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
