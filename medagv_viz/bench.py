@@ -25,7 +25,15 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from medagv_viz._cli_common import MAPS_DIR, UsageError, print_json, run_guarded
-from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError
+from medagv_viz.planning import (
+    AStar,
+    Cell,
+    CostField,
+    CostModel,
+    DStarLite,
+    PlanningError,
+    warm_up,
+)
 from medagv_viz.simulation import SimConfig, Simulation
 from medagv_viz.ward import Circle, GridFrame, Pedestrian, Ward, load_ward
 
@@ -176,20 +184,6 @@ def _pct(values: Iterable[float], q: float) -> float:
 
 def _ratio(num: float, den: float) -> float:
     return num / den if den > 0 else math.inf
-
-
-def warm_up() -> None:
-    """Load (or compile) every numba kernel on a tiny map, so no timing includes compilation."""
-    frame = GridFrame(12, 12, 1.0)
-    occupied = np.zeros(frame.shape, dtype=np.bool_)
-    for model in (CostModel(d=1.0), CostModel(c=0.5, d=1.0)):
-        space = CostField(frame, occupied, model)
-        dstar = DStarLite(space, model)
-        dstar.plan((1, 1), (10, 10))
-        _, changed = space.add_circle(Circle(6.0, 6.0, 1.0))
-        dstar.notify_changed(changed)
-        dstar.replan()
-        AStar(space, model).plan((1, 1), (10, 10))
 
 
 def _timed(call: Callable[[], Any]) -> tuple[Any, float]:

@@ -355,3 +355,31 @@ def test_state_is_at_most_40_bytes_per_cell() -> None:
     frame = GridFrame(50, 50, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
     assert DStarLite(field).bytes_per_cell <= 40
+
+
+def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:
+    """Replans that expand nothing reuse and repair the previous descent; it must stay a
+    valid path of exactly the reported (optimal) cost."""
+    rng = np.random.default_rng(3)
+    for model in (MODELS["threat"], MODELS["lattice"], MODELS["plain"]):
+        frame, occupied, circles = random_world(rng, 40, 8)
+        field = CostField(frame, occupied, model, circles)
+        start, goal = free_cell(field, rng), free_cell(field, rng)
+        planner = DStarLite(field)
+        first = planner.plan(start, goal)
+        if not first.reachable or len(first.cells) < 12:
+            continue
+        r, c = first.cells[8]
+        handle, changed = field.add_circle(Circle(c - 4.5, r + 0.5, 0.6))
+        planner.notify_changed(changed)
+        reused = 0
+        for step in range(10):
+            handle, changed = field.move_circle(handle, c - 4.5 + step, r + 0.5)
+            planner.notify_changed(changed)
+            result = planner.replan()
+            reused += result.expanded == 0
+            fresh = AStar(field).plan(start, goal)
+            assert result.cost == pytest.approx(fresh.cost, abs=1e-9)
+            if result.reachable:
+                assert planner.path_cost(result.cells) == pytest.approx(result.cost, abs=1e-9)
+                assert tuple(result.cells[0]) == start and tuple(result.cells[-1]) == goal

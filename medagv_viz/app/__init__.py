@@ -1,6 +1,6 @@
 """The app: the live viser view, its panel and interactions, and demo recordings."""
 
-from medagv_viz.app._live import LiveApp, PortBusyError, check_port, warm_up
+from medagv_viz.app._live import LiveApp, PortBusyError, check_port
 from medagv_viz.app._recording import Recording, write_atomically
 from medagv_viz.app._scene import WardScene
 

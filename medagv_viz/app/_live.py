@@ -22,7 +22,7 @@ import viser
 from medagv_viz.app._panel import LAYERS, Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
-from medagv_viz.planning import AStar, CostField, CostModel, DStarLite, path_metrics
+from medagv_viz.planning import path_metrics, warm_up
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -39,7 +39,7 @@ from medagv_viz.simulation import (
     SimConfig,
     Simulation,
 )
-from medagv_viz.ward import Circle, GridFrame, Ward, load_ward
+from medagv_viz.ward import Ward, load_ward
 
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
 NOTIFY = {
@@ -66,19 +66,6 @@ def check_port(host: str, port: int) -> None:
             raise PortBusyError(
                 f"port {port} on {host} is busy (another medagv-viz?); pass --port N"
             ) from None
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) every planner kernel on a tiny grid."""
-    frame = GridFrame(4, 4, 1.0)
-    for model in (CostModel(), CostModel(c=0.5, turn="angle"), CostModel(c=0.5, turn="deviation")):
-        field = CostField(frame, np.zeros((4, 4), bool), model)
-        for planner in (DStarLite(field), AStar(field)):
-            planner.plan((0, 0), (3, 3))
-            handle, changed = field.add_circle(Circle(2.5, 1.5, 0.3))
-            planner.notify_changed(changed)
-            planner.replan()
-            planner.notify_changed(field.remove_circle(handle))
 
 
 class LiveApp:

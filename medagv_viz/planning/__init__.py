@@ -18,6 +18,7 @@ from medagv_viz.planning._planners import (
     PlanResult,
     Wavefront,
     heading_index,
+    warm_up,
 )
 from medagv_viz.planning._smoothing import SMOOTHING_METHODS, SmoothedPath, smooth_path
 
@@ -48,4 +49,5 @@ __all__ = [
     "Wavefront",
     "heading_index",
     "threat_cost",
+    "warm_up",
 ]

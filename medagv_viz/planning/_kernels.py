@@ -414,6 +414,52 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
             _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
+@njit(cache=True, forceinline=True)
+def _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask):
+    """The move the greedy descent takes from (r, c, head): least edge cost + g, orthogonal
+    first on ties (strict "<" over ORDER); -1 when every move is blocked."""
+    best = INF
+    best_k = -1
+    for i in range(8):
+        k = ORDER[i]
+        nr = r + DR[k]
+        nc = c + DC[k]
+        if not _on_map(rows, cols, nr, nc):
+            continue
+        g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
+        if g_next < best:  # costs are >= 0: else this move cannot win
+            v = edge_cost(mult, cols, r, c, head, k, model) + g_next
+            if v < best:
+                best = v
+                best_k = k
+    return best_k
+
+
+@njit(cache=True)
+def first_divergence(mult, rows, cols, g, states, indices, ip, fp):
+    """The first of `indices` (ascending positions in `states`) where the greedy descent
+    would now leave the cached path differently; -1 when it follows it everywhere."""
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    hmask = ip[IP_HEADS] - 1
+    last = states.shape[0] - 1
+    for j in range(indices.shape[0]):
+        i = indices[j]
+        if i >= last:
+            continue
+        s = states[i]
+        cell = s >> shift
+        r = cell // cols
+        c = cell - r * cols
+        k = _best_move(mult, rows, cols, g, r, c, s & hmask, model, shift, hmask)
+        if k < 0:
+            return i
+        nxt = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
+        if nxt != states[i + 1]:
+            return i
+    return -1
+
+
 @njit(cache=True)
 def extract_path(mult, rows, cols, g, start, ip, fp):
     """Greedy descent from `start`: the state sequence of the planned path (orthogonal on ties).
@@ -443,20 +489,7 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
         buf[n] = s
         if cell == goal_cell:
             return buf[: n + 1].copy()
-        best = INF
-        best_k = -1
-        for i in range(8):
-            k = ORDER[i]
-            nr = r + DR[k]
-            nc = c + DC[k]
-            if not _on_map(rows, cols, nr, nc):
-                continue
-            g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
-            if g_next < best:  # costs are >= 0: else this move cannot win
-                v = edge_cost(mult, cols, r, c, head, k, model) + g_next
-                if v < best:
-                    best = v
-                    best_k = k
+        best_k = _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask)
         if best_k < 0:
             return out
         r += DR[best_k]

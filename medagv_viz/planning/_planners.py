@@ -120,6 +120,7 @@ class _GridSearch:
         )
         self._mult = field.multiplier.reshape(-1)
         self._log = np.empty(LOG_CAPACITY, dtype=np.int32)
+        self._geometry: tuple[NDArray[np.int64], ...] | None = None  # last descent's cells etc.
         self.start: Cell | None = None
         self.goal: Cell | None = None
         self._start_heading = 0
@@ -164,10 +165,14 @@ class _GridSearch:
             raised=raised,
             truncated=logged >= LOG_CAPACITY,
         )
-        flat = states // self.heads
-        cells = np.column_stack((flat // self._cols, flat % self._cols)).astype(np.int64)
-        points = self.field.frame.cells_to_world(cells)
-        headings = _path_headings(points, self._start_heading * math.pi / 4.0)
+        if self._geometry is not None and self._geometry[0] is states:
+            cells, points, headings = self._geometry[1:]  # the same descent as last time
+        else:
+            flat = states // self.heads
+            cells = np.column_stack((flat // self._cols, flat % self._cols)).astype(np.int64)
+            points = self.field.frame.cells_to_world(cells)
+            headings = _path_headings(points, self._start_heading * math.pi / 4.0)
+            self._geometry = (states, cells, points, headings)
         reachable = states.shape[0] > 0 and math.isfinite(cost)
         return PlanResult(
             reachable=reachable,
@@ -192,6 +197,31 @@ class _GridSearch:
         else:
             states = flat
         return float(k.path_cost(self._mult, self._rows, self._cols, states, self._ip, self._fp))
+
+
+def warm_up() -> None:
+    """Load (or compile, once: ~10 s) every planner kernel on a tiny grid, so that no later
+    plan, replan or benchmark pays for compilation."""
+    from medagv_viz.ward import Circle, GridFrame
+
+    frame = GridFrame(6, 6, 1.0)
+    for model in (
+        CostModel(d=1.0),
+        CostModel(c=0.5, turn="angle"),
+        CostModel(c=0.5, turn="deviation"),
+    ):
+        field = CostField(frame, np.zeros(frame.shape, dtype=np.bool_), model)
+        for planner in (DStarLite(field), AStar(field)):
+            planner.plan((0, 0), (5, 5))
+            handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
+            planner.notify_changed(changed)
+            planner.replan()
+            planner.notify_changed(field.remove_circle(handle))
+            planner.replan()
+        d = DStarLite(field)
+        d.plan((0, 0), (5, 5))
+        states = d._path[1] if d._path is not None else np.zeros(1, dtype=np.int64)
+        k.first_divergence(d._mult, 6, 6, d._g, states, np.zeros(1, np.int64), d._ip, d._fp)
 
 
 def _move_index(dr: int, dc: int) -> int:
@@ -232,8 +262,12 @@ class DStarLite(_GridSearch):
         self._cnt = np.zeros(3, dtype=np.int64)
         self._km = 0.0
         self._last_start: int | None = None
-        # the last descent: (start state, states, sorted cells within one cell of the path)
-        self._path: tuple[int, NDArray[np.int64], NDArray[np.int64]] | None = None
+        # the last descent: (start state, states, its cells sorted, their positions)
+        self._path: tuple[int, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None
+        self._path = None
+        self._touched: list[NDArray[np.int64]] = []  # cells changed since the descent
+        c = self._cols
+        self._offsets = np.array([d + e for d in (-c, 0, c) for e in (-1, 0, 1)], dtype=np.int64)
 
     @property
     def bytes_per_cell(self) -> float:
@@ -286,8 +320,8 @@ class DStarLite(_GridSearch):
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         if cells.size == 0:
             return
-        if self._path is not None and self._touches_path(cells):
-            self._path = None
+        if self._path is not None:
+            self._touched.append(cells)
         k.dstar_update_cells(
             self._mult,
             self._rows,
@@ -306,23 +340,47 @@ class DStarLite(_GridSearch):
             self._fp,
         )
 
-    def _neighbourhood(self, flat: NDArray[np.int64]) -> NDArray[np.int64]:
-        rows, cols = flat // self._cols, flat % self._cols
-        out = []
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                r, c = rows + dr, cols + dc
-                ok = (r >= 0) & (r < self._rows) & (c >= 0) & (c < self._cols)
-                out.append(r[ok] * self._cols + c[ok])
-        return np.unique(np.concatenate(out))
+    def _remember(self, start: int, states: NDArray[np.int64]) -> None:
+        cells = states // self.heads
+        order = np.argsort(cells, kind="stable")
+        self._path = (start, states, cells[order], order)
+        self._touched = []
 
-    def _touches_path(self, cells: NDArray[np.int64]) -> bool:
-        """Whether a changed cell prices an edge of the cached path: one the path enters, or
-        one beside a diagonal step of it (the corner rule): both lie within one cell."""
-        assert self._path is not None
-        near = self._path[2]
-        i = np.searchsorted(near, cells)
-        return bool((near[np.minimum(i, len(near) - 1)] == cells).any()) if len(near) else False
+    def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
+        """The last descent, repaired, when nothing was expanded and the robot stayed put.
+
+        Then every g is as it was, so only path cells beside a changed cell can now choose
+        another move (an equally cheap one: a dearer or cheaper optimum would have been
+        expanded). Those are re-decided; the walk is redone from the first that differs.
+        Walking the whole path again would otherwise be the entire cost of such a replan.
+        """
+        if self._cnt[k.C_EXP] != 0 or self._path is None or self._path[0] != start:
+            return None
+        _, states, sorted_cells, order = self._path
+        if not self._touched:
+            return states
+        changed = np.concatenate(self._touched)
+        self._touched = []
+        near = (changed[:, None] + self._offsets[None, :]).ravel()
+        lo = np.searchsorted(sorted_cells, near, side="left")
+        hi = np.searchsorted(sorted_cells, near, side="right")
+        hits = [order[a:b] for a, b in zip(lo[lo < hi], hi[lo < hi], strict=True)]
+        if not hits:
+            return states
+        indices = np.unique(np.concatenate(hits))
+        # a changed cell prices the edge into it: also re-decide the step before it
+        indices = np.unique(np.concatenate((indices, np.maximum(indices - 1, 0))))
+        i = k.first_divergence(
+            self._mult, self._rows, self._cols, self._g, states, indices, self._ip, self._fp
+        )
+        if i < 0:
+            return states
+        tail = k.extract_path(
+            self._mult, self._rows, self._cols, self._g, int(states[i]), self._ip, self._fp
+        )
+        repaired = np.concatenate((states[:i], tail)) if len(tail) else tail
+        self._remember(start, repaired)
+        return repaired
 
     def replan(self) -> PlanResult:
         if self.start is None or self.goal is None:
@@ -347,16 +405,12 @@ class DStarLite(_GridSearch):
             self._fp,
             self._log,
         )
-        if self._cnt[k.C_EXP] == 0 and self._path is not None and self._path[0] == start:
-            # Nothing was expanded and the robot has not moved: every g is as it was, so the
-            # previous descent is still optimal (a change touching it would have been
-            # expanded) and walking it again would be the whole cost of this replan.
-            states = self._path[1]
-        else:
+        states = self._cached_descent(start)
+        if states is None:
             states = k.extract_path(
                 self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
             )
-            self._path = (start, states, self._neighbourhood(states // self.heads))
+            self._remember(start, states)
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(
             states, self._g[start], int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
