@@ -179,9 +179,7 @@ class LiveApp:
                     self._advance()
             else:
                 assert self.simulation is not None
-                self.simulation.apply_pending()
-                self._handle_events(self.simulation._step_events)
-                self.simulation._step_events = []
+                self._handle_events(self.simulation.apply_pending())
             self._render()
             next_tick += TICK_S
             delay = next_tick - time.perf_counter()
@@ -255,7 +253,7 @@ class LiveApp:
         with self.server.atomic():
             self.scene.set_agv(sim.agv.x, sim.agv.y, sim.agv.yaw)
             crowd = sim.crowd
-            tracked = {name: t.handle.circle.radius for name, t in sim._tracked.items()}
+            tracked = sim.tracked_radii()
             self.scene.set_pedestrians(
                 crowd.positions(),
                 crowd.radii(),

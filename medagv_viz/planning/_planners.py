@@ -144,6 +144,22 @@ class _GridSearch:
             )
         return (row, col)
 
+    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
+        """Plan from scratch; start and goal must be free cells of the map."""
+        self._check(start, "start")
+        self.set_goal(goal)
+        self.move_start(start, heading)
+        return self.replan()
+
+    def _place_start(self, start: Cell, heading: float) -> None:
+        start = (int(start[0]), int(start[1]))
+        if not self.field.frame.contains_cell(*start):
+            raise PlanningError(
+                f"start cell {start} lies outside the {self._rows}x{self._cols} map"
+            )
+        self.start = start
+        self._start_heading = heading_index(heading)
+
     def _start_state(self) -> int:
         assert self.start is not None
         return (self.start[0] * self._cols + self.start[1]) * self.heads + (
@@ -274,13 +290,6 @@ class DStarLite(_GridSearch):
         arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
         return sum(a.nbytes for a in arrays) / (self._rows * self._cols)
 
-    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
-        """Plan from scratch; start and goal must be free cells of the map."""
-        self._check(start, "start")
-        self.set_goal(goal)
-        self.move_start(start, heading)
-        return self.replan()
-
     def set_goal(self, goal: Cell) -> None:
         """A new goal invalidates every cost-to-goal: the search starts afresh."""
         goal = self._check(goal, "goal")
@@ -299,13 +308,7 @@ class DStarLite(_GridSearch):
 
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
         """The robot is now at `start`; km grows by the heuristic distance it moved."""
-        start = (int(start[0]), int(start[1]))
-        if not self.field.frame.contains_cell(*start):
-            raise PlanningError(
-                f"start cell {start} lies outside the {self._rows}x{self._cols} map"
-            )
-        self.start = start
-        self._start_heading = heading_index(heading)
+        self._place_start(start, heading)
         state = self._start_state()
         if self._last_start is not None:
             self._km += k.heuristic(
@@ -430,24 +433,11 @@ class DStarLite(_GridSearch):
 class AStar(_GridSearch):
     """A* from scratch on every query, with the same cost model: the baseline for D* Lite."""
 
-    def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
-        """Plan from scratch; start and goal must be free cells of the map."""
-        self._check(start, "start")
-        self.set_goal(goal)
-        self.move_start(start, heading)
-        return self.replan()
-
     def set_goal(self, goal: Cell) -> None:
         self._set_goal_params(self._check(goal, "goal"))
 
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
-        start = (int(start[0]), int(start[1]))
-        if not self.field.frame.contains_cell(*start):
-            raise PlanningError(
-                f"start cell {start} lies outside the {self._rows}x{self._cols} map"
-            )
-        self.start = start
-        self._start_heading = heading_index(heading)
+        self._place_start(start, heading)
 
     def notify_changed(self, cells: NDArray[np.int64]) -> None:
         """Nothing to repair: every replan searches from scratch."""

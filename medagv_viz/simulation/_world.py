@@ -324,17 +324,19 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
 
-    def apply_pending(self) -> None:
+    def apply_pending(self) -> list[Event]:
         """Apply the queued edits now (and replan if they ask for it) without advancing time.
 
         `step()` starts with this; a paused app calls it so edits show at once. Each call is
         one batch of the current step, which the session log records, so replays repeat it.
+        Returns the events it produced.
         """
         with self._lock:
             edits = list(self._pending)
             self._pending.clear()
         if not edits:
-            return
+            return []
+        first = len(self._step_events)
         for edit in edits:
             try:
                 self._apply(edit)
@@ -345,6 +347,7 @@ class Simulation:
         self._batch += 1
         if self._needs_replan and self.mode not in ("done", "dwelling"):
             self._replan("edit")
+        return self._step_events[first:]
 
     def step(self) -> list[Event]:
         """Advance one time step; returns the events it produced."""
@@ -711,9 +714,9 @@ class Simulation:
         with self._lock:
             return len(self._pending)
 
-    def tracked_circles(self) -> list[Circle]:
-        """The conservative pedestrian circles currently in the planner's map."""
-        return [t.handle.circle for t in self._tracked.values()]
+    def tracked_radii(self) -> dict[str, float]:
+        """Radius of each sensed pedestrian's conservative circle in the planner's map."""
+        return {name: t.handle.circle.radius for name, t in self._tracked.items()}
 
     def removable_obstacles(self) -> list[Circle]:
         keys = list(self._static_handles) + list(self.user_obstacles)
