@@ -316,13 +316,14 @@ def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
 
 
 @njit(cache=True)
-def dstar_update_cells(
-    mult, rows, cols, cells, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp
+def dstar_update_sources(
+    mult, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp
 ):
-    """Re-derive rhs of every state whose outgoing edges may have changed with `cells`.
+    """Re-derive rhs of every state of the `sources` cells, whose outgoing edges changed.
 
     A cell's multiplier prices the edges into it and, by the corner rule, the diagonals
-    between its neighbours: both kinds leave from the cell's 8 neighbours (and the cell).
+    between its neighbours: both kinds leave from the cell's 8 neighbours (and the cell),
+    which the caller gathers, once each, into `sources`.
     """
     model = _model(ip, fp)
     heads = ip[IP_HEADS]
@@ -330,17 +331,15 @@ def dstar_update_cells(
     hmask = heads - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
     key_params = _key_params(start, km, cols, fp, shift)
-    for i in range(cells.shape[0]):
-        r0 = cells[i] // cols
-        c0 = cells[i] - r0 * cols
-        for r in range(max(r0 - 1, 0), min(r0 + 2, rows)):
-            for c in range(max(c0 - 1, 0), min(c0 + 2, cols)):
-                cell = r * cols + c
-                for h in range(heads):
-                    s = (cell << shift) | h
-                    if cell != goal_cell:
-                        rhs[s] = _best_rhs(mult, rows, cols, r, c, h, g, model, shift, hmask)
-                    _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+    for i in range(sources.shape[0]):
+        cell = sources[i]
+        r = cell // cols
+        c = cell - r * cols
+        for h in range(heads):
+            s = (cell << shift) | h
+            if cell != goal_cell:
+                rhs[s] = _best_rhs(mult, rows, cols, r, c, h, g, model, shift, hmask)
+            _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
 @njit(cache=True)

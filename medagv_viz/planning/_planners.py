@@ -325,11 +325,13 @@ class DStarLite(_GridSearch):
             return
         if self._path is not None:
             self._touched.append(cells)
-        k.dstar_update_cells(
+        near = (cells[:, None] + self._offsets[None, :]).ravel()
+        sources = np.unique(near[(near >= 0) & (near < self._rows * self._cols)])
+        k.dstar_update_sources(
             self._mult,
             self._rows,
             self._cols,
-            cells,
+            sources,
             self._g,
             self._rhs,
             self._hk1,
