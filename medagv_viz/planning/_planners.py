@@ -328,21 +328,7 @@ class DStarLite(_GridSearch):
         near = (cells[:, None] + self._offsets[None, :]).ravel()
         sources = np.unique(near[(near >= 0) & (near < self._rows * self._cols)])
         k.dstar_update_sources(
-            self._mult,
-            self._rows,
-            self._cols,
-            sources,
-            self._g,
-            self._rhs,
-            self._hk1,
-            self._hk2,
-            self._hnode,
-            self._hpos,
-            self._cnt,
-            self._start_state(),
-            self._km,
-            self._ip,
-            self._fp,
+            self._mult, self._rows, self._cols, sources, *self._search_state(self._start_state())
         )
 
     def _remember(self, start: int, states: NDArray[np.int64]) -> None:
@@ -387,16 +373,9 @@ class DStarLite(_GridSearch):
         self._remember(start, repaired)
         return repaired
 
-    def replan(self) -> PlanResult:
-        if self.start is None or self.goal is None:
-            raise PlanningError("plan(start, goal) must come before replan()")
-        t0 = time.perf_counter()
-        self._cnt[k.C_LOG] = 0
-        start = self._start_state()
-        k.dstar_compute(
-            self._mult,
-            self._rows,
-            self._cols,
+    def _search_state(self, start: int) -> tuple:
+        """The kernels' search arguments, in their order: g, rhs, heap, counters, key terms."""
+        return (
             self._g,
             self._rhs,
             self._hk1,
@@ -408,8 +387,15 @@ class DStarLite(_GridSearch):
             self._km,
             self._ip,
             self._fp,
-            self._log,
         )
+
+    def replan(self) -> PlanResult:
+        if self.start is None or self.goal is None:
+            raise PlanningError("plan(start, goal) must come before replan()")
+        t0 = time.perf_counter()
+        self._cnt[k.C_LOG] = 0
+        start = self._start_state()
+        k.dstar_compute(self._mult, self._rows, self._cols, *self._search_state(start), self._log)
         states = self._cached_descent(start)
         if states is None:
             states = k.extract_path(
