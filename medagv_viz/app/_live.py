@@ -22,7 +22,7 @@ import viser
 from medagv_viz.app._panel import LAYERS, Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
-from medagv_viz.planning import path_metrics, warm_up
+from medagv_viz.planning import PathMetrics, path_metrics, warm_up
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -111,6 +111,8 @@ class LiveApp:
         self._replaying_wavefront: tuple[np.ndarray, np.ndarray, float] | None = None
         self._plot: list[tuple[float, float, float]] = []
         self._last_metrics = 0.0
+        self._metrics_of: object = None
+        self._metrics: PathMetrics | None = None
         self.frame_ms: list[float] = []
         self.click_to_path_ms: list[float] = []  # server side: click received -> path sent
         self._clicked_at: float | None = None
@@ -234,11 +236,20 @@ class LiveApp:
                     body = f"Reached {event.data['place']}."
                 self._notify(title, body, color)
 
-    def _heading_change(self) -> float:
+    def _path_metrics(self) -> PathMetrics | None:
+        """Metrics of the current smoothed path, computed once per path."""
         sim = self.simulation
-        if sim is None or sim.smoothed is None:
-            return 0.0
-        return path_metrics(sim.smoothed.xy, sim.field, yaw=sim.smoothed.yaw).heading_change_deg
+        smoothed = sim.smoothed if sim is not None else None
+        if smoothed is None or len(smoothed.xy) < 2:
+            return None
+        if self._metrics_of is not smoothed:
+            self._metrics_of = smoothed
+            self._metrics = path_metrics(smoothed.xy, sim.field, yaw=smoothed.yaw)
+        return self._metrics
+
+    def _heading_change(self) -> float:
+        metrics = self._path_metrics()
+        return metrics.heading_change_deg if metrics is not None else 0.0
 
     def _notify(self, title: str, body: str, color: str = "blue") -> None:
         for client in self.server.get_clients().values():
@@ -305,12 +316,10 @@ class LiveApp:
         assert sim is not None
         result = sim.result
         last = sim.replan_log[-1] if sim.replan_log else (0.0, 0.0, 0)
-        path = sim.smoothed.xy if sim.smoothed is not None else None
-        if path is not None and len(path) > 1:
-            m = path_metrics(path, sim.field, yaw=sim.smoothed.yaw)
-            length, heading, threat = m.length_m, m.heading_change_deg, m.threat_exposure
-        else:
-            length = heading = threat = 0.0
+        m = self._path_metrics()
+        length, heading, threat = (
+            (m.length_m, m.heading_change_deg, m.threat_exposure) if m else (0.0, 0.0, 0.0)
+        )
         lines = [
             f"Sim time: {sim.time:.1f} s",
             f"AGV state: {sim.mode}",

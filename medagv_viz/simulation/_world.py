@@ -475,34 +475,26 @@ class Simulation:
             self.mode = "waiting"
             self.smoothed = None
             self.follower.clear()
-            self._emit(
-                "replan",
-                reason=reason,
-                ms=result.plan_ms,
-                expanded=result.expanded,
-                reachable=False,
-                wavefront=result.wavefront,
-            )
-            return
-        points = result.points.copy()
-        points[0] = (self.agv.x, self.agv.y)
-        if self.config.smoothing == "none":
-            self.smoothed = None
-            self.follower.set_path(points)
         else:
-            self.smoothed = smooth_path(
-                points, self.field, method=self.config.smoothing, start_heading=self.agv.yaw
-            )
-            self.follower.set_path(self.smoothed.xy)
-        if self.mode == "waiting":
-            self._emit("path-found")
-            self.mode = "driving"
+            points = result.points.copy()
+            points[0] = (self.agv.x, self.agv.y)
+            if self.config.smoothing == "none":
+                self.smoothed = None
+                self.follower.set_path(points)
+            else:
+                self.smoothed = smooth_path(
+                    points, self.field, method=self.config.smoothing, start_heading=self.agv.yaw
+                )
+                self.follower.set_path(self.smoothed.xy)
+            if self.mode == "waiting":
+                self._emit("path-found")
+                self.mode = "driving"
         self._emit(
             "replan",
             reason=reason,
             ms=result.plan_ms,
             expanded=result.expanded,
-            reachable=True,
+            reachable=result.reachable,
             wavefront=result.wavefront,
         )
 
