@@ -13,10 +13,11 @@ from browser import canvas_is_blank, canvas_pixels, click_world, drag_world, ope
 from playwright.sync_api import Browser, Page
 
 from medagv_viz.app import LiveApp
-from medagv_viz.simulation import SimConfig, load_session
-from medagv_viz.ward import load_ward
+from medagv_viz.sessions import load_session
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import bundled_maps_dir, load_ward
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = bundled_maps_dir()
 
 
 @pytest.fixture
@@ -115,7 +116,7 @@ def test_two_pages_see_each_others_edits(app: LiveApp, browser: Browser) -> None
 
 
 def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_path: Path) -> None:
-    from medagv_viz.simulation import Replayer
+    from medagv_viz.sessions import Replayer
 
     client = open_viser(page, app.port, app.server, collapse_panel=False)
     page.get_by_role("button", name="Record").click()

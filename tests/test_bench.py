@@ -9,18 +9,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from medagv_viz._cli_common import MAPS_DIR, UsageError
-from medagv_viz.bench import (
+from medagv_viz.cli._common import UsageError
+from medagv_viz.cli.bench import _parse_sizes, add_bench_parser, format_report
+from medagv_viz.experiments import (
     IMPROVED,
     PAPER_SIM,
     PLAIN,
     SCENARIOS,
     BenchMap,
     CostCheck,
-    _parse_sizes,
-    add_bench_parser,
     build_report,
-    format_report,
     model_figures,
     random_map,
     ward_map,
@@ -37,7 +35,7 @@ def tiny() -> BenchMap:
 
 @pytest.fixture(scope="module")
 def report(tiny: BenchMap) -> dict[str, Any]:
-    paper = load_ward(MAPS_DIR / "paper_100.toml")
+    paper = load_ward("paper_100")
     sims = [(PAPER_SIM, with_crossing_pedestrians(paper))]
     return build_report([tiny], sims, repeat=2, sim_seconds=0.5, moves=6, placements=3)
 
@@ -97,7 +95,7 @@ def test_cost_check_reports_a_mismatch() -> None:
 
 
 def test_ward_map_uses_the_maps_places_and_models() -> None:
-    ward = load_ward(MAPS_DIR / "paper_100.toml")
+    ward = load_ward("paper_100")
     bmap = ward_map(ward)
     assert bmap.start == ward.frame.world_to_cell(*ward.places["start"])
     assert bmap.goal == ward.frame.world_to_cell(*ward.places["goal"])
@@ -106,7 +104,7 @@ def test_ward_map_uses_the_maps_places_and_models() -> None:
 
 
 def test_crossing_pedestrians_walk_free_routes() -> None:
-    ward = load_ward(MAPS_DIR / "paper_100.toml")
+    ward = load_ward("paper_100")
     crowded = with_crossing_pedestrians(ward, count=4)
     added = crowded.pedestrians[len(ward.pedestrians) :]
     assert len(added) == 4 and all(p.mode == "bounce" for p in added)

@@ -14,8 +14,9 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from medagv_viz.cli import main
+from medagv_viz.ward import bundled_maps_dir
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = bundled_maps_dir()
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

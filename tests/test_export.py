@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from medagv_viz.planning._export import (
+from medagv_viz.paths._export import (
     path_to_ros_json,
     quaternion_from_yaw,
     write_path,

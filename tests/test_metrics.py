@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
+from medagv_viz.paths._metrics import PathMetrics, RunMetrics, path_metrics
 from medagv_viz.planning._field import CostField
-from medagv_viz.planning._metrics import PathMetrics, RunMetrics, path_metrics
 from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame
 

@@ -11,10 +11,11 @@ from browser import canvas_pixels, open_viser, wait_for
 from playwright.sync_api import Page
 
 from medagv_viz.app import LiveApp
-from medagv_viz.simulation import SimConfig, load_session
-from medagv_viz.ward import load_ward
+from medagv_viz.sessions import load_session
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import bundled_maps_dir, load_ward
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = bundled_maps_dir()
 
 
 def _record(tmp_path: Path, seconds: float) -> Path:

@@ -9,20 +9,17 @@ from pathlib import Path
 import pytest
 
 from medagv_viz.cli import main
-from medagv_viz.simulation import (
-    AddObstacle,
-    AddPedestrian,
-    MovePedestrian,
+from medagv_viz.sessions import (
     Replayer,
     SessionFormatError,
     SessionRecorder,
-    SimConfig,
     load_session,
     unique_stem,
 )
-from medagv_viz.ward import load_ward
+from medagv_viz.simulation import AddObstacle, AddPedestrian, MovePedestrian, SimConfig
+from medagv_viz.ward import bundled_maps_dir, load_ward
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = bundled_maps_dir()
 
 
 @pytest.fixture

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from medagv_viz._cli_sim import claim_holds, compare
+from medagv_viz.experiments import claim_holds, compare
 from medagv_viz.planning import AStar
 from medagv_viz.simulation import (
     AddObstacle,
@@ -24,9 +23,9 @@ from medagv_viz.simulation import (
     SimConfig,
     Simulation,
 )
-from medagv_viz.ward import AgvSpec, Circle, GridFrame, Stop, Ward, load_ward
+from medagv_viz.ward import AgvSpec, Circle, GridFrame, Stop, Ward, bundled_maps_dir, load_ward
 
-MAPS = Path(__file__).resolve().parent.parent / "maps"
+MAPS = bundled_maps_dir()
 
 
 @pytest.fixture(scope="module")

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from medagv_viz.planning._field import CostField
-from medagv_viz.planning._model import CostModel
-from medagv_viz.planning._smoothing import (
+from medagv_viz.paths._smoothing import (
     _chord_curve,
     _paper_curve,
     _turning_points,
     smooth_path,
 )
+from medagv_viz.planning._field import CostField
+from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame
 
 METHODS = ("chord", "paper")

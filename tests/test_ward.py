@@ -22,12 +22,13 @@ from medagv_viz.ward import (
     Stop,
     Ward,
     WardFormatError,
+    bundled_maps_dir,
     load_scenarios,
     load_ward,
     movingai_cell,
 )
 
-MAPS = Path(__file__).resolve().parents[1] / "maps"
+MAPS = bundled_maps_dir()
 T, F = True, False
 
 

@@ -10,6 +10,5 @@ __all__ = [
     "Recording",
     "WardScene",
     "check_port",
-    "warm_up",
     "write_atomically",
 ]

@@ -1,7 +1,7 @@
 """The AGV model: a small hospital tube carrier built with trimesh and shipped as a GLB.
 
 The geometry lives here (not only in the GLB) so that an installed package without the repo's
-`assets/` folder still draws the same AGV, and so that `assets/make_agv.py` has one source.
+`assets/agv.glb` still draws the same AGV, and so that `assets/make_agv.py` has one source.
 Model frame: x forward (the heading), y left, z up, metres, origin at the floor centre.
 """
 
@@ -16,8 +16,8 @@ import trimesh
 from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
-AGV_GLB_PATH = Path(__file__).resolve().parents[2] / "assets" / "agv.glb"
-"""Where `assets/make_agv.py` writes the model (the repo checkout's `assets/`)."""
+AGV_GLB_PATH = Path(__file__).resolve().parent / "assets" / "agv.glb"
+"""Where `assets/make_agv.py` writes the model (package data beside this module)."""
 
 BODY_LENGTH = 0.6
 BODY_WIDTH = 0.5

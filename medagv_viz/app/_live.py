@@ -22,7 +22,9 @@ import viser
 from medagv_viz.app._panel import LAYERS, Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
-from medagv_viz.planning import PathMetrics, path_metrics, warm_up
+from medagv_viz.paths import PathMetrics, path_metrics
+from medagv_viz.planning import warm_up
+from medagv_viz.sessions import Replayer, Session
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -32,8 +34,6 @@ from medagv_viz.simulation import (
     MovePedestrian,
     ReleasePedestrian,
     RemoveObstacle,
-    Replayer,
-    Session,
     SetGoal,
     SetPlanner,
     SimConfig,

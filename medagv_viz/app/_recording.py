@@ -10,8 +10,8 @@ from pathlib import Path
 
 import viser
 
-from medagv_viz.simulation import Outcome, SessionLog, SimConfig, Simulation, unique_stem
-from medagv_viz.simulation._session import Session
+from medagv_viz.sessions import Session, SessionLog, unique_stem
+from medagv_viz.simulation import Outcome, SimConfig, Simulation
 from medagv_viz.ward import Ward
 
 _EMBED_MARK = 'window.__VISER_EMBED_DATA__="'

@@ -17,15 +17,6 @@ from medagv_viz.simulation._edits import (
     edit_to_dict,
 )
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
-from medagv_viz.simulation._session import (
-    Replayer,
-    Session,
-    SessionFormatError,
-    SessionLog,
-    SessionRecorder,
-    load_session,
-    unique_stem,
-)
 from medagv_viz.simulation._world import Event, Outcome, SimConfig, Simulation
 
 __all__ = [
@@ -42,11 +33,6 @@ __all__ = [
     "PedestrianAgent",
     "PedestrianCrowd",
     "ReleasePedestrian",
-    "Replayer",
-    "Session",
-    "SessionFormatError",
-    "SessionLog",
-    "SessionRecorder",
     "RemoveObstacle",
     "RemovePedestrian",
     "SetGoal",
@@ -55,7 +41,5 @@ __all__ = [
     "Simulation",
     "edit_from_dict",
     "edit_to_dict",
-    "load_session",
-    "unique_stem",
     "predict_stop_distance",
 ]

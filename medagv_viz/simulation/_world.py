@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from medagv_viz.paths import SmoothedPath, smooth_path
 from medagv_viz.planning import (
     AStar,
     CircleHandle,
@@ -28,8 +29,6 @@ from medagv_viz.planning import (
     Planner,
     PlanResult,
     Preset,
-    SmoothedPath,
-    smooth_path,
 )
 from medagv_viz.simulation._agv import AgvState, PathFollower, predict_stop_distance
 from medagv_viz.simulation._edits import (

@@ -1,5 +1,6 @@
 """The ward: occupancy grids in metres, their formats (TOML, ROS map_server, MovingAI)."""
 
+from medagv_viz.ward._bundled import bundled_maps, bundled_maps_dir, resolve_map
 from medagv_viz.ward._grid import GridFrame
 from medagv_viz.ward._load import load_scenarios, load_ward
 from medagv_viz.ward._model import (
@@ -27,5 +28,8 @@ __all__ = [
     "WardFormatError",
     "load_scenarios",
     "load_ward",
+    "bundled_maps",
+    "bundled_maps_dir",
+    "resolve_map",
     "movingai_cell",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from medagv_viz.ward._bundled import resolve_map
 from medagv_viz.ward._model import Ward, WardFormatError
 from medagv_viz.ward._movingai import Scenario, parse_movingai_map, parse_scenarios
 from medagv_viz.ward._ros import parse_ros_map
@@ -19,8 +20,9 @@ _PARSERS = {
 
 
 def load_ward(path: str | os.PathLike[str]) -> Ward:
-    """A ward from a project `.toml`, a ROS map_server `.yaml`/`.yml` or a MovingAI `.map`."""
-    path = Path(path)
+    """A ward from a project `.toml`, a ROS map_server `.yaml`/`.yml` or a MovingAI `.map`,
+    or a bundled map by name (`paper_100`, `hospital_ward`)."""
+    path = resolve_map(path)
     parse = _PARSERS.get(path.suffix.lower())
     if parse is None:
         raise WardFormatError(

@@ -1,4 +1,4 @@
-"""The project's TOML ward format (see maps/README.md), read with the stdlib `tomllib`.
+"""The project's TOML ward format (see ward/maps/README.md), read with the stdlib `tomllib`.
 
 Every error is a one-line `WardFormatError` "<file>: <field or line>: <what to fix>", so a
 typo in a hand-written map points at the exact table, entry and key.

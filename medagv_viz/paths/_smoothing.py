@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline, PPoly
 
-from medagv_viz.planning._field import CostField
+from medagv_viz.planning import CostField
 from medagv_viz.ward import GridFrame
 
 SmoothingMethod = Literal["chord", "paper"]

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from medagv_viz._cli_common import (
+from medagv_viz.cli._common import (
     UsageError,
     add_model_options,
     cost_model,
@@ -18,15 +18,8 @@ from medagv_viz._cli_common import (
     planner_defaults,
     print_json,
 )
-from medagv_viz.planning import (
-    AStar,
-    CostField,
-    CostModel,
-    DStarLite,
-    path_metrics,
-    smooth_path,
-    write_path,
-)
+from medagv_viz.paths import path_metrics, smooth_path, write_path
+from medagv_viz.planning import AStar, CostField, CostModel, DStarLite
 from medagv_viz.ward import (
     Scenario,
     Ward,

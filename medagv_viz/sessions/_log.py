@@ -17,8 +17,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
-from medagv_viz.simulation._edits import Edit, edit_from_dict, edit_to_dict
-from medagv_viz.simulation._world import Event, Outcome, SimConfig, Simulation
+from medagv_viz.simulation import (
+    Edit,
+    Event,
+    Outcome,
+    SimConfig,
+    Simulation,
+    edit_from_dict,
+    edit_to_dict,
+)
 from medagv_viz.ward import PlannerDefaults, Ward, load_ward
 
 FORMAT_VERSION = 1

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from medagv_viz.planning._field import CostField
+from medagv_viz.planning import CostField
 from medagv_viz.ward import GridFrame
 
 TURN_THRESHOLD_DEG = 1.0

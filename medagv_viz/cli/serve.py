@@ -5,15 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from medagv_viz._cli_common import (
+from medagv_viz.cli._common import (
     DEFAULT_MAP,
-    MAPS_DIR,
     UsageError,
     add_model_options,
     open_map,
     planner_defaults,
 )
-from medagv_viz.simulation import SessionFormatError, SimConfig, load_session
+from medagv_viz.sessions import SessionFormatError, load_session
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import bundled_maps_dir
 
 
 def add_serve_parser(sub: argparse._SubParsersAction) -> None:
@@ -52,7 +53,7 @@ def run_serve(args: argparse.Namespace) -> int:
             host=args.host,
             port=args.port,
             config=config,
-            maps_dir=MAPS_DIR,
+            maps_dir=bundled_maps_dir(),
             record_dir=Path(args.record) if args.record else None,
             replay=replay,
             autoplay=not args.paused,

@@ -16,8 +16,7 @@ import numpy as np
 from medagv_viz.planning import CostModel, PlanningError
 from medagv_viz.ward import PlannerDefaults, Ward, WardFormatError, load_ward
 
-MAPS_DIR = Path(__file__).resolve().parent.parent / "maps"
-DEFAULT_MAP = MAPS_DIR / "hospital_ward.toml"
+DEFAULT_MAP = "hospital_ward"
 
 
 class UsageError(ValueError):

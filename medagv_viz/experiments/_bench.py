@@ -1,19 +1,17 @@
-"""`medagv-viz bench`: how fast the planner is, measured against baselines in the same process.
+"""The benchmark: how fast the planner is, measured against baselines in the same process.
 
 Every figure sits beside a baseline timed on the same map, the same cost model and the same
 machine seconds earlier: from-scratch A* (this package's compiled A*, same edge costs) for
 the initial plan and for every replan, and the C++ `pyastar2d` where it is installed. The
 figure functions take a map and return plain dicts, so the tests can run them on tiny maps;
-`run_bench` only chooses the maps and prints.
+`run_all` chooses the maps; `medagv_viz.cli.bench` prints.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import platform
-import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
@@ -24,16 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
-from medagv_viz._cli_common import MAPS_DIR, UsageError, print_json, run_guarded
-from medagv_viz.planning import (
-    AStar,
-    Cell,
-    CostField,
-    CostModel,
-    DStarLite,
-    PlanningError,
-    warm_up,
-)
+from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError, warm_up
 from medagv_viz.simulation import SimConfig, Simulation
 from medagv_viz.ward import Circle, GridFrame, Pedestrian, Ward, load_ward
 
@@ -581,173 +570,8 @@ def run_all(
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """The whole benchmark: random maps of the given sides, then the two bundled maps."""
-    paper = load_ward(MAPS_DIR / "paper_100.toml")
-    hospital = load_ward(MAPS_DIR / "hospital_ward.toml")
+    paper = load_ward("paper_100")
+    hospital = load_ward("hospital_ward")
     bmaps = [random_map(n, seed) for n in sizes] + [ward_map(paper), ward_map(hospital)]
     sims = [(PAPER_SIM, with_crossing_pedestrians(paper)), ("hospital_ward", hospital)]
     return build_report(bmaps, sims, repeat, sim_seconds, progress=progress)
-
-
-def _num(value: float | None, digits: int = 2) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "n/a"
-    if math.isinf(value):
-        return "inf"
-    if abs(value) >= 1000 or float(value).is_integer():
-        return f"{value:,.0f}"
-    return f"{value:.{digits}f}" if abs(value) >= 0.1 else f"{value:.{digits + 1}f}"
-
-
-def _x(value: float | None) -> str:
-    return "n/a" if value is None else f"{_num(value, 1)}×"
-
-
-def format_report(report: dict[str, Any]) -> str:
-    """The human-readable report: figures, their baselines and ratios, what each means."""
-    m, s = report["machine"], report["settings"]
-    lines = [
-        "medagv-viz bench: planner speed beside baselines timed in this same process",
-        f"  Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, {m['cpus']} CPUs, "
-        f"load average {m['load_average_before']:.2f} before the run",
-        f"  medians of {s['repeat']} runs; numba kernels warmed up before timing",
-        "",
-        "Maps (1 m cells for the random maps; start and goal moved to the nearest free cell)",
-    ]
-    for entry in report["maps"]:
-        d = entry["map"]
-        seed = f", seed {d['seed']}" if d["seed"] is not None else ""
-        lines.append(
-            f"  {d['name']:<15} {d['cols']}×{d['rows']} cells of {d['resolution_m']:g} m, "
-            f"{d['occupied_cells']:,} wall cells, {d['circles']} circles{seed}, "
-            f"start {tuple(d['start_cell'])} -> goal {tuple(d['goal_cell'])} (row, col)"
-        )
-    lines += [
-        "",
-        "Initial plan: a fresh planner each run; ms = median, exp = cells (states) expanded",
-        f"  {'map':<15} {'model':<9} {'states':>9} {'D* ms':>8} {'D* exp':>9} {'A* ms':>8} "
-        f"{'A* exp':>9} {'D*/A*':>6} {'pya ms':>7} {'D*/pya':>7}",
-    ]
-    for entry in report["maps"]:
-        for label, f in entry["models"].items():
-            i, p = f["initial"], f["pyastar2d"]
-            lines.append(
-                f"  {entry['map']['name']:<15} {label:<9} {i['states']:>9,} "
-                f"{_num(i['dstar_ms']):>8} {i['dstar_expanded']:>9,} {_num(i['astar_ms']):>8} "
-                f"{i['astar_expanded']:>9,} {_x(i['ratio_dstar_astar']):>6} "
-                f"{_num(p['ms']) if p else '-':>7} "
-                f"{_x(p['ratio_dstar_pyastar2d']) if p else '-':>7}"
-            )
-    lines += [
-        "",
-        "Replanning, robot at the start: ms p50/p99 of D* notify_changed + replan(), beside A*",
-        "from scratch on the same changed field; field = the cost-field update both need",
-        f"  {'map':<15} {'model':<9} {'change':<17} {'n':>3} {'field p50':>9} {'D* p50':>8} "
-        f"{'D* p99':>8} {'D* exp':>7} {'A* p50':>8} {'A* exp':>9} {'A*/D*':>8}",
-    ]
-    for entry in report["maps"]:
-        for label, f in entry["models"].items():
-            for name in SCENARIOS:
-                r = f["replan"][name]
-                lines.append(
-                    f"  {entry['map']['name']:<15} {label:<9} {SCENARIO_TITLES[name]:<17} "
-                    f"{r['changes']:>3} {_num(r['field_update_ms_p50']):>9} "
-                    f"{_num(r['dstar_ms_p50']):>8} {_num(r['dstar_ms_p99']):>8} "
-                    f"{_num(r['dstar_expanded_p50']):>7} {_num(r['astar_ms_p50']):>8} "
-                    f"{_num(r['astar_expanded_p50']):>9} {_x(r['ratio_astar_dstar']):>8}"
-                )
-    mem = report["memory"]
-    lines += [
-        "",
-        f"Memory: D* Lite keeps {_num(mem['plain_2d_bytes_per_cell'])} bytes per cell on the "
-        f"plain grid, {_num(mem['lattice_bytes_per_cell'])} on the heading lattice (8 states "
-        "per cell)",
-        "",
-        f"Simulation: sim.step() timed over {_num(s['sim_seconds'])} s of sim time",
-    ]
-    for sim in report["simulation"]:
-        lines.append(
-            f"  {sim['name']:<27} {sim['pedestrians']:>2} pedestrians {sim['steps']:>5} steps "
-            f"of {sim['dt_s']:g} s  {_num(sim['steps_per_s'], 0):>7} steps/s  ms/step p50 "
-            f"{_num(sim['ms_per_step_p50'])} p99 {_num(sim['ms_per_step_p99'])}  "
-            f"{sim['replans']} replans"
-        )
-    lines += ["", "Targets"]
-    for t in report["targets"]:
-        mark = {True: "✓", False: "✗", None: "-"}[t["met"]]
-        value = "not run" if t["value"] is None else f"{_num(t['value'])} {t['unit']}"
-        lines.append(f"  {mark} {t['target']}: {value} ({t['op']} {_num(t['limit'])} {t['unit']})")
-    lines += ["", f"Cost check: D* and A* costs compared {report['cost_checks']} times"]
-    if report["mismatches"]:
-        lines.append(f"  ✗ {len(report['mismatches'])} MISMATCHES (a planner bug):")
-        lines += [f"    {msg}" for msg in report["mismatches"]]
-    else:
-        lines.append("  ✓ identical every time (both are optimal under the same cost model)")
-    lines += [
-        "",
-        "Notes",
-        "  A* is this package's compiled A* with the same cost model: the from-scratch baseline",
-        "  an incremental planner must beat on replans (A*/D* > 1× means D* is faster).",
-        "  pyastar2d (C++) gets the same cell multipliers but prices diagonals like straight",
-        "  steps and cuts corners: a speed reference on a simpler problem, plain 2D only.",
-        "  'improved' adds the turn term (c > 0) and so searches the heading lattice.",
-    ]
-    if all(e["models"][PLAIN]["pyastar2d"] is None for e in report["maps"]):
-        lines.append(
-            "  pyastar2d is not installed (pip install 'medagv-viz[bench]'): no pya columns."
-        )
-    return "\n".join(lines)
-
-
-# ---------------------------------------------------------------------------------- CLI
-
-
-def _parse_sizes(text: str) -> list[int]:
-    try:
-        sizes = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        sizes = []
-    if not sizes or min(sizes) < MIN_SIZE:
-        raise UsageError(
-            f"--sizes {text!r}: expected comma-separated map sides >= {MIN_SIZE}, "
-            "e.g. --sizes 100,500,1000"
-        )
-    return sizes
-
-
-def add_bench_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="time the planners against from-scratch A* and pyastar2d")
-    p.add_argument("--sizes", help="sides of the random maps (default 100,500,1000)")
-    p.add_argument("--repeat", type=int, help="runs per initial-plan figure (default 5)")
-    p.add_argument(
-        "--quick", action="store_true", help="a smoke run: sizes 100,200, repeat 2, 5 s simulations"
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(run=run_bench)
-
-
-def run_bench(args: argparse.Namespace) -> int:
-    """Run the benchmark and print it; exit code 1 if D* and A* ever disagreed on a cost."""
-    default_sizes = QUICK_SIZES if args.quick else DEFAULT_SIZES
-    sizes = _parse_sizes(args.sizes) if args.sizes else list(default_sizes)
-    repeat = args.repeat if args.repeat is not None else (2 if args.quick else 5)
-    if repeat < 1:
-        raise UsageError(f"--repeat {repeat}: expected a count >= 1")
-    report = run_all(
-        sizes,
-        repeat=repeat,
-        sim_seconds=5.0 if args.quick else 20.0,
-        progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
-    )
-    if args.json:
-        print_json(report)
-    else:
-        print(format_report(report))
-    return 1 if report["mismatches"] else 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run `bench` on its own, before it is wired into `medagv-viz`."""
-    parser = argparse.ArgumentParser(prog="medagv-viz")
-    add_bench_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    return run_guarded(lambda: args.run(args))

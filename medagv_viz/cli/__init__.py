@@ -5,11 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from medagv_viz._cli_common import run_guarded
-from medagv_viz._cli_plan import add_plan_parser, add_scen_parser
-from medagv_viz._cli_serve import add_serve_parser
-from medagv_viz._cli_sim import add_compare_parser, add_replay_parser, add_simulate_parser
-from medagv_viz.bench import add_bench_parser
+from medagv_viz.cli._common import run_guarded
+from medagv_viz.cli.bench import add_bench_parser
+from medagv_viz.cli.compare import add_compare_parser
+from medagv_viz.cli.plan import add_plan_parser, add_scen_parser
+from medagv_viz.cli.replay import add_replay_parser
+from medagv_viz.cli.serve import add_serve_parser
+from medagv_viz.cli.simulate import add_simulate_parser
 
 
 def build_parser() -> argparse.ArgumentParser:
