@@ -8,6 +8,7 @@ import sys
 from medagv_viz.cli._common import run_guarded
 from medagv_viz.cli.bench import add_bench_parser
 from medagv_viz.cli.compare import add_compare_parser
+from medagv_viz.cli.export import add_export_parser
 from medagv_viz.cli.plan import add_plan_parser, add_scen_parser
 from medagv_viz.cli.replay import add_replay_parser
 from medagv_viz.cli.serve import add_serve_parser
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulate_parser(sub)
     add_compare_parser(sub)
     add_replay_parser(sub)
+    add_export_parser(sub)
     add_bench_parser(sub)
     return parser
 

@@ -1,5 +1,14 @@
-"""Sessions: the session log (one writer, one reader, one format) and its replay."""
+"""Sessions: the session log (one writer, one reader, one format), its replay and its exports
+(MCAP for Foxglove, ROS 2 bags, video; these need the `export` extra)."""
 
+from medagv_viz.sessions._exporters import (
+    FORMATS,
+    ExportError,
+    ExportResult,
+    export_format,
+    export_session,
+)
+from medagv_viz.sessions._frames import Frame, SessionRun
 from medagv_viz.sessions._log import (
     Replayer,
     Session,
@@ -11,11 +20,18 @@ from medagv_viz.sessions._log import (
 )
 
 __all__ = [
+    "FORMATS",
+    "ExportError",
+    "ExportResult",
+    "Frame",
     "Replayer",
     "Session",
     "SessionFormatError",
     "SessionLog",
     "SessionRecorder",
+    "SessionRun",
+    "export_format",
+    "export_session",
     "load_session",
     "unique_stem",
 ]

@@ -1,0 +1,131 @@
+"""`export_session`: re-run a session log and write it as MCAP, a ROS 2 bag or a video.
+
+The format follows the output's suffix. Each writer gets the same `SessionRun`, so every
+format shows the run `replay` checks; the result carries its `trajectory_sha256`. Files are
+written beside their destination under a temporary name and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from medagv_viz.sessions._frames import Progress, SessionRun
+from medagv_viz.sessions._log import load_session
+
+FORMATS = {".mcap": "mcap", ".db3": "rosbag", "": "rosbag", ".mp4": "video", ".gif": "video"}
+"""Output suffix -> format; no suffix (or a trailing slash) is a ROS 2 bag directory."""
+
+
+class ExportError(ValueError):
+    """An output that cannot be written; the message is one line naming it and the fix."""
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    path: Path
+    format: str
+    frames: int
+    bytes: int
+    seconds: float
+    trajectory_sha256: str
+    recorded_sha256: str | None
+
+    @property
+    def matches_recording(self) -> bool | None:
+        if self.recorded_sha256 is None:
+            return None
+        return self.recorded_sha256 == self.trajectory_sha256
+
+
+def export_format(out: str | os.PathLike[str]) -> str:
+    """The format an output path asks for, or ExportError naming the suffixes understood."""
+    text = os.fspath(out)
+    suffix = "" if text.endswith(("/", os.sep)) else Path(text).suffix.lower()
+    if suffix not in FORMATS:
+        raise ExportError(
+            f"{text}: unknown output suffix {suffix!r}; use OUT.mcap (Foxglove), OUT.db3 or "
+            f"a directory OUT/ (ROS 2 bag), OUT.mp4 or OUT.gif (video)"
+        )
+    return FORMATS[suffix]
+
+
+def _size(path: Path) -> int:
+    if path.is_dir():
+        return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    return path.stat().st_size
+
+
+def _check_destination(out: Path, fmt: str) -> None:
+    if not out.parent.is_dir():
+        raise ExportError(f"{out}: the folder {out.parent} does not exist; create it first")
+    if fmt == "rosbag" and out.suffix == "" and out.exists():
+        if not (out / "metadata.yaml").exists():
+            raise ExportError(
+                f"{out}: exists and is not a ROS 2 bag (no metadata.yaml); "
+                f"choose a new directory name"
+            )
+    elif out.is_dir():
+        raise ExportError(f"{out}: is a directory; give a file name ending in {out.suffix}")
+
+
+def export_session(
+    session_path: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    progress: Progress | None = None,
+    fps: float | None = None,
+) -> ExportResult:
+    """Re-run `session_path` and write it to `out` in the format its suffix names.
+
+    Raises SessionFormatError for a bad log (or a map that changed since it was recorded)
+    and ExportError for an output that cannot be written, before any work is done.
+    """
+    fmt = export_format(out)
+    out = Path(os.fspath(out).rstrip("/" + os.sep) or os.fspath(out))
+    _check_destination(out, fmt)
+    if fps is not None and not fps > 0:
+        raise ExportError(f"fps {fps}: expected a positive number of frames per second")
+    session = load_session(session_path)
+    try:
+        if fmt == "mcap":
+            from medagv_viz.sessions._mcap import write_mcap as write
+        elif fmt == "rosbag":
+            from medagv_viz.sessions._rosbag import write_rosbag as write
+        else:
+            from medagv_viz.sessions._video import write_video
+
+            def write(run: SessionRun, path: Path, progress: Progress | None) -> int:
+                return write_video(run, path, progress, fps=fps)
+
+    except ImportError as exc:
+        if (exc.name or "").startswith("medagv_viz"):
+            raise
+        raise ExportError(
+            f"{out}: writing {fmt} needs the export extra ({exc.name} is missing); "
+            f'run pip install "medagv-viz[export]"'
+        ) from None
+    started = time.perf_counter()
+    run = SessionRun(session)
+    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        target = tmp / out.name
+        frames = write(run, target, progress)
+        if out.is_dir():
+            shutil.rmtree(out)
+        os.replace(target, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    outcome = run.outcome()
+    return ExportResult(
+        path=out,
+        format=fmt,
+        frames=frames,
+        bytes=_size(out),
+        seconds=time.perf_counter() - started,
+        trajectory_sha256=outcome.trajectory_sha256,
+        recorded_sha256=(session.end_outcome or {}).get("trajectory_sha256"),
+    )

@@ -1,0 +1,289 @@
+"""A session log re-run as a sequence of frames: what every exporter draws or writes per step.
+
+The exporters (MCAP, ROS 2 bag, video) all consume `SessionRun.frames()`, so they show the same
+run, and the run is the one `replay` checks: the same `trajectory_sha256`. The simulation's
+events reach the frames through `_EventTap`, the one place that knows how events are delivered.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from medagv_viz.sessions._log import Replayer, Session
+from medagv_viz.simulation import Edit, Event, Outcome, Simulation, edit_to_dict
+from medagv_viz.ward import Circle, Ward
+
+Progress = Callable[[int, int | None], None]
+"""Called after each frame with (steps done, total steps or None for a cut-off log)."""
+
+MAX_SIM_TIME = 3600.0  # a cut-off log whose AGV never finishes stops here, as `replay` does
+
+
+@dataclass(frozen=True)
+class Wavefront:
+    """One replan's expanded cells as world points in expansion order; `raised` marks the
+    cells whose cost rose."""
+
+    xy: NDArray[np.float64]
+    raised: NDArray[np.bool_]
+    reason: str
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The path the AGV follows after a replan: grid path points and the smoothed curve."""
+
+    raw_xy: NDArray[np.float64]
+    raw_yaw: NDArray[np.float64]
+    smooth_xy: NDArray[np.float64]
+    smooth_yaw: NDArray[np.float64]
+    reachable: bool
+
+
+@dataclass(frozen=True)
+class Person:
+    name: str
+    x: float
+    y: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The world after one step (step 0 is the initial state).
+
+    `plan` and `obstacles_changed` say what changed since the previous frame, so that writers
+    send the map-sized things only when they change; `wavefronts` holds one entry per replan
+    made during the step, `events` the step's events as JSON-ready dicts.
+    """
+
+    step: int
+    time: float
+    x: float
+    y: float
+    yaw: float
+    speed: float
+    mode: str
+    goal: tuple[float, float]
+    pedestrians: tuple[Person, ...]
+    obstacles: dict[str, tuple[Circle, ...]]  # "static", "user", "discovered"
+    obstacles_changed: bool
+    plan: Plan | None
+    wavefronts: tuple[Wavefront, ...]
+    events: tuple[dict[str, Any], ...]
+    metrics: dict[str, Any]
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Edit):
+        return edit_to_dict(value)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {k: _jsonable(v) for k, v in dataclasses.asdict(value).items()}
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+class _EventTap:
+    """Collects the simulation's events between frames (the adapter to its event channel)."""
+
+    def __init__(self, simulation: Simulation) -> None:
+        self._events: list[tuple[int, Event]] = []
+        self._simulation = simulation
+        simulation.listeners.append(self._on_event)
+
+    def _on_event(self, event: Event) -> None:
+        self._events.append((self._simulation.steps, event))
+
+    def drain(self) -> list[tuple[int, Event]]:
+        events, self._events = self._events, []
+        return events
+
+
+def _finite(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _headings(xy: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The direction of travel at each point of a polyline (the last repeats the one before)."""
+    if len(xy) < 2:
+        return np.zeros(len(xy))
+    d = np.diff(xy, axis=0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    return np.append(yaw, yaw[-1])
+
+
+class SessionRun:
+    """Re-runs a session log headless and yields one `Frame` per step."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.replayer = Replayer(session)
+        self.simulation: Simulation = self.replayer.simulation
+        self.ward: Ward = self.simulation.ward
+        self._tap = _EventTap(self.simulation)
+        self._result: object = None
+        self._circles: tuple[tuple[Circle, ...], ...] | None = None
+
+    @property
+    def dt(self) -> float:
+        return self.session.config.dt
+
+    @property
+    def total_steps(self) -> int | None:
+        return self.session.end_steps
+
+    def outcome(self) -> Outcome:
+        return self.simulation.outcome()
+
+    def frames(self, progress: Progress | None = None) -> Iterator[Frame]:
+        """The initial state, then one frame after every step until the log's end."""
+        sim = self.simulation
+        initial = sim.result.wavefront if sim.result is not None else None
+        yield self._frame([], initial)
+        while not self.replayer.finished and sim.time < MAX_SIM_TIME - 1e-9:
+            self.replayer.step()
+            yield self._frame(self._tap.drain(), None)
+            if progress is not None:
+                progress(sim.steps, self.total_steps)
+
+    def _frame(self, events: list[tuple[int, Event]], initial: Any) -> Frame:
+        sim = self.simulation
+        frame = self.ward.frame
+        wavefronts = []
+        if initial is not None:
+            wavefronts.append((initial, "start"))
+        for _, event in events:
+            if event.kind == "replan":
+                wavefronts.append((event.data["wavefront"], str(event.data.get("reason", ""))))
+        cols = frame.cols
+        waves = tuple(
+            Wavefront(
+                frame.cells_to_world(np.column_stack((w.cells // cols, w.cells % cols))),
+                np.asarray(w.raised, dtype=bool),
+                reason,
+            )
+            for w, reason in wavefronts
+        )
+        user = tuple(sim.user_obstacles.values())
+        static = tuple(c for c in sim.removable_obstacles() if c not in set(user))
+        circles = (static, user, tuple(sim.discovered))
+        changed = circles != self._circles
+        self._circles = circles
+        plan = None
+        result = sim.result
+        if result is not self._result:
+            self._result = result
+            if result is not None and result.reachable:
+                raw = np.asarray(result.points, dtype=np.float64)
+                smooth = sim.smoothed
+                sxy = smooth.xy if smooth is not None else raw
+                syaw = smooth.yaw if smooth is not None else _headings(raw)
+                plan = Plan(raw, _headings(raw), np.asarray(sxy), np.asarray(syaw), True)
+            else:
+                empty = np.zeros((0, 2))
+                plan = Plan(empty, np.zeros(0), empty, np.zeros(0), False)
+        people = tuple(
+            Person(a.name, float(a.position[0]), float(a.position[1]), float(a.radius))
+            for a in sim.crowd
+        )
+        last = sim.replan_log[-1] if sim.replan_log else (0.0, 0.0, 0)
+        metrics = {
+            "time": sim.time,
+            "step": sim.steps,
+            "mode": sim.mode,
+            "speed": sim.agv.speed,
+            "distance_m": sim.distance_m,
+            "replans": len(sim.replan_log),
+            "last_replan_ms": last[1],
+            "last_expanded": last[2],
+            "path_length_m": result.length_m if result is not None and result.reachable else None,
+            "e_stops": sim.e_stops,
+            "collisions": sim.collisions,
+            "no_path_waits": sim.no_path_waits,
+            "min_separation_pedestrians_m": _finite(sim.min_sep_people),
+            "min_separation_obstacles_m": _finite(sim.min_sep_obstacles),
+            "stops_reached": len(sim.reached),
+        }
+        records = tuple(
+            {
+                "time": e.time,
+                "step": step,
+                "kind": e.kind,
+                "data": {k: _jsonable(v) for k, v in e.data.items() if k != "wavefront"},
+            }
+            for step, e in events
+        )
+        return Frame(
+            step=sim.steps,
+            time=sim.time,
+            x=sim.agv.x,
+            y=sim.agv.y,
+            yaw=sim.agv.yaw,
+            speed=sim.agv.speed,
+            mode=sim.mode,
+            goal=(float(sim.goal[0]), float(sim.goal[1])),
+            pedestrians=people,
+            obstacles={"static": static, "user": user, "discovered": circles[2]},
+            obstacles_changed=changed,
+            plan=plan,
+            wavefronts=waves,
+            events=records,
+            metrics=metrics,
+        )
+
+
+COLORS: dict[str, tuple[float, float, float, float]] = {
+    "wall": (0.30, 0.32, 0.36, 1.0),
+    "static": (0.55, 0.30, 0.75, 1.0),  # the paper's purple static circles
+    "user": (0.90, 0.45, 0.10, 1.0),
+    "discovered": (0.12, 0.12, 0.12, 1.0),  # the paper's black dynamic circles
+    "pedestrian": (0.20, 0.50, 0.90, 1.0),
+    "agv": (0.10, 0.70, 0.40, 1.0),
+    "goal": (0.90, 0.10, 0.50, 1.0),
+    "raw": (0.90, 0.20, 0.20, 1.0),
+    "smooth": (0.10, 0.60, 1.00, 1.0),
+    "lowered": (0.20, 0.80, 0.90, 0.6),
+    "raised": (1.00, 0.60, 0.10, 0.6),
+}
+"""RGBA (0..1) of each kind of thing, shared by every export format."""
+
+
+def wall_boxes(occupied: NDArray[np.bool_]) -> list[tuple[int, int, int, int]]:
+    """Occupied cells as few axis-aligned rectangles `(row0, col0, rows, cols)`.
+
+    Runs along each row are merged with the identical run of the rows below, so a wall of
+    any thickness is one box: a scene of hundreds of boxes, not tens of thousands of cells.
+    """
+    open_boxes: dict[tuple[int, int], list[int]] = {}  # (col0, col1) -> [row0, rows]
+    boxes: list[tuple[int, int, int, int]] = []
+    for row in range(occupied.shape[0]):
+        line = np.concatenate(([False], occupied[row], [False]))
+        edges = np.flatnonzero(line[1:] != line[:-1])
+        runs = {(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)}
+        for span in [s for s in open_boxes if s not in runs]:
+            row0, rows = open_boxes.pop(span)
+            boxes.append((row0, span[0], rows, span[1] - span[0]))
+        for span in runs:
+            if span in open_boxes:
+                open_boxes[span][1] += 1
+            else:
+                open_boxes[span] = [row, 1]
+    for span, (row0, rows) in open_boxes.items():
+        boxes.append((row0, span[0], rows, span[1] - span[0]))
+    return sorted(boxes)

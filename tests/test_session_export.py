@@ -1,0 +1,207 @@
+"""Session exports: each format is written from a short recorded session and read back with the
+library that reads it (mcap, rosbags, imageio); the counts come from re-running the log."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from medagv_viz.cli import main
+from medagv_viz.sessions import (
+    ExportError,
+    Replayer,
+    SessionFormatError,
+    SessionRecorder,
+    export_session,
+    load_session,
+)
+from medagv_viz.simulation import AddObstacle, AddPedestrian, SimConfig
+from medagv_viz.ward import bundled_maps_dir, load_ward
+
+STEPS = 120  # 6 s of the hospital ward at dt = 0.05
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """6 s of the hospital ward with an obstacle dropped ahead of the AGV and a visitor added."""
+    directory = tmp_path_factory.mktemp("session")
+    ward = load_ward(bundled_maps_dir() / "hospital_ward.toml")
+    recorder = SessionRecorder.create(directory, ward, SimConfig(seed=1))
+    sim = recorder.simulation
+    for step in range(STEPS):
+        if step == 10:
+            sim.submit(AddObstacle(9.0, 5.4, 0.3))
+        if step == 30:
+            sim.submit(AddPedestrian(12.0, 8.0, name="visitor"))
+        sim.step()
+    return recorder.close(sim.outcome())
+
+
+@pytest.fixture(scope="module")
+def oracle(recorded: Path) -> dict[str, object]:
+    """What an independent replay sees: steps, replans, events, and when obstacles changed."""
+    replayer = Replayer(load_session(recorded))
+    sim = replayer.simulation
+    events: list[str] = []
+    sim.listeners.append(lambda e: events.append(e.kind))
+    results = {id(sim.result)}
+    plans = 1
+    while not replayer.finished:
+        replayer.step()
+        if id(sim.result) not in results:
+            results.add(id(sim.result))
+            plans += 1
+    outcome = sim.outcome()
+    return {
+        "frames": sim.steps + 1,
+        "replans": outcome.replans,
+        "plans": plans,
+        "events": len(events),
+        "sha": outcome.trajectory_sha256,
+        "ward": sim.ward,
+        "discovered": len(sim.discovered),
+    }
+
+
+def test_mcap_has_foxglove_schemas_and_one_message_per_thing(
+    recorded: Path, oracle: dict, tmp_path: Path
+) -> None:
+    from mcap.reader import make_reader
+
+    out = tmp_path / "run.mcap"
+    result = export_session(recorded, out)
+    assert result.trajectory_sha256 == oracle["sha"] == result.recorded_sha256
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        schema = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        counts = Counter(ch.topic for _, ch, _ in reader.iter_messages())
+        events = [json.loads(m.data) for _, ch, m in reader.iter_messages(topics=["/events"])]
+    assert schema == {
+        "/map": "foxglove.Grid",
+        "/scene/walls": "foxglove.SceneUpdate",
+        "/scene/obstacles": "foxglove.SceneUpdate",
+        "/scene/pedestrians": "foxglove.SceneUpdate",
+        "/scene/agv": "foxglove.SceneUpdate",
+        "/scene/goal": "foxglove.SceneUpdate",
+        "/plan": "foxglove.PosesInFrame",
+        "/plan_smoothed": "foxglove.PosesInFrame",
+        "/wavefront": "foxglove.PointCloud",
+        "/agv/pose": "foxglove.PoseInFrame",
+        "/tf": "foxglove.FrameTransforms",
+        "/log": "foxglove.Log",
+        "/events": "medagv_viz.Event",
+        "/metrics": "medagv_viz.Metrics",
+    }
+    frames = oracle["frames"]
+    assert result.frames == frames
+    for topic in ("/scene/pedestrians", "/agv/pose", "/tf", "/metrics"):
+        assert counts[topic] == frames, topic
+    for topic in ("/map", "/scene/walls", "/scene/agv", "/scene/goal"):
+        assert counts[topic] == 1, topic
+    assert counts["/wavefront"] == oracle["replans"]
+    assert counts["/plan"] == counts["/plan_smoothed"] == oracle["plans"]
+    # the initial state, the user's obstacle, plus one per discovery
+    assert counts["/scene/obstacles"] == 2 + oracle["discovered"]
+    assert counts["/events"] == counts["/log"] == oracle["events"]
+    kinds = Counter(e["kind"] for e in events)
+    assert kinds["edit"] == 2 and kinds["replan"] == oracle["replans"] - 1
+    assert {"type": "AddObstacle", "x": 9.0, "y": 5.4, "radius": 0.3}.items() <= next(
+        e["data"]["edit"] for e in events if e["kind"] == "edit"
+    ).items()
+
+
+def test_the_shipped_foxglove_layout_shows_the_exported_topics(recorded: Path, tmp_path: Path):
+    from importlib import resources
+
+    from mcap.reader import make_reader
+
+    from medagv_viz.sessions._mcap import foxglove_layout
+
+    shipped = (resources.files("medagv_viz.sessions") / "foxglove_layout.json").read_text()
+    assert shipped == foxglove_layout(), "regenerate foxglove_layout.json from foxglove_layout()"
+    layout = json.loads(shipped)
+    out = tmp_path / "run.mcap"
+    export_session(recorded, out)
+    with open(out, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    topics = {c.topic for c in summary.channels.values()}
+    text = json.dumps(layout)
+    scene = layout["content"]["items"][0]["content"]
+    assert scene["panelType"] == "ThreeDee"
+    assert set(scene["config"]["topics"]) <= topics
+    assert "/metrics.speed" in text and '"/log"' in text
+
+
+def test_cli_exports_and_reports_the_hash(recorded: Path, oracle: dict, tmp_path: Path, capsys):
+    out = tmp_path / "cli.mcap"
+    assert main(["export", str(recorded), str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["matches_recording"] is True
+    assert report["trajectory_sha256"] == oracle["sha"]
+    assert report["bytes"] == out.stat().st_size > 0
+    assert Path(report["foxglove_layout"]).is_file()
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("run.txt", "unknown output suffix '.txt'"),
+        ("missing/run.mcap", "does not exist"),
+    ],
+)
+def test_cli_rejects_a_bad_output_in_one_line(
+    recorded: Path, tmp_path: Path, capsys, out: str, message: str
+) -> None:
+    assert main(["export", str(recorded), str(tmp_path / out)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert not list(tmp_path.glob("run*")), "nothing is written for a refused output"
+
+
+def test_cli_rejects_a_bad_session_in_one_line(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"type": "edit"}\n')
+    assert main(["export", str(bad), str(tmp_path / "out.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:1:" in err and err.count("\n") == 1
+    assert not (tmp_path / "out.mcap").exists()
+
+
+def test_a_log_whose_map_changed_is_refused(tmp_path: Path, capsys) -> None:
+    map_copy = tmp_path / "paper.toml"
+    shutil.copy(bundled_maps_dir() / "paper_100.toml", map_copy)
+    recorder = SessionRecorder.create(tmp_path, load_ward(map_copy), SimConfig())
+    recorder.simulation.step()
+    path = recorder.close(recorder.simulation.outcome())
+    map_copy.write_text(map_copy.read_text() + "\n# edited\n")
+    with pytest.raises(SessionFormatError, match="changed since it was recorded"):
+        export_session(path, tmp_path / "x.mcap")
+    assert main(["export", str(path), str(tmp_path / "x.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert "changed since it was recorded" in err and err.count("\n") == 1
+
+
+def test_an_existing_directory_that_is_not_a_bag_is_left_alone(recorded: Path, tmp_path: Path):
+    keep = tmp_path / "photos"
+    keep.mkdir()
+    (keep / "cat.jpg").write_bytes(b"x")
+    with pytest.raises(ExportError, match="not a ROS 2 bag"):
+        export_session(recorded, keep)
+    assert (keep / "cat.jpg").read_bytes() == b"x"
+
+
+def test_frames_follow_the_replayed_trajectory(recorded: Path) -> None:
+    """The frames carry the pose the replay computes, step for step."""
+    from medagv_viz.sessions import SessionRun
+
+    run = SessionRun(load_session(recorded))
+    poses = np.array([(f.x, f.y, f.yaw) for f in run.frames()])
+    assert np.allclose(poses, np.array(run.simulation.trajectory))
