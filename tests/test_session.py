@@ -77,7 +77,9 @@ def test_names_never_collide(tmp_path: Path) -> None:
     "mutate, message",
     [
         (
-            lambda ls: ls[:1] + ['{"type": "edit", "step": 1, "edit": {"type": "Nope"}}\n'],
+            lambda ls: (
+                ls[:1] + ['{"type": "edit", "step": 1, "batch": 0, "edit": {"type": "Nope"}}\n']
+            ),
             r":2: bad edit: unknown edit type 'Nope'",
         ),
         (lambda ls: ls[:1] + ["not json\n"], r":2: not valid JSON"),

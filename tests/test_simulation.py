@@ -13,11 +13,20 @@ from medagv_viz.planning import AStar
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
+    Arrived,
+    Discovered,
+    EditApplied,
     EditRefused,
+    EStop,
+    Event,
     MovePedestrian,
+    NoPath,
+    PathFound,
     ReleasePedestrian,
     RemoveObstacle,
     RemovePedestrian,
+    Replanned,
+    Resumed,
     SetGoal,
     SetPlanner,
     SimConfig,
@@ -55,16 +64,17 @@ def test_hospital_scenario_completes_without_collisions(hospital: Ward, seed: in
 
 def test_construction_obstacle_is_discovered_and_avoided(hospital: Ward) -> None:
     construction = hospital.unknown_obstacles[0]
-    sim = Simulation(hospital, SimConfig(seed=0))
+    events: list[Event] = []
+    sim = Simulation(hospital, SimConfig(seed=0), [events.append])
     # unknown to the static map: the first plan drives straight through it
-    first = sim.result
-    assert first is not None and first.reachable
-    gaps = np.hypot(*(first.points - (construction.x, construction.y)).T)
+    (first,) = [e for e in events if isinstance(e, Replanned)]
+    assert first.result is sim.result and first.reachable and first.step == 0
+    gaps = np.hypot(*(first.result.points - (construction.x, construction.y)).T)
     assert gaps.min() < construction.radius
     sim.run(600.0)
-    kinds = [(e.kind, e.data) for e in sim.events]
-    discovered = [d for k, d in kinds if k == "discovered"]
-    assert discovered and discovered[0]["x"] == construction.x
+    discovered = [e for e in events if isinstance(e, Discovered)]
+    assert discovered and discovered[0].circle == construction
+    assert discovered[0].time == pytest.approx(discovered[0].step * sim.config.dt)
     assert _trajectory_clearance(sim, construction) >= hospital.agv.radius - 0.05
     assert sim.outcome().done
 
@@ -76,9 +86,15 @@ def test_a_pedestrian_placed_on_the_path_forces_a_replan(paper: Ward) -> None:
     assert sim.result is not None
     ahead = sim.result.points[min(4, len(sim.result.points) - 1)]
     sim.submit(AddPedestrian(float(ahead[0]), float(ahead[1]), name="blocker"))
-    events = sim.step()
-    replans = [e for e in events if e.kind == "replan"]
+    events: list[Event] = []
+    with sim.subscribe(events.append):
+        sim.step()
+    sim.step()  # unsubscribed: heard no more
+    applied = [e for e in events if isinstance(e, EditApplied)]
+    assert [(e.step, e.batch, e.edit.name) for e in applied] == [(20, 0, "blocker")]
+    replans = [e for e in events if isinstance(e, Replanned)]
     assert replans, "a person on the path must trigger a replan"
+    assert all(e.step == 20 for e in events)
     person = sim.crowd["blocker"]
     gaps = np.hypot(*(sim.result.points - person.position).T)
     assert gaps.min() > person.radius + paper.agv.radius
@@ -103,16 +119,17 @@ def _walled_goal_ward() -> Ward:
 
 def test_walled_in_goal_makes_the_agv_wait_then_resume() -> None:
     ward = _walled_goal_ward()
-    sim = Simulation(ward, SimConfig(seed=0))
+    events: list[Event] = []
+    sim = Simulation(ward, SimConfig(seed=0), [events.append])
     assert sim.mode == "waiting" and sim.result is not None and not sim.result.reachable
     for _ in range(100):
         sim.step()
     assert sim.mode == "waiting" and math.hypot(sim.agv.x - 2.0, sim.agv.y - 2.0) < 0.05
-    assert any(e.kind == "no-path" for e in sim.events)
+    assert any(isinstance(e, NoPath) for e in events)
     sim.submit(RemoveObstacle(10.0, 7.0))
     outcome = sim.run(120.0)
     assert outcome.done and outcome.collisions == 0
-    assert any(e.kind == "path-found" for e in sim.events)
+    assert any(isinstance(e, PathFound) for e in events)
 
 
 def test_same_seed_same_hash_other_seed_other_hash(hospital: Ward) -> None:
@@ -124,12 +141,14 @@ def test_same_seed_same_hash_other_seed_other_hash(hospital: Ward) -> None:
 
 
 def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> None:
-    sim = Simulation(hospital, SimConfig(seed=0))
+    events: list[Event] = []
+    sim = Simulation(hospital, SimConfig(seed=0), [events.append])
     outcome = sim.run(600.0)
-    kinds = [e.kind for e in sim.events]
-    assert outcome.e_stops >= 1 and "e-stop" in kinds
-    last_stop = len(kinds) - 1 - kinds[::-1].index("e-stop")
-    assert "resume" in kinds[last_stop:] or "arrived" in kinds[last_stop:]
+    kinds = [type(e) for e in events]
+    assert outcome.e_stops == kinds.count(EStop) >= 1
+    last_stop = len(kinds) - 1 - kinds[::-1].index(EStop)
+    assert Resumed in kinds[last_stop:] or Arrived in kinds[last_stop:]
+    assert [e.place for e in events if isinstance(e, Arrived)] == ["conveyor", "lab"]
     assert outcome.collisions == 0 and outcome.done
 
 

@@ -2,7 +2,8 @@
 browser, and a panel through which anyone connected can steer it.
 
 Callbacks never touch the simulation: edits go through `Simulation.submit` (applied between
-steps) and panel commands through a queue that the simulation thread drains each tick.
+steps) and panel commands through a queue that the simulation thread drains each tick. What the
+simulation does reaches the view through its event stream, drained on the same thread.
 """
 
 from __future__ import annotations
@@ -28,12 +29,21 @@ from medagv_viz.sessions import Replayer, Session
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
+    Arrived,
+    Discovered,
     Edit,
+    EditApplied,
     EditRefused,
+    EStop,
     Event,
+    MissionDone,
     MovePedestrian,
+    NoPath,
+    PathFound,
+    Refused,
     ReleasePedestrian,
     RemoveObstacle,
+    Replanned,
     SetGoal,
     SetPlanner,
     SimConfig,
@@ -42,13 +52,12 @@ from medagv_viz.simulation import (
 from medagv_viz.ward import Ward, load_ward
 
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
-NOTIFY = {
-    "no-path": ("No path", "The AGV waits; it retries as the world changes.", "red"),
-    "path-found": ("Path found", "The AGV drives on.", "green"),
-    "e-stop": ("E-stop", "Someone is within the stop distance: the AGV stops.", "orange"),
-    "arrived": ("Stop reached", "", "blue"),
-    "mission-done": ("Mission done", "The AGV completed its mission.", "green"),
-    "discovered": ("Obstacle discovered", "An unknown obstacle was sensed; replanning.", "grape"),
+NOTIFY: dict[type, tuple[str, str, str]] = {
+    NoPath: ("No path", "The AGV waits; it retries as the world changes.", "red"),
+    PathFound: ("Path found", "The AGV drives on.", "green"),
+    EStop: ("E-stop", "Someone is within the stop distance: the AGV stops.", "orange"),
+    MissionDone: ("Mission done", "The AGV completed its mission.", "green"),
+    Discovered: ("Obstacle discovered", "An unknown obstacle was sensed; replanning.", "grape"),
 }
 
 
@@ -106,8 +115,12 @@ class LiveApp:
         self._stop = threading.Event()
         self.ready = threading.Event()
         self._thread = threading.Thread(target=self._run, name="medagv-sim", daemon=True)
-        self._shown_result: object = None
-        self._shown_circles: tuple = ()
+        self._inbox: list[Event] = []  # the simulation's events, drained by the sim thread
+        self._plan: Replanned | None = None  # the latest replan: the path on show
+        self._shown_plan: Replanned | None = None
+        self._replans = 0
+        self._circles_changed = True
+        self._last_wavefront: tuple[np.ndarray, np.ndarray] | None = None
         self._replaying_wavefront: tuple[np.ndarray, np.ndarray, float] | None = None
         self._plot: list[tuple[float, float, float]] = []
         self._last_metrics = 0.0
@@ -181,7 +194,8 @@ class LiveApp:
                     self._advance()
             else:
                 assert self.simulation is not None
-                self._handle_events(self.simulation.apply_pending())
+                self.simulation.apply_pending()
+                self._drain_events()
             self._render()
             next_tick += TICK_S
             delay = next_tick - time.perf_counter()
@@ -193,15 +207,18 @@ class LiveApp:
     def _new_simulation(self) -> None:
         if self.recording is not None:
             self._finish_recording()
+        self._inbox = []
+        self._plan = self._shown_plan = None
+        self._replans = 0
+        self._circles_changed = True
+        self._plot = []
         if self._replay_session is not None:
-            self.replayer = Replayer(self._replay_session)
+            self.replayer = Replayer(self._replay_session, [self._inbox.append])
             self.simulation = self.replayer.simulation
         else:
             self.replayer = None
-            self.simulation = Simulation(self.ward, self.config)
-        self._shown_result = None
-        self._shown_circles = ()
-        self._plot = []
+            self.simulation = Simulation(self.ward, self.config, [self._inbox.append])
+        self._drain_events()
         self.panel.status.content = self._status_text()
         if self._record_on_start:
             self._record_on_start = False
@@ -210,37 +227,48 @@ class LiveApp:
     def _advance(self) -> None:
         sim = self.simulation
         assert sim is not None
-        events = self.replayer.step() if self.replayer is not None else sim.step()
-        self._handle_events(events)
+        if self.replayer is not None:
+            self.replayer.step()
+        else:
+            sim.step()
+        self._drain_events()
         if self.replayer is not None and self.replayer.finished:
             self.playing = False
             self.panel.play.label = "Play"
             self._notify("Replay finished", "Press Play to continue live; edits branch off.")
 
-    def _handle_events(self, events: list[Event]) -> None:
+    def _drain_events(self) -> None:
+        """Show what the simulation published since the last drain (on the sim thread)."""
+        events, self._inbox[:] = list(self._inbox), []
         for event in events:
-            if event.kind == "replan":
-                wavefront = event.data["wavefront"]
-                cells = wavefront.cells
-                xy = self.ward.frame.cells_to_world(
-                    np.column_stack((cells // self.ward.frame.cols, cells % self.ward.frame.cols))
-                )
-                self.scene.set_wavefront(xy, wavefront.raised)
-                self._last_wavefront = (xy, wavefront.raised)
-                self._plot.append((event.time, event.data["ms"], self._heading_change()))
-            elif event.kind == "refused":
-                self._notify("Edit refused", event.data["reason"], "red")
-            elif event.kind in NOTIFY:
-                title, body, color = NOTIFY[event.kind]
-                if event.kind == "arrived":
-                    body = f"Reached {event.data['place']}."
-                self._notify(title, body, color)
+            match event:
+                case Replanned():
+                    self._plan = event
+                    self._replans += 1
+                    frame = self.ward.frame
+                    cells = event.wavefront.cells
+                    xy = frame.cells_to_world(
+                        np.column_stack((cells // frame.cols, cells % frame.cols))
+                    )
+                    self.scene.set_wavefront(xy, event.wavefront.raised)
+                    self._last_wavefront = (xy, event.wavefront.raised)
+                    self._plot.append((event.time, event.ms, self._heading_change()))
+                case EditApplied(edit=AddObstacle() | RemoveObstacle()):
+                    self._circles_changed = True
+                case Refused(reason=reason):
+                    self._notify("Edit refused", reason, "red")
+                case Arrived(place=place):
+                    self._notify("Stop reached", f"Reached {place}.", "blue")
+                case _ if type(event) in NOTIFY:
+                    if isinstance(event, Discovered):
+                        self._circles_changed = True
+                    self._notify(*NOTIFY[type(event)])
 
     def _path_metrics(self) -> PathMetrics | None:
-        """Metrics of the current smoothed path, computed once per path."""
+        """Metrics of the path on show, computed once per path."""
         sim = self.simulation
-        smoothed = sim.smoothed if sim is not None else None
-        if smoothed is None or len(smoothed.xy) < 2:
+        smoothed = self._plan.smoothed if self._plan is not None else None
+        if sim is None or smoothed is None or len(smoothed.xy) < 2:
             return None
         if self._metrics_of is not smoothed:
             self._metrics_of = smoothed
@@ -270,20 +298,20 @@ class LiveApp:
                 crowd.radii(),
                 np.array([tracked.get(n, 0.0) for n in crowd.names]),
             )
-            circles = (tuple(sim.user_obstacles.values()), tuple(sim.discovered))
-            if circles != self._shown_circles:
-                self._shown_circles = circles
-                self.scene.set_circles("static", list(circles[0]))
-                self.scene.set_circles("discovered", list(circles[1]))
-            if sim.result is not self._shown_result:
-                self._shown_result = sim.result
+            if self._circles_changed:
+                self._circles_changed = False
+                self.scene.set_circles("static", list(sim.user_obstacles.values()))
+                self.scene.set_circles("discovered", list(sim.discovered))
+            plan = self._plan
+            if plan is not None and plan is not self._shown_plan:
+                self._shown_plan = plan
                 if self._clicked_at is not None:
                     self.click_to_path_ms.append((time.perf_counter() - self._clicked_at) * 1e3)
                     self._clicked_at = None
-                raw = sim.result.points if sim.result is not None else np.zeros((0, 2))
-                smooth = sim.smoothed.xy if sim.smoothed is not None else raw
+                raw = plan.result.points
+                smooth = plan.smoothed.xy if plan.smoothed is not None else raw
                 self.scene.set_paths(raw, smooth)
-                self._goal_gizmo.position = (*sim.goal, 0.05)
+                self._goal_gizmo.position = (*plan.goal, 0.05)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
             if self._replaying_wavefront is not None:
@@ -314,8 +342,7 @@ class LiveApp:
     def _metrics_text(self) -> str:
         sim = self.simulation
         assert sim is not None
-        result = sim.result
-        last = sim.replan_log[-1] if sim.replan_log else (0.0, 0.0, 0)
+        plan = self._plan
         m = self._path_metrics()
         length, heading, threat = (
             (m.length_m, m.heading_change_deg, m.threat_exposure) if m else (0.0, 0.0, 0.0)
@@ -325,10 +352,11 @@ class LiveApp:
             f"AGV state: {sim.mode}",
             f"Obstacles: {len(sim.removable_obstacles()) + len(sim.discovered)}",
             f"Pedestrians: {len(sim.crowd)}",
-            f"Replans: {len(sim.replan_log)}",
-            f"Last replan: {last[1]:.2f} ms, {last[2]} expansions",
+            f"Replans: {self._replans}",
+            f"Last replan: {plan.ms if plan else 0.0:.2f} ms, {plan.expanded if plan else 0} "
+            "expansions",
             f"Path length: {length:.2f} m"
-            + ("" if result is None or result.reachable else " (no path)"),
+            + ("" if plan is None or plan.reachable else " (no path)"),
             f"Heading change: {heading:.0f} deg",
             f"Threat exposure: {threat:.2f}",
         ]
@@ -444,7 +472,7 @@ class LiveApp:
         self._advance()
 
     def _replay_last_wavefront(self) -> None:
-        last = getattr(self, "_last_wavefront", None)
+        last = self._last_wavefront
         if last is not None and len(last[0]):
             self._replaying_wavefront = (last[0], last[1], time.perf_counter())
 
@@ -458,12 +486,7 @@ class LiveApp:
         session = self._replay_session
         self._replay_session = None
         self.recording = Recording(
-            self.server,
-            session.path.parent,
-            self.ward,
-            self.config,
-            self.simulation,
-            branch_of=session,
+            self.server, session.path.parent, self.simulation, branch_of=session
         )
         self.panel.recording_status.content = f"Branched into **{self.recording.stem.name}**"
         self.panel.status.content = self._status_text()
@@ -529,9 +552,7 @@ class LiveApp:
         if self.ward.source is None:
             self._notify("Cannot record", "Only maps loaded from a file can be recorded.", "red")
             return
-        self.recording = Recording(
-            self.server, self.record_dir, self.ward, self.config, self.simulation
-        )
+        self.recording = Recording(self.server, self.record_dir, self.simulation)
         self.panel.record.label = "Stop recording"
         self.panel.recording_status.content = f"Recording **{self.recording.stem.name}**"
 

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import viser
 
-from medagv_viz.sessions import Session, SessionLog, unique_stem
-from medagv_viz.simulation import Outcome, SimConfig, Simulation
-from medagv_viz.ward import Ward
+from medagv_viz.sessions import Session, SessionRecorder
+from medagv_viz.simulation import Outcome, Simulation
 
 _EMBED_MARK = 'window.__VISER_EMBED_DATA__="'
 
@@ -32,8 +31,9 @@ def write_atomically(path: Path, data: bytes) -> None:
 
 
 class Recording:
-    """One recording in progress: edits go to the session log as they are applied, scene
-    messages to viser's serializer; `frame(dt)` advances the recording's clock.
+    """One recording in progress: the session log follows the simulation's event stream (see
+    `SessionRecorder.attach`), scene messages go to viser's serializer; `frame(dt)` advances
+    the recording's clock.
 
     The session log always replays from step 0 (it starts with the edits made before the
     Record button was pressed); the `.viser` scene recording shows from the press onwards.
@@ -43,20 +43,12 @@ class Recording:
         self,
         server: viser.ViserServer,
         directory: Path,
-        ward: Ward,
-        config: SimConfig,
         simulation: Simulation,
         branch_of: Session | None = None,
     ) -> None:
-        self.stem = unique_stem(directory)
-        self.log = SessionLog(
-            self.stem, ward, config, parent=str(branch_of.path) if branch_of else None
-        )
-        # The log replays from the start: it repeats every edit applied before it began.
-        for step, batch, edit in simulation.applied:
-            self.log.write_edit(step, batch, step * config.dt, edit)
-        self._simulation = simulation
-        simulation.listeners.append(self.log.on_event)
+        parent = str(branch_of.path) if branch_of else None
+        self._recorder = SessionRecorder.attach(directory, simulation, parent)
+        self.stem = self._recorder.stem
         self._serializer = server.get_scene_serializer()
 
     def frame(self, dt: float) -> None:
@@ -64,8 +56,7 @@ class Recording:
 
     def finish(self, outcome: Outcome) -> list[Path]:
         """Close the log and write the `.viser` and `.html` files; returns the paths."""
-        self._simulation.listeners.remove(self.log.on_event)
-        log_path = self.log.close(self._simulation.steps, outcome)
+        log_path = self._recorder.close(outcome)
         viser_path = self.stem.with_suffix(".viser")
         html_path = self.stem.with_suffix(".html")
         # The serializer may be read once; its HTML player embeds the .viser bytes in base64.

@@ -1,5 +1,9 @@
-"""Session logs: the map, the configuration, the seed and every applied edit with its step,
-in JSON Lines, flushed line by line so that a crash leaves a replayable prefix.
+"""Session logs: the map, the configuration, the seed and every applied edit with its step and
+batch, in JSON Lines, flushed line by line so that a crash leaves a replayable prefix.
+
+One writer (`SessionLog`, fed by the simulation's event stream, back-filled with the edits made
+before recording began), one reader (`load_session`), one format, whoever records: the
+`simulate --record` command, the Record button, or a replay taken over by the user.
 
 A log is written to `NAME.jsonl.part` and renamed to `NAME.jsonl` when the session ends.
 Replaying it re-runs the simulation headless and reproduces the trajectory bit for bit.
@@ -12,17 +16,20 @@ import hashlib
 import json
 import os
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from medagv_viz.simulation import (
     Edit,
+    EditApplied,
     Event,
     Outcome,
     SimConfig,
     Simulation,
+    Subscriber,
+    Subscription,
     edit_from_dict,
     edit_to_dict,
 )
@@ -71,9 +78,11 @@ class SessionLog:
     def __init__(self, stem: Path, ward: Ward, config: SimConfig, parent: str | None = None):
         if ward.source is None:
             raise ValueError("a session can only be recorded for a ward loaded from a file")
+        self.stem = stem
         self.part = stem.with_suffix(".jsonl.part")
         self.path = stem.with_suffix(".jsonl")
         self._file: IO[str] | None = open(self.part, "x", encoding="utf-8")  # noqa: SIM115
+        self._subscription: Subscription | None = None
         self._write(
             {
                 "type": "session",
@@ -91,20 +100,28 @@ class SessionLog:
         self._file.write(json.dumps(obj, separators=(",", ":")) + "\n")
         self._file.flush()
 
-    def on_event(self, event: Event) -> None:
-        """A `Simulation` listener: log every applied edit with the step it was applied at."""
-        if event.kind == "edit":
+    def follow(self, simulation: Simulation) -> None:
+        """Log every edit the simulation has applied and will apply, from step 0 on."""
+        assert self._subscription is None, "a session log follows one simulation"
+        self._subscription = simulation.subscribe(self._on_event, past_edits=True)
+
+    def _on_event(self, event: Event) -> None:
+        if isinstance(event, EditApplied):
             self._write(
                 {
                     "type": "edit",
-                    "step": event.data["step"],
+                    "step": event.step,
+                    "batch": event.batch,
                     "time": event.time,
-                    "edit": edit_to_dict(event.data["edit"]),
+                    "edit": edit_to_dict(event.edit),
                 }
             )
 
     def close(self, steps: int, outcome: Outcome) -> Path:
         """Write the end record and give the log its final name (atomically)."""
+        if self._subscription is not None:
+            self._subscription.close()
+            self._subscription = None
         self._write({"type": "end", "steps": steps, "outcome": outcome.as_dict()})
         assert self._file is not None
         os.fsync(self._file.fileno())
@@ -174,7 +191,7 @@ def load_session(path: str | os.PathLike[str]) -> Session:
         if end is not None:
             raise SessionFormatError(f"{where}: nothing may follow the 'end' line")
         if kind == "edit":
-            step, batch = obj.get("step"), obj.get("batch", 0)
+            step, batch = obj.get("step"), obj.get("batch")
             if not isinstance(step, int) or not isinstance(batch, int) or (step, batch) < last:
                 raise SessionFormatError(
                     f"{where}: 'step' and 'batch' must be integers that never decrease, "
@@ -220,9 +237,9 @@ def load_session(path: str | os.PathLike[str]) -> Session:
 class Replayer:
     """Feeds a session's edits into a fresh simulation at the recorded steps."""
 
-    def __init__(self, session: Session) -> None:
+    def __init__(self, session: Session, subscribers: Iterable[Subscriber] = ()) -> None:
         self.session = session
-        self.simulation = Simulation(session.load_ward(), session.config)
+        self.simulation = Simulation(session.load_ward(), session.config, subscribers)
         self._next = 0
 
     @property
@@ -233,7 +250,7 @@ class Replayer:
             return sim.steps >= end
         return self._next >= len(self.session.edits) and sim.mode == "done"
 
-    def step(self) -> list[Event]:
+    def step(self) -> None:
         """Apply this step's recorded edit batches, each as it was applied, then step."""
         edits = self.session.edits
         sim = self.simulation
@@ -247,7 +264,7 @@ class Replayer:
                 sim.submit(edits[self._next][2], check=False)
                 self._next += 1
             sim.apply_pending()
-        return sim.step()
+        sim.step()
 
     def take_over(self) -> None:
         """Stop feeding recorded edits: from here on the user steers."""
@@ -260,18 +277,36 @@ class Replayer:
 
 
 class SessionRecorder:
-    """Runs a simulation while logging it: the headless `simulate --record` path."""
+    """A simulation and the session log that follows it, under a fresh name in a directory.
+
+    `create` starts a new simulation (`simulate --record`); `attach` records one already
+    running (the Record button, a replay taken over), back-filling the edits made so far.
+    """
 
     def __init__(self, log: SessionLog, simulation: Simulation) -> None:
         self.log = log
         self.simulation = simulation
-        simulation.listeners.append(log.on_event)
+        log.follow(simulation)
+
+    @property
+    def stem(self) -> Path:
+        return self.log.stem
 
     @classmethod
-    def create(cls, directory: str | os.PathLike[str], ward: Ward, config: SimConfig):
+    def create(
+        cls, directory: str | os.PathLike[str], ward: Ward, config: SimConfig
+    ) -> SessionRecorder:
+        return cls.attach(directory, Simulation(ward, config))
+
+    @classmethod
+    def attach(
+        cls,
+        directory: str | os.PathLike[str],
+        simulation: Simulation,
+        parent: str | None = None,
+    ) -> SessionRecorder:
         stem = unique_stem(Path(directory))
-        log = SessionLog(stem, ward, config)
-        return cls(log, Simulation(ward, config))
+        return cls(SessionLog(stem, simulation.ward, simulation.config, parent), simulation)
 
     def run(self, until: float) -> Outcome:
         return self.simulation.run(until)

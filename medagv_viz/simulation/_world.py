@@ -1,8 +1,8 @@
 """One deterministic simulation of the ward: the AGV drives, senses, meets people and replans.
 
-No display code: the browser app and the CLI both drive `Simulation.step()` and read its
-state. Edits arrive through `submit()` from any thread and are applied between steps, so a
-recording of (sim time, edit) pairs replays exactly.
+No display code: the browser app and the CLI both drive `Simulation.step()`; what happens is
+published on one event stream (`subscribe`). Edits arrive through `submit()` from any thread
+and are applied between steps, so a recording of (step, batch, edit) triples replays exactly.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ import math
 import struct
 import threading
 from collections import deque
-from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -43,19 +43,27 @@ from medagv_viz.simulation._edits import (
     SetGoal,
     SetPlanner,
 )
+from medagv_viz.simulation._events import (
+    Arrived,
+    Collision,
+    Discovered,
+    EditApplied,
+    EStop,
+    Event,
+    EventStream,
+    MissionDone,
+    NoPath,
+    PathFound,
+    Refused,
+    Replanned,
+    Resumed,
+    Subscriber,
+    Subscription,
+)
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
 from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Stop, Ward
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
-
-
-@dataclass(frozen=True)
-class Event:
-    """Something that happened, stamped with its sim time (s)."""
-
-    time: float
-    kind: str
-    data: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -115,17 +123,22 @@ class Outcome:
 class Simulation:
     """The ward in motion: fixed time step, seeded, with an edit API applied between steps."""
 
-    def __init__(self, ward: Ward, config: SimConfig | None = None) -> None:
+    def __init__(
+        self,
+        ward: Ward,
+        config: SimConfig | None = None,
+        subscribers: Iterable[Subscriber] = (),
+    ) -> None:
+        """`subscribers` also hear what happens while the world is set up (the first plan)."""
         self.ward = ward
         self.config = config = config or SimConfig()
         self.time = 0.0
         self.steps = 0
-        self.events: deque[Event] = deque(maxlen=2000)  # the most recent, for display
-        self.listeners: list[Callable[[Event], None]] = []
-        self._step_events: list[Event] = []
+        self.stream = EventStream()
+        for subscriber in subscribers:
+            self.stream.subscribe(subscriber)
         self._pending: deque[Edit] = deque()
         self._batch = 0
-        self.applied: list[tuple[int, int, Edit]] = []  # (step, batch, edit), for recordings
         self._lock = threading.Lock()
         self._rng = np.random.default_rng(config.seed)
         self._defaults = config.planner or ward.planner
@@ -189,7 +202,11 @@ class Simulation:
         self._sense()
         self._plan_from_scratch("start")
 
-    # ------------------------------------------------------------------ edit API
+    # ------------------------------------------------------------------ events and edits
+
+    def subscribe(self, callback: Subscriber, *, past_edits: bool = False) -> Subscription:
+        """Hear every later event, on the stepping thread; see `EventStream.subscribe`."""
+        return self.stream.subscribe(callback, past_edits=past_edits)
 
     def submit(self, edit: Edit, check: bool = True) -> None:
         """Queue an edit (thread-safe); it is applied at the start of the next step.
@@ -232,46 +249,45 @@ class Simulation:
         return self.crowd[name].radius if name in self.crowd else 0.3
 
     def _apply(self, edit: Edit) -> None:
-        if isinstance(edit, AddObstacle):
-            circle = Circle(edit.x, edit.y, edit.radius)
-            handle, changed = self.field.add_circle(circle)
-            truth, _ = self.truth.add_circle(circle)
-            self._removable[handle.id] = truth
-            self.user_obstacles[handle.id] = circle
-            self._changed(changed)
-        elif isinstance(edit, RemoveObstacle):
-            self._remove_obstacle_near(edit.x, edit.y, edit.reach)
-        elif isinstance(edit, AddPedestrian):
-            self._pedestrian_counter += 1
-            name = edit.name or f"visitor {self._pedestrian_counter}"
-            route = ((edit.x, edit.y),)
-            mode = edit.mode if edit.mode in ("manual", "random") else "manual"
-            self.crowd.add(Pedestrian(name, route, edit.speed, mode, edit.radius))  # type: ignore[arg-type]
-        elif isinstance(edit, MovePedestrian):
-            agent = self.crowd[edit.name]
-            if edit.held:
-                if not agent.held:
-                    agent.hold()
-                agent.set_position(edit.x, edit.y)
-            else:
-                agent.move(edit.x, edit.y)
-        elif isinstance(edit, ReleasePedestrian):
-            if self.crowd[edit.name].held:
-                self.crowd.release(edit.name)
-        elif isinstance(edit, RemovePedestrian):
-            self.crowd.remove(edit.name)
-            tracked = self._tracked.pop(edit.name, None)
-            if tracked is not None:
-                self._changed(self.field.remove_circle(tracked.handle), force=True)
-        elif isinstance(edit, SetGoal):
-            self.mission = self.mission[: self.stop_index] + [
-                Stop(f"goal@{edit.x:.2f},{edit.y:.2f}")
-            ]
-            self.goal = (edit.x, edit.y)
-            self.mode = "driving"
-            self._plan_from_scratch("goal")
-        elif isinstance(edit, SetPlanner):
-            self._switch_planner(edit)
+        match edit:
+            case AddObstacle(x=x, y=y, radius=radius):
+                circle = Circle(x, y, radius)
+                handle, changed = self.field.add_circle(circle)
+                truth, _ = self.truth.add_circle(circle)
+                self._removable[handle.id] = truth
+                self.user_obstacles[handle.id] = circle
+                self._changed(changed)
+            case RemoveObstacle(x=x, y=y, reach=reach):
+                self._remove_obstacle_near(x, y, reach)
+            case AddPedestrian():
+                self._pedestrian_counter += 1
+                name = edit.name or f"visitor {self._pedestrian_counter}"
+                route = ((edit.x, edit.y),)
+                mode = edit.mode if edit.mode in ("manual", "random") else "manual"
+                self.crowd.add(Pedestrian(name, route, edit.speed, mode, edit.radius))  # type: ignore[arg-type]
+            case MovePedestrian(name=name, x=x, y=y, held=held):
+                agent = self.crowd[name]
+                if held:
+                    if not agent.held:
+                        agent.hold()
+                    agent.set_position(x, y)
+                else:
+                    agent.move(x, y)
+            case ReleasePedestrian(name=name):
+                if self.crowd[name].held:
+                    self.crowd.release(name)
+            case RemovePedestrian(name=name):
+                self.crowd.remove(name)
+                tracked = self._tracked.pop(name, None)
+                if tracked is not None:
+                    self._changed(self.field.remove_circle(tracked.handle), force=True)
+            case SetGoal(x=x, y=y):
+                self.mission = self.mission[: self.stop_index] + [Stop(f"goal@{x:.2f},{y:.2f}")]
+                self.goal = (x, y)
+                self.mode = "driving"
+                self._plan_from_scratch("goal")
+            case SetPlanner():
+                self._switch_planner(edit)
 
     def _remove_obstacle_near(self, x: float, y: float, reach: float) -> None:
         candidates: list[tuple[float, int]] = []
@@ -323,34 +339,29 @@ class Simulation:
 
     # ------------------------------------------------------------------ stepping
 
-    def apply_pending(self) -> list[Event]:
+    def apply_pending(self) -> None:
         """Apply the queued edits now (and replan if they ask for it) without advancing time.
 
         `step()` starts with this; a paused app calls it so edits show at once. Each call is
         one batch of the current step, which the session log records, so replays repeat it.
-        Returns the events it produced.
         """
         with self._lock:
             edits = list(self._pending)
             self._pending.clear()
         if not edits:
-            return []
-        first = len(self._step_events)
+            return
         for edit in edits:
             try:
                 self._apply(edit)
-                self.applied.append((self.steps, self._batch, edit))
-                self._emit("edit", edit=edit, step=self.steps, batch=self._batch)
+                self._emit(EditApplied, edit=edit)
             except EditRefused as exc:
-                self._emit("refused", edit=edit, reason=str(exc))
-        self._batch += 1
+                self._emit(Refused, edit=edit, reason=str(exc))
         if self._needs_replan and self.mode not in ("done", "dwelling"):
             self._replan("edit")
-        return self._step_events[first:]
+        self._batch += 1
 
-    def step(self) -> list[Event]:
-        """Advance one time step; returns the events it produced."""
-        self._step_events = []
+    def step(self) -> None:
+        """Advance one time step; what happens is published on the event stream."""
         dt = self.config.dt
         self.apply_pending()
         self._step_pedestrians(dt)
@@ -362,7 +373,6 @@ class Simulation:
         self.steps += 1
         self._batch = 0
         self._record_trajectory()
-        return self._step_events
 
     def run(self, until: float, stop_when_done: bool = True) -> Outcome:
         while self.time < until - 1e-9 and not (stop_when_done and self.mode == "done"):
@@ -390,12 +400,8 @@ class Simulation:
 
     # ------------------------------------------------------------------ internals
 
-    def _emit(self, kind: str, **data: Any) -> None:
-        event = Event(self.time, kind, data)
-        self.events.append(event)
-        self._step_events.append(event)
-        for listener in self.listeners:
-            listener(event)
+    def _emit(self, kind: Callable[..., Event], **data: Any) -> None:
+        self.stream.publish(kind(step=self.steps, batch=self._batch, time=self.time, **data))
 
     def _place(self, name: str) -> tuple[float, float]:
         if name.startswith("goal@"):
@@ -470,7 +476,7 @@ class Simulation:
         if not result.reachable:
             if self.mode != "waiting":
                 self.no_path_waits += 1
-                self._emit("no-path", reason=reason)
+                self._emit(NoPath, reason=reason)
             self.mode = "waiting"
             self.smoothed = None
             self.follower.clear()
@@ -486,16 +492,9 @@ class Simulation:
                 )
                 self.follower.set_path(self.smoothed.xy)
             if self.mode == "waiting":
-                self._emit("path-found")
+                self._emit(PathFound)
                 self.mode = "driving"
-        self._emit(
-            "replan",
-            reason=reason,
-            ms=result.plan_ms,
-            expanded=result.expanded,
-            reachable=result.reachable,
-            wavefront=result.wavefront,
-        )
+        self._emit(Replanned, reason=reason, result=result, smoothed=self.smoothed, goal=self.goal)
 
     def _step_pedestrians(self, dt: float) -> None:
         """Walk everyone. People do not give way to the AGV, but they do not walk into it
@@ -532,7 +531,7 @@ class Simulation:
                 self._hidden.remove(circle)
                 self.discovered.append(circle)
                 _, changed = self.field.add_circle(circle)
-                self._emit("discovered", x=circle.x, y=circle.y, radius=circle.radius)
+                self._emit(Discovered, circle=circle)
                 self._changed(changed, force=True)
         res = self.ward.frame.resolution
         horizon = self.config.pedestrian_horizon
@@ -589,12 +588,12 @@ class Simulation:
                 self.mode = "e-stop"
                 self._stopped_for = 0.0
                 self.e_stops += 1
-                self._emit("e-stop", speed=self.agv.speed)
+                self._emit(EStop, speed=self.agv.speed)
         elif self.mode == "e-stop":
             self._clear_for += dt
             if self._clear_for >= self.config.resume_after:
                 self.mode = "driving"
-                self._emit("resume")
+                self._emit(Resumed)
         limit = 0.0 if self.mode in ("e-stop", "waiting") else None
         if self.mode == "e-stop":
             # People who stand around a stopped AGV would keep it there for ever: after a
@@ -668,12 +667,12 @@ class Simulation:
             collided = collided or sep < 0.0
         if collided:
             self.collisions += 1
-            self._emit("collision", x=self.agv.x, y=self.agv.y)
+            self._emit(Collision, x=self.agv.x, y=self.agv.y)
 
     def _arrive(self) -> None:
         stop = self.mission[self.stop_index]
         self.reached.append({"place": stop.place, "time": self.time})
-        self._emit("arrived", place=stop.place)
+        self._emit(Arrived, place=stop.place)
         self.agv = replace(self.agv, speed=0.0, yaw_rate=0.0)
         self.follower.clear()
         self._dwell_left = stop.dwell
@@ -685,7 +684,7 @@ class Simulation:
         self.stop_index += 1
         if self.stop_index >= len(self.mission):
             self.mode = "done"
-            self._emit("mission-done")
+            self._emit(MissionDone)
             return
         self.goal = self._place(self.mission[self.stop_index].place)
         self.mode = "driving"
