@@ -48,7 +48,7 @@ def oracle(recorded: Path) -> dict[str, object]:
     replayer = Replayer(load_session(recorded))
     sim = replayer.simulation
     events: list[str] = []
-    sim.listeners.append(lambda e: events.append(e.kind))
+    sim.subscribe(lambda e: events.append(e.kind))
     results = {id(sim.result)}
     plans = 1
     while not replayer.finished:

@@ -17,7 +17,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from medagv_viz.sessions._log import Replayer, Session
-from medagv_viz.simulation import Edit, Event, Outcome, Simulation, edit_to_dict
+from medagv_viz.simulation import (
+    Edit,
+    Event,
+    Outcome,
+    Replanned,
+    Simulation,
+    edit_to_dict,
+    event_record,
+)
 from medagv_viz.ward import Circle, Ward
 
 Progress = Callable[[int, int | None], None]
@@ -100,18 +108,15 @@ def _jsonable(value: Any) -> Any:
 
 
 class _EventTap:
-    """Collects the simulation's events between frames (the adapter to its event channel)."""
+    """Collects the simulation's events between frames (a subscriber to its event stream)."""
 
     def __init__(self, simulation: Simulation) -> None:
-        self._events: list[tuple[int, Event]] = []
-        self._simulation = simulation
-        simulation.listeners.append(self._on_event)
+        self._events: list[Event] = []
+        simulation.subscribe(self._events.append)
 
-    def _on_event(self, event: Event) -> None:
-        self._events.append((self._simulation.steps, event))
-
-    def drain(self) -> list[tuple[int, Event]]:
-        events, self._events = self._events, []
+    def drain(self) -> list[Event]:
+        events = list(self._events)
+        self._events.clear()
         return events
 
 
@@ -162,15 +167,15 @@ class SessionRun:
             if progress is not None:
                 progress(sim.steps, self.total_steps)
 
-    def _frame(self, events: list[tuple[int, Event]], initial: Any) -> Frame:
+    def _frame(self, events: list[Event], initial: Any) -> Frame:
         sim = self.simulation
         frame = self.ward.frame
         wavefronts = []
         if initial is not None:
             wavefronts.append((initial, "start"))
-        for _, event in events:
-            if event.kind == "replan":
-                wavefronts.append((event.data["wavefront"], str(event.data.get("reason", ""))))
+        for event in events:
+            if isinstance(event, Replanned):
+                wavefronts.append((event.wavefront, event.reason))
         cols = frame.cols
         waves = tuple(
             Wavefront(
@@ -220,15 +225,7 @@ class SessionRun:
             "min_separation_obstacles_m": _finite(sim.min_sep_obstacles),
             "stops_reached": len(sim.reached),
         }
-        records = tuple(
-            {
-                "time": e.time,
-                "step": step,
-                "kind": e.kind,
-                "data": {k: _jsonable(v) for k, v in e.data.items() if k != "wavefront"},
-            }
-            for step, e in events
-        )
+        records = tuple(_jsonable(event_record(e)) for e in events)
         return Frame(
             step=sim.steps,
             time=sim.time,

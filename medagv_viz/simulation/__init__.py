@@ -33,6 +33,7 @@ from medagv_viz.simulation._events import (
     Stamp,
     Subscriber,
     Subscription,
+    event_record,
 )
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
 from medagv_viz.simulation._world import Outcome, SimConfig, Simulation
@@ -74,5 +75,6 @@ __all__ = [
     "Simulation",
     "edit_from_dict",
     "edit_to_dict",
+    "event_record",
     "predict_stop_distance",
 ]

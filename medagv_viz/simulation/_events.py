@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from types import TracebackType
+from typing import Any, ClassVar
 
 from medagv_viz.paths import SmoothedPath
 from medagv_viz.planning import PlanResult, Wavefront
-from medagv_viz.simulation._edits import Edit
+from medagv_viz.simulation._edits import Edit, edit_to_dict
 from medagv_viz.ward import Circle
 
 
@@ -22,6 +23,8 @@ from medagv_viz.ward import Circle
 class Stamp:
     """When an event happened: the step it belongs to, the edit batch within that step (the
     number of edit batches applied in the step before it) and the sim time (s)."""
+
+    kind: ClassVar[str] = "event"  # the name in JSON records (exports, logs)
 
     step: int
     batch: int
@@ -32,12 +35,16 @@ class Stamp:
 class EditApplied(Stamp):
     """An edit took effect; the session log records exactly these."""
 
+    kind: ClassVar[str] = "edit"
+
     edit: Edit
 
 
 @dataclass(frozen=True)
 class Refused(Stamp):
     """A queued edit could not be applied to the world as it stood."""
+
+    kind: ClassVar[str] = "refused"
 
     edit: Edit
     reason: str
@@ -46,6 +53,8 @@ class Refused(Stamp):
 @dataclass(frozen=True)
 class Replanned(Stamp):
     """The planner answered; `smoothed` is the path the AGV now follows (None without one)."""
+
+    kind: ClassVar[str] = "replan"
 
     reason: str
     result: PlanResult
@@ -73,6 +82,8 @@ class Replanned(Stamp):
 class NoPath(Stamp):
     """The goal became unreachable: the AGV waits and retries."""
 
+    kind: ClassVar[str] = "no-path"
+
     reason: str
 
 
@@ -80,10 +91,14 @@ class NoPath(Stamp):
 class PathFound(Stamp):
     """A waiting AGV has a path again and drives on."""
 
+    kind: ClassVar[str] = "path-found"
+
 
 @dataclass(frozen=True)
 class Discovered(Stamp):
     """The sensor revealed an obstacle the map did not show."""
+
+    kind: ClassVar[str] = "discovered"
 
     circle: Circle
 
@@ -92,6 +107,8 @@ class Discovered(Stamp):
 class EStop(Stamp):
     """Someone is within the stop distance: the AGV brakes from `speed` (m/s)."""
 
+    kind: ClassVar[str] = "e-stop"
+
     speed: float
 
 
@@ -99,10 +116,14 @@ class EStop(Stamp):
 class Resumed(Stamp):
     """The stop zone stayed clear long enough: the AGV drives on after an e-stop."""
 
+    kind: ClassVar[str] = "resume"
+
 
 @dataclass(frozen=True)
 class Arrived(Stamp):
     """The AGV reached a mission stop."""
+
+    kind: ClassVar[str] = "arrived"
 
     place: str
 
@@ -111,10 +132,14 @@ class Arrived(Stamp):
 class MissionDone(Stamp):
     """The last mission stop was reached."""
 
+    kind: ClassVar[str] = "mission-done"
+
 
 @dataclass(frozen=True)
 class Collision(Stamp):
     """The AGV's body overlapped an obstacle or a person at (x, y)."""
+
+    kind: ClassVar[str] = "collision"
 
     x: float
     y: float
@@ -134,6 +159,33 @@ Event = (
     | Collision
 )
 Subscriber = Callable[[Event], None]
+
+
+def event_record(event: Event) -> dict[str, Any]:
+    """A JSON-ready record of an event: time, step, batch, kind and the event's own data
+    (a replan gives its figures, not its path; edits as in the session log)."""
+    match event:
+        case Replanned():
+            data: dict[str, Any] = {
+                "reason": event.reason,
+                "ms": event.ms,
+                "expanded": event.expanded,
+                "reachable": event.reachable,
+            }
+        case Discovered(circle=c):
+            data = {"x": c.x, "y": c.y, "radius": c.radius}
+        case _:
+            stamp = {f.name for f in fields(Stamp)}
+            data = {f.name: getattr(event, f.name) for f in fields(event) if f.name not in stamp}
+    if "edit" in data:
+        data["edit"] = edit_to_dict(data["edit"])
+    return {
+        "time": event.time,
+        "step": event.step,
+        "batch": event.batch,
+        "kind": event.kind,
+        "data": data,
+    }
 
 
 class Subscription:
