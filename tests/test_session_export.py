@@ -205,3 +205,76 @@ def test_frames_follow_the_replayed_trajectory(recorded: Path) -> None:
     run = SessionRun(load_session(recorded))
     poses = np.array([(f.x, f.y, f.yaw) for f in run.frames()])
     assert np.allclose(poses, np.array(run.simulation.trajectory))
+
+
+@pytest.mark.parametrize("name", ["bag", "run.db3"])
+def test_ros2_bag_has_the_message_types_and_the_ward_grid(
+    recorded: Path, oracle: dict, tmp_path: Path, name: str
+) -> None:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    out = tmp_path / name
+    result = export_session(recorded, out)
+    assert result.trajectory_sha256 == oracle["sha"]
+    assert out.is_dir() == (name == "bag")
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(out) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        decoded: dict[str, list] = {}
+        for conn, stamp, raw in reader.messages():
+            if conn.topic in ("/map", "/tf_static", "/tf", "/agv/pose"):
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+                decoded.setdefault(conn.topic, []).append((stamp, msg))
+    assert types == {
+        "/map": "nav_msgs/msg/OccupancyGrid",
+        "/plan": "nav_msgs/msg/Path",
+        "/plan_smoothed": "nav_msgs/msg/Path",
+        "/agv/pose": "geometry_msgs/msg/PoseStamped",
+        "/obstacles": "visualization_msgs/msg/MarkerArray",
+        "/pedestrians": "visualization_msgs/msg/MarkerArray",
+        "/wavefront": "visualization_msgs/msg/MarkerArray",
+        "/tf": "tf2_msgs/msg/TFMessage",
+        "/tf_static": "tf2_msgs/msg/TFMessage",
+        "/events": "std_msgs/msg/String",
+    }
+    frames = oracle["frames"]
+    assert counts["/map"] == counts["/tf_static"] == 1
+    assert counts["/agv/pose"] == counts["/tf"] == counts["/pedestrians"] == frames
+    assert counts["/plan"] == counts["/plan_smoothed"] == oracle["plans"]
+    assert counts["/wavefront"] == oracle["replans"]
+    assert counts["/obstacles"] == 2 + oracle["discovered"]
+    assert counts["/events"] == oracle["events"]
+
+    ward = oracle["ward"]
+    ((_, grid),) = decoded["/map"]
+    info = grid.info
+    assert (info.width, info.height) == (ward.frame.cols, ward.frame.rows)
+    assert info.resolution == pytest.approx(ward.frame.resolution)
+    assert (info.origin.position.x, info.origin.position.y) == ward.frame.origin
+    assert grid.header.frame_id == "map"
+    assert set(np.unique(grid.data)) == {0, 100}
+    # ROS semantics, written out: cell (i, j) of a row-major grid from the origin holds the
+    # world point origin + ((j + 0.5) res, (i + 0.5) res); the ward's row 0 is its bottom.
+    data = np.asarray(grid.data).reshape(info.height, info.width)
+    assert np.array_equal(data == 100, ward.occupied)
+    rng = np.random.default_rng(0)
+    for x, y in rng.uniform((0, 0), (ward.frame.width_m, ward.frame.height_m), (200, 2)):
+        i = int((y - info.origin.position.y) // info.resolution)
+        j = int((x - info.origin.position.x) // info.resolution)
+        row, col = ward.frame.world_to_cell(x, y)
+        assert (data[i, j] == 100) == ward.occupied[row, col]
+
+    ((_, static),) = decoded["/tf_static"]
+    assert [(t.header.frame_id, t.child_frame_id) for t in static.transforms] == [("map", "odom")]
+    trajectory = np.array(Replayer(load_session(recorded)).simulation.trajectory[:1])
+    stamp, tf = decoded["/tf"][0]
+    (odom,) = tf.transforms
+    assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+    assert stamp == 0 and decoded["/tf"][-1][0] == round((frames - 1) * 0.05 * 1e9)
+    q = odom.transform.rotation
+    assert (odom.transform.translation.x, odom.transform.translation.y) == pytest.approx(
+        tuple(trajectory[0, :2])
+    )
+    assert 2 * np.arctan2(q.z, q.w) == pytest.approx(trajectory[0, 2])
