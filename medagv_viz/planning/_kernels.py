@@ -36,8 +36,9 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 # Orthogonal moves first, so that strict "<" prefers them on equal cost (paper §3.2).
 ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
 
-# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col.
-IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C = 0, 1, 2, 3, 4
+# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, and whether
+# D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile.
+IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C, IP_POT = 0, 1, 2, 3, 4, 5
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
@@ -272,11 +273,31 @@ def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
 
 
 @njit(cache=True, forceinline=True)
-def _key_params(start, km, cols, fp, shift):
-    """What every key needs: (start row, start col, km, quantized diagonal, weight b/a)."""
+def _key_params(start, km, cols, ip, fp, pot, shift):
+    """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
+    whether the potential is the heuristic, the potential, cols)."""
     scell = start >> shift
     sr = scell // cols
-    return sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W]
+    return (
+        sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W], ip[IP_POT] != 0, pot,
+        cols,
+    )  # fmt: skip
+
+
+@njit(cache=True, forceinline=True)
+def _h(r, c, key_params):
+    """The heuristic of cell (r, c): octile distance from the start, or the potential.
+
+    The potential P is a consistent lower bound of the plain-grid cost from a fixed anchor
+    cell (the start when it was computed): turns only add cost, so P(s) - P(start) bounds
+    the lattice cost from the start to s below and is consistent. Its term -P(start) is the
+    same for every key, so keys store P(s) and the start's key adds P(start) instead: the
+    robot moving changes no stored key and km stays 0.
+    """
+    sr, sc, km, qdiag, w, use_pot, pot, cols = key_params
+    if use_pot:
+        return pot[r * cols + c]
+    return _octile(sr, sc, r, c, qdiag, w)
 
 
 @njit(cache=True, forceinline=True)
@@ -287,22 +308,22 @@ def _key_at(s, r, c, g, rhs, key_params):
     whose stale g could mislead the path) come first; among the rest the one nearer the
     start (larger cost-to-goal) comes first, so open floors expand only a corridor.
     """
-    sr, sc, km, qdiag, w = key_params
+    km = key_params[2]
     g_s = g[s]
     rhs_s = rhs[s]
     m = min(g_s, rhs_s)
-    k1 = m + _octile(sr, sc, r, c, qdiag, w) + km
+    k1 = m + _h(r, c, key_params) + km
     k2 = -INF if g_s < rhs_s else -m
     return k1, k2
 
 
 @njit(cache=True)
-def _key(s, g, rhs, start, km, cols, fp, heads):
+def _key(s, g, rhs, start, km, cols, ip, fp, pot):
     """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
-    shift = 3 if heads == 8 else 0
+    shift = _state_shift(ip)
     cell = s >> shift
     r = cell // cols
-    return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, fp, shift))
+    return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, ip, fp, pot, shift))
 
 
 @njit(cache=True, forceinline=True)
@@ -317,7 +338,7 @@ def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
 
 @njit(cache=True)
 def dstar_update_sources(
-    mult, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp
+    mult, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 ):
     """Re-derive rhs of every state of the `sources` cells, whose outgoing edges changed.
 
@@ -330,7 +351,7 @@ def dstar_update_sources(
     shift = _state_shift(ip)
     hmask = heads - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    key_params = _key_params(start, km, cols, fp, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
     for i in range(sources.shape[0]):
         cell = sources[i]
         r = cell // cols
@@ -343,7 +364,9 @@ def dstar_update_sources(
 
 
 @njit(cache=True)
-def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, log):
+def dstar_compute(
+    mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
+):
     """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
 
     An expansion lowers g to rhs (over-consistent state) or raises it to +inf
@@ -355,12 +378,15 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
     hmask = ip[IP_HEADS] - 1
     shift = _state_shift(ip)
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    key_params = _key_params(start, km, cols, fp, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    scell = start >> shift
+    sr = scell // cols
+    h_start = _h(sr, scell - sr * cols, key_params)
     cap = log.shape[0]
     cnt[C_EXP] = 0
     while cnt[C_HEAP] > 0:
         ms = min(g[start], rhs[start])
-        sk1 = ms + km
+        sk1 = ms + h_start + km
         sk2 = -ms
         tk1 = hk1[0]
         tk2 = hk2[0]
@@ -411,6 +437,171 @@ def dstar_compute(mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, k
             else:
                 continue
             _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+
+
+# ---------------------------------------------------------------- potential (heuristic)
+
+
+@njit(cache=True, forceinline=True)
+def _plain(model):
+    """The plain-grid version of `model`: the same steps and multipliers, no turn term.
+
+    Its edge costs are at most the lattice's (quantizing is monotone and turns add >= 0).
+    """
+    heads, corner, turn_model, gr, gc, diag, turn_w = model
+    return (1, corner, TURN_NONE, gr, gc, diag, 0.0)
+
+
+@njit(cache=True, forceinline=True)
+def _lazy_push(keys, items, n, key, item):
+    """Push onto a binary heap of (key, item) that allows duplicates; grows by doubling."""
+    if n == keys.shape[0]:
+        grown_k = np.empty(2 * n, dtype=np.float64)
+        grown_i = np.empty(2 * n, dtype=np.int64)
+        grown_k[:n] = keys
+        grown_i[:n] = items
+        keys = grown_k
+        items = grown_i
+    i = n
+    while i > 0:
+        p = (i - 1) >> 1
+        if not key < keys[p]:
+            break
+        keys[i] = keys[p]
+        items[i] = items[p]
+        i = p
+    keys[i] = key
+    items[i] = item
+    return keys, items, n + 1
+
+
+@njit(cache=True, forceinline=True)
+def _lazy_pop(keys, items, n):
+    """Remove the least (key, item); returns it and the new size."""
+    key = keys[0]
+    item = items[0]
+    n -= 1
+    lk = keys[n]
+    li = items[n]
+    i = 0
+    while True:
+        best = 2 * i + 1
+        if best >= n:
+            break
+        if best + 1 < n and keys[best + 1] < keys[best]:
+            best += 1
+        if not keys[best] < lk:
+            break
+        keys[i] = keys[best]
+        items[i] = items[best]
+        i = best
+    keys[i] = lk
+    items[i] = li
+    return key, item, n
+
+
+@njit(cache=True, forceinline=True)
+def _spread_potential(mult, rows, cols, pot, keys, items, n, model, rekey, dstar):
+    """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can.
+
+    When `rekey`, the queued D* Lite states of every lowered cell get their new keys
+    (`dstar` = g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads).
+    """
+    g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
+    lowered = 0
+    while n > 0:
+        key, u, n = _lazy_pop(keys, items, n)
+        if key > pot[u]:
+            continue
+        lowered += 1
+        r = u // cols
+        c = u - r * cols
+        if rekey:
+            for h in range(heads):
+                s = (u << shift) | h
+                if hpos[s] >= 0:
+                    k1, k2 = _key_at(s, r, c, g, rhs, key_params)
+                    heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+        for k in range(8):
+            nr = r + DR[k]
+            nc = c + DC[k]
+            if not _on_map(rows, cols, nr, nc):
+                continue
+            cost = edge_cost(mult, cols, r, c, 0, k, model)
+            v = nr * cols + nc
+            nv = key + cost
+            if nv < pot[v]:
+                pot[v] = nv
+                keys, items, n = _lazy_push(keys, items, n, nv, v)
+    return lowered
+
+
+@njit(cache=True)
+def potential_from(mult, rows, cols, anchor, pot, g, rhs, hk1, hk2, hnode, hpos, cnt, ip, fp):
+    """Fill `pot` with the plain-grid cost from cell `anchor` to every cell (inf: no path)."""
+    model = _plain(_model(ip, fp))
+    pot[:] = INF
+    pot[anchor] = 0.0
+    keys = np.empty(1024, dtype=np.float64)
+    items = np.empty(1024, dtype=np.int64)
+    keys, items, n = _lazy_push(keys, items, 0, 0.0, anchor)
+    shift = _state_shift(ip)
+    key_params = _key_params(anchor << shift, 0.0, cols, ip, fp, pot, shift)
+    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+    return _spread_potential(mult, rows, cols, pot, keys, items, n, model, False, dstar)
+
+
+@njit(cache=True)
+def potential_lower(
+    mult, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
+):
+    """Keep `pot` a consistent lower bound after edges into the `targets` cells changed.
+
+    Dearer edges leave it a lower bound; where an edge got cheaper, the potential is lowered
+    and the decrease spread. Queued D* Lite states of a lowered cell are re-keyed, as their
+    keys must not exceed the current ones. Returns the number of cells lowered.
+    """
+    model = _plain(_model(ip, fp))
+    keys = np.empty(64, dtype=np.float64)
+    items = np.empty(64, dtype=np.int64)
+    n = 0
+    for i in range(targets.shape[0]):
+        t = targets[i]
+        r = t // cols
+        c = t - r * cols
+        best = pot[t]
+        for k in range(8):
+            pr = r - DR[k]
+            pc = c - DC[k]
+            if _on_map(rows, cols, pr, pc) and pot[pr * cols + pc] < best:
+                v = edge_cost(mult, cols, pr, pc, 0, k, model) + pot[pr * cols + pc]
+                if v < best:
+                    best = v
+        if best < pot[t]:
+            pot[t] = best
+            keys, items, n = _lazy_push(keys, items, n, best, t)
+    shift = _state_shift(ip)
+    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+    return _spread_potential(mult, rows, cols, pot, keys, items, n, model, True, dstar)
+
+
+@njit(cache=True)
+def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot):
+    """Give every queued state its key under the current heuristic (after a new potential)."""
+    shift = _state_shift(ip)
+    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    n = cnt[C_HEAP]
+    nodes = hnode[:n].copy()
+    for i in range(n):
+        hpos[nodes[i]] = -1
+    cnt[C_HEAP] = 0
+    for i in range(n):
+        s = nodes[i]
+        cell = s >> shift
+        r = cell // cols
+        k1, k2 = _key_at(s, r, cell - r * cols, g, rhs, key_params)
+        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
 
 
 @njit(cache=True, forceinline=True)

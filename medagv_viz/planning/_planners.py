@@ -113,7 +113,7 @@ class _GridSearch:
         if self.model.c > 0:
             turn = k.TURN_ANGLE if self.model.turn == "angle" else k.TURN_DEVIATION
         self._ip = np.array(
-            [self.heads, int(self.model.corner_cutting), turn, -1, -1], dtype=np.int64
+            [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0], dtype=np.int64
         )
         self._fp = np.array(
             [self.model.diagonal, self.model.c, self.model.heuristic_weight], dtype=np.float64
@@ -284,6 +284,12 @@ class DStarLite(_GridSearch):
         self._touched: list[NDArray[np.int64]] = []  # cells changed since the descent
         c = self._cols
         self._offsets = np.array([d + e for d in (-c, 0, c) for e in (-1, 0, 1)], dtype=np.int64)
+        # On the lattice (with b = a) the heuristic is a plain-grid cost from the start, which
+        # knows the walls: `_pot_ready` says it has been computed for the current goal's search.
+        use_pot = self.heads == 8 and self.model.heuristic_weight == 1.0
+        self._ip[k.IP_POT] = int(use_pot)
+        self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
+        self._pot_ready = False
 
     @property
     def bytes_per_cell(self) -> float:
@@ -300,6 +306,7 @@ class DStarLite(_GridSearch):
         self._cnt[:] = 0
         self._km = 0.0
         self._path = None
+        self._pot_ready = False
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
@@ -310,7 +317,7 @@ class DStarLite(_GridSearch):
         """The robot is now at `start`; km grows by the heuristic distance it moved."""
         self._place_start(start, heading)
         state = self._start_state()
-        if self._last_start is not None:
+        if self._last_start is not None and not self._ip[k.IP_POT]:
             self._km += k.heuristic(
                 self._last_start // self.heads, state // self.heads, self._cols, self._fp
             )
@@ -327,9 +334,10 @@ class DStarLite(_GridSearch):
             self._touched.append(cells)
         near = (cells[:, None] + self._offsets[None, :]).ravel()
         sources = np.unique(near[(near >= 0) & (near < self._rows * self._cols)])
-        k.dstar_update_sources(
-            self._mult, self._rows, self._cols, sources, *self._search_state(self._start_state())
-        )
+        state = self._search_state(self._start_state())
+        if self._pot_ready:  # the edges into `sources` changed: keep the potential a bound
+            k.potential_lower(self._mult, self._rows, self._cols, sources, *state)
+        k.dstar_update_sources(self._mult, self._rows, self._cols, sources, *state)
 
     def _remember(self, start: int, states: NDArray[np.int64]) -> None:
         cells = states // self.heads
@@ -387,7 +395,23 @@ class DStarLite(_GridSearch):
             self._km,
             self._ip,
             self._fp,
+            self._pot,
         )
+
+    def _refresh_potential(self, start: int) -> None:
+        """(Re)compute the potential from the start cell when it is missing or cannot bound
+        the cost from the start (the start is unreachable from its anchor), and re-key."""
+        if not self._ip[k.IP_POT]:
+            return
+        cell = start // self.heads
+        if self._pot_ready and self._pot[cell] < np.inf:
+            return
+        state = self._search_state(start)
+        k.potential_from(
+            self._mult, self._rows, self._cols, cell, self._pot, *state[:7], *state[9:11]
+        )
+        k.dstar_rekey(self._cols, *state)
+        self._pot_ready = True
 
     def replan(self) -> PlanResult:
         if self.start is None or self.goal is None:
@@ -395,6 +419,7 @@ class DStarLite(_GridSearch):
         t0 = time.perf_counter()
         self._cnt[k.C_LOG] = 0
         start = self._start_state()
+        self._refresh_potential(start)
         k.dstar_compute(self._mult, self._rows, self._cols, *self._search_state(start), self._log)
         states = self._cached_descent(start)
         if states is None:
@@ -414,7 +439,9 @@ class DStarLite(_GridSearch):
 
     def _queue(self, s: int) -> None:
         start = self._start_state() if self.start is not None else s
-        k1, k2 = k._key(s, self._g, self._rhs, start, self._km, self._cols, self._fp, self.heads)
+        k1, k2 = k._key(
+            s, self._g, self._rhs, start, self._km, self._cols, self._ip, self._fp, self._pot
+        )
         k.heap_set(self._hk1, self._hk2, self._hnode, self._hpos, self._cnt, s, k1, k2)
 
 
