@@ -278,3 +278,42 @@ def test_ros2_bag_has_the_message_types_and_the_ward_grid(
         tuple(trajectory[0, :2])
     )
     assert 2 * np.arctan2(q.z, q.w) == pytest.approx(trajectory[0, 2])
+
+
+@pytest.mark.parametrize(("name", "fps"), [("run.mp4", None), ("run.gif", 10.0)])
+def test_video_has_a_frame_per_step_at_the_session_rate(
+    recorded: Path, oracle: dict, tmp_path: Path, name: str, fps: float | None
+) -> None:
+    import imageio.v2 as iio2
+    import imageio.v3 as iio
+
+    out = tmp_path / name
+    result = export_session(recorded, out, fps=fps)
+    assert result.trajectory_sha256 == oracle["sha"]
+    duration = (oracle["frames"] - 1) * 0.05
+    expected = oracle["frames"] if fps is None else int(duration * fps + 1e-9) + 1
+    assert result.frames == expected
+    if name.endswith(".mp4"):
+        reader = iio2.get_reader(out, format="FFMPEG")
+        meta = reader.get_meta_data()
+        assert meta["fps"] == pytest.approx(20.0)
+        frames = np.array([reader.get_data(i) for i in (0, expected - 1)])
+        assert reader.count_frames() == expected
+        reader.close()
+    else:
+        frames = iio.imread(out, index=None)
+        assert len(frames) == expected
+    ward = oracle["ward"]
+    height, width = frames.shape[1:3]
+    from medagv_viz.sessions._video import BAND_PX
+
+    # the longer side of the 40 m x 25 m ward is 800 px; the band above holds the text
+    assert width == 800 and abs(height - BAND_PX - 800 * 25 / 40) <= 1
+    # walls are dark and free floor is light where nothing moves: sample cell centres
+    last = frames[-1][..., :3].astype(float).mean(axis=2)
+    rows, cols = np.nonzero(ward.occupied)
+    pick = np.random.default_rng(1).choice(len(rows), 100)
+    scale = 800 / 40
+    px = ((cols[pick] + 0.5) * 0.1 * scale).astype(int)
+    py = (BAND_PX + 500 - (rows[pick] + 0.5) * 0.1 * scale).astype(int)
+    assert (last[py, px] < 128).mean() > 0.9

@@ -18,12 +18,10 @@ from numpy.typing import NDArray
 
 from medagv_viz.sessions._log import Replayer, Session
 from medagv_viz.simulation import (
-    Edit,
     Event,
     Outcome,
     Replanned,
     Simulation,
-    edit_to_dict,
     event_record,
 )
 from medagv_viz.ward import Circle, Ward
@@ -90,8 +88,6 @@ class Frame:
 
 
 def _jsonable(value: Any) -> Any:
-    if isinstance(value, Edit):
-        return edit_to_dict(value)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return {k: _jsonable(v) for k, v in dataclasses.asdict(value).items()}
     if isinstance(value, np.ndarray):

@@ -35,10 +35,11 @@ EVENT_SCHEMA: dict[str, Any] = {
     "properties": {
         "time": {"type": "number", "description": "sim time, s"},
         "step": {"type": "integer"},
+        "batch": {"type": "integer", "description": "edit batch within the step"},
         "kind": {"type": "string"},
         "data": {"type": "object"},
     },
-    "required": ["time", "step", "kind", "data"],
+    "required": ["time", "step", "batch", "kind", "data"],
 }
 METRICS_SCHEMA: dict[str, Any] = {
     "title": "medagv_viz.Metrics",
