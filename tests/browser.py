@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import math
 import os
+import re
+import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -230,3 +232,15 @@ def drag_world(
         t = i / steps
         page.mouse.move(sx + t * (ex - sx), sy + t * (ey - sy))
     page.mouse.up()
+
+
+def bytes_sent(port: int) -> int:
+    """Bytes the server has sent on its established connections from `port` (`ss -tinH`):
+    read before and after an action for what the browsers received meanwhile."""
+    out = subprocess.run(
+        ["ss", "-tinH", "state", "established", f"( sport = :{port} )"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return sum(int(n) for n in re.findall(r"bytes_sent:(\d+)", out))

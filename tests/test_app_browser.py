@@ -9,7 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser import canvas_is_blank, canvas_pixels, click_world, drag_world, open_viser, wait_for
+from browser import (
+    bytes_sent,
+    canvas_is_blank,
+    canvas_pixels,
+    click_world,
+    drag_world,
+    open_viser,
+    wait_for,
+)
 from playwright.sync_api import Browser, Page
 
 from medagv_viz.app import LiveApp
@@ -67,6 +75,43 @@ def test_click_on_the_floor_adds_an_obstacle_and_the_path_changes(app: LiveApp, 
     assert app.simulation.result.reachable
     gaps = np.hypot(*(app.simulation.result.points - (circle.x, circle.y)).T)
     assert gaps.min() > circle.radius
+
+
+def _wave_pixels(page: Page, before: np.ndarray) -> int:
+    """Pixels that turned to the wavefront's blue (lowered) or orange (raised) since `before`."""
+    now = canvas_pixels(page).astype(int)
+    changed = np.abs(now - before).max(axis=2) > 40
+    r, b = now[..., 0], now[..., 2]
+    blue = (b - r > 100) & (b > 180)
+    orange = (r - b > 120) & (r > 200)
+    return int((changed & (blue | orange)).sum())
+
+
+def test_paused_click_shows_the_wavefront_for_seconds_at_little_cost(
+    app: LiveApp, page: Page
+) -> None:
+    client = open_viser(page, app.port, app.server)
+    wait_for(lambda: not canvas_is_blank(page), 20.0, "the first frame")
+    time.sleep(1.0)  # let the first frame's messages drain
+    before = canvas_pixels(page).astype(int)
+    replans = len(app.simulation.replan_log)
+    sent0 = bytes_sent(app.port)
+    path = app.simulation.result.points
+    x, y = (float(v) for v in path[len(path) // 2])
+    click_world(page, client, x, y)
+    wait_for(lambda: len(app.simulation.replan_log) > replans, 10.0, "the replan")
+    expanded = app.simulation.replan_log[-1][2]
+    assert expanded > 1000  # a wavefront worth seeing
+    wait_for(lambda: _wave_pixels(page, before) > 2000, 20.0, "the wavefront on screen")
+    seen = time.monotonic()
+    counts = []
+    while time.monotonic() - seen < 1.5:
+        counts.append(_wave_pixels(page, before))
+    counts.append(_wave_pixels(page, before))
+    sent = bytes_sent(app.port) - sent0
+    print(f"{expanded} expansions; wavefront pixels {counts}; {sent / 1e3:.0f} kB sent")
+    assert min(counts) > 2000, f"the wavefront vanished within 1.5 s: {counts}"
+    assert sent <= 2_000_000, f"{sent} bytes to the browser for one replan"
 
 
 def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:

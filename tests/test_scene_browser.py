@@ -21,6 +21,7 @@ from browser import (
 from playwright.sync_api import Page
 
 from medagv_viz.app._scene import WardScene, occupied_boxes, wall_mesh
+from medagv_viz.app._wavefront import SLICES, WAVE_LOWERED_RGB, WAVE_RAISED_RGB, label_boxes
 from medagv_viz.ward import Circle, GridFrame, Ward
 
 SCREENSHOT = "/tmp/scene.png"
@@ -141,18 +142,64 @@ def test_floor_point_rejects_misses(scene: WardScene) -> None:
     assert scene.floor_point((25.0, 5.0, 40.0), (0.0, 0.0, -1.0)) is None  # off the map
 
 
-def test_wavefront_replays_then_fades_out(scene: WardScene) -> None:
-    xy = np.column_stack((np.linspace(3.0, 9.0, 50), np.full(50, 4.0)))
-    raised = np.arange(50) % 2 == 0
-    scene.set_wavefront(xy, raised, now=100.0)
-    scene.wavefront_until(10, now=100.0)
-    cloud = scene._wave
-    assert cloud.visible and cloud.points.shape == (10, 3)
-    fresh = cloud.colors.copy()
-    scene.tick(100.0 + scene.wavefront_fade / 2)
-    assert np.abs(cloud.colors.astype(int) - fresh).max() > 20  # halfway to the floor colour
-    scene.tick(100.0 + scene.wavefront_fade + 0.01)
-    assert not cloud.visible
+def test_wavefront_replays_slice_by_slice_holds_then_fades(scene: WardScene) -> None:
+    cols = scene.frame.cols
+    cells = 40 * cols + np.arange(30, 90)  # a row of 60 cells in expansion order
+    raised = np.arange(60) % 3 == 0
+    layer = scene.wavefront
+    layer.hold, layer.fade = 5.0, 1.0
+    scene.set_wavefront(cells, raised, np.array([[41, 30], [41, 31]]), replay=3.0, now=100.0)
+    assert layer.cells == 60
+    assert layer._visible[0] and not any(layer._visible[1:])  # the first slice only
+    scene.tick(101.6)
+    assert sum(layer._visible[:SLICES]) == 7 and not layer._visible[SLICES]
+    scene.tick(103.1)  # replay over: every slice and the path band
+    assert all(layer._visible[g] for g in range(SLICES + 1) if layer._nodes[g])
+    scene.tick(107.9)  # held for 5 s after the replay
+    assert all(n.opacity == layer.opacity for nodes in layer._nodes for n in nodes)
+    scene.tick(108.6)  # halfway through the fade
+    assert all(0 < n.opacity < layer.opacity for nodes in layer._nodes for n in nodes)
+    scene.tick(109.2)
+    assert not layer.showing
+    scene.replay_wavefront(2.0, now=200.0)
+    assert layer._visible[0] and not layer._visible[SLICES]
+
+
+def test_wavefront_meshes_cover_exactly_the_expanded_cells(scene: WardScene) -> None:
+    """Every expanded cell is drawn once, in the colour of its last expansion."""
+    rng = np.random.default_rng(3)
+    frame = scene.frame
+    cells = rng.integers(0, frame.rows * frame.cols, 3000)
+    raised = rng.random(3000) < 0.3
+    scene.set_wavefront(cells, raised)
+    drawn: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
+    for nodes in scene.wavefront._nodes:
+        for node in nodes:
+            quads = node.vertices.reshape(-1, 4, 3)
+            for quad in quads:
+                (x0, y0), (x1, y1) = quad[:, :2].min(axis=0), quad[:, :2].max(axis=0)
+                for row in range(round(y0 / frame.resolution), round(y1 / frame.resolution)):
+                    for col in range(round(x0 / frame.resolution), round(x1 / frame.resolution)):
+                        drawn.setdefault((row, col), []).append(tuple(node.color))
+    last = {int(c): bool(r) for c, r in zip(cells, raised, strict=True)}  # later ones win
+    assert sorted(drawn) == sorted(divmod(c, frame.cols) for c in last)
+    for (row, col), colours in drawn.items():
+        expected = WAVE_RAISED_RGB if last[row * frame.cols + col] else WAVE_LOWERED_RGB
+        assert colours == [expected]
+
+
+def test_label_boxes_tile_a_label_grid() -> None:
+    rng = np.random.default_rng(7)
+    labels = rng.integers(0, 4, (37, 53)) * (rng.random((37, 53)) < 0.6)
+    labels[9:21, 4:31] = 0
+    labels[10:20, 5:30] = 2  # an isolated block: one box
+    boxes, lab = label_boxes(labels)
+    cover = np.zeros(labels.shape, dtype=int)
+    for (r0, r1, c0, c1), value in zip(boxes, lab, strict=True):
+        assert (labels[r0:r1, c0:c1] == value).all()
+        cover[r0:r1, c0:c1] += 1
+    assert np.array_equal(cover, (labels != 0).astype(int))
+    assert [10, 20, 5, 30] in boxes.tolist()
 
 
 def test_pedestrian_count_changes_and_picking(scene: WardScene) -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from medagv_viz.app._panel import LAYERS, Panel, build_panel
+from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
 from medagv_viz.paths import PathMetrics, path_metrics
@@ -52,6 +52,7 @@ from medagv_viz.simulation import (
 from medagv_viz.ward import Ward, load_ward
 
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
+REPLAY_S = 3.0  # a wavefront's slow-motion replay (after a paused edit, or on request)
 NOTIFY: dict[type, tuple[str, str, str]] = {
     NoPath: ("No path", "The AGV waits; it retries as the world changes.", "red"),
     PathFound: ("Path found", "The AGV drives on.", "green"),
@@ -120,8 +121,6 @@ class LiveApp:
         self._shown_plan: Replanned | None = None
         self._replans = 0
         self._circles_changed = True
-        self._last_wavefront: tuple[np.ndarray, np.ndarray] | None = None
-        self._replaying_wavefront: tuple[np.ndarray, np.ndarray, float] | None = None
         self._plot: list[tuple[float, float, float]] = []
         self._last_metrics = 0.0
         self._metrics_of: object = None
@@ -245,13 +244,7 @@ class LiveApp:
                 case Replanned():
                     self._plan = event
                     self._replans += 1
-                    frame = self.ward.frame
-                    cells = event.wavefront.cells
-                    xy = frame.cells_to_world(
-                        np.column_stack((cells // frame.cols, cells % frame.cols))
-                    )
-                    self.scene.set_wavefront(xy, event.wavefront.raised)
-                    self._last_wavefront = (xy, event.wavefront.raised)
+                    self._show_wavefront(event)
                     self._plot.append((event.time, event.ms, self._heading_change()))
                 case EditApplied(edit=AddObstacle() | RemoveObstacle()):
                     self._circles_changed = True
@@ -263,6 +256,15 @@ class LiveApp:
                     if isinstance(event, Discovered):
                         self._circles_changed = True
                     self._notify(*NOTIFY[type(event)])
+
+    def _show_wavefront(self, event: Replanned) -> None:
+        """Draw a replan's wavefront (an empty one keeps the last); replay a paused edit's."""
+        wavefront = event.wavefront
+        if len(wavefront) == 0:
+            return
+        path = event.result.cells if event.reachable else None
+        replay = REPLAY_S if not self.playing and event.reason == "edit" else 0.0
+        self.scene.set_wavefront(wavefront.cells, wavefront.raised, path, replay=replay)
 
     def _path_metrics(self) -> PathMetrics | None:
         """Metrics of the path on show, computed once per path."""
@@ -314,14 +316,7 @@ class LiveApp:
                 self._goal_gizmo.position = (*plan.goal, 0.05)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
-            if self._replaying_wavefront is not None:
-                xy, raised, started = self._replaying_wavefront
-                k = int((time.perf_counter() - started) / 4.0 * len(xy)) + 1
-                self.scene.wavefront_until(min(k, len(xy)))
-                if k >= len(xy):
-                    self._replaying_wavefront = None
-            else:
-                self.scene.tick()
+            self.scene.tick()
         if self.recording is not None:
             self.recording.frame(TICK_S)
         self.frame_ms.append((time.perf_counter() - t0) * 1e3)
@@ -421,6 +416,10 @@ class LiveApp:
         def _(_event: object) -> None:
             self.run_in_sim_thread(self._replay_last_wavefront)
 
+        @panel.wavefront_hold.on_update
+        def _(_event: object) -> None:
+            self.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
+
         @panel.map_picker.on_update
         def _(_event: object) -> None:
             self.run_in_sim_thread(self._switch_map)
@@ -472,9 +471,7 @@ class LiveApp:
         self._advance()
 
     def _replay_last_wavefront(self) -> None:
-        last = self._last_wavefront
-        if last is not None and len(last[0]):
-            self._replaying_wavefront = (last[0], last[1], time.perf_counter())
+        self.scene.replay_wavefront(REPLAY_S)
 
     def _take_over(self) -> None:
         """The user edits a replay: stop feeding the log and branch a new recording."""

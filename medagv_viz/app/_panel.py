@@ -6,6 +6,7 @@ is read in one place.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,9 @@ LAYERS = {
     "Threat heat map": "threat",
 }
 
+WAVEFRONT_HOLD = {"until the next replan": math.inf, "3 s": 3.0, "10 s": 10.0}
+"""How long a replan's wavefront stays before it fades."""
+
 
 @dataclass
 class Panel:
@@ -46,6 +50,7 @@ class Panel:
     apply_planner: viser.GuiButtonHandle
     layers: dict[str, viser.GuiCheckboxHandle]
     replay_wavefront: viser.GuiButtonHandle
+    wavefront_hold: viser.GuiDropdownHandle
     metrics: viser.GuiMarkdownHandle
     plot: viser.GuiUplotHandle
     map_picker: viser.GuiDropdownHandle
@@ -64,6 +69,10 @@ def build_panel(
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
         reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
         speed = gui.add_slider("Speed (x)", min=0.25, max=8.0, step=0.25, initial_value=1.0)
+        replay_wavefront = gui.add_button("Slow-motion wavefront", icon=viser.Icon.WAVE_SINE)
+        wavefront_hold = gui.add_dropdown(
+            "Wavefront stays", tuple(WAVEFRONT_HOLD), initial_value=next(iter(WAVEFRONT_HOLD))
+        )
     with gui.add_folder("Edit"):
         tool = gui.add_dropdown("Click tool", TOOLS, initial_value=TOOLS[0])
         radius = gui.add_slider(
@@ -86,7 +95,6 @@ def build_panel(
             label: gui.add_checkbox(label, initial_value=label != "Threat heat map")
             for label in LAYERS
         }
-        replay_wavefront = gui.add_button("Replay last wavefront (slow motion)")
     with gui.add_folder("Metrics"):
         metrics = gui.add_markdown("")
         plot = gui.add_uplot(
@@ -130,6 +138,7 @@ def build_panel(
         apply_planner=apply_planner,
         layers=layers,
         replay_wavefront=replay_wavefront,
+        wavefront_hold=wavefront_hold,
         metrics=metrics,
         plot=plot,
         map_picker=map_picker,

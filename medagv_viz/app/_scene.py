@@ -3,7 +3,8 @@
 Drawing only: the scene takes plain numpy arrays (world metres on the z = 0 floor, REP-103:
 x east, y north, yaw counter-clockwise) and imports nothing from the simulation. Every node
 is added once in `__init__`; updates assign handle properties, which viser merges and sends
-in ~1/60 s windows, so a frame of AGV + pedestrians + wavefront fade costs about 1 ms.
+in ~1/60 s windows, so a frame of AGV + pedestrians costs about 1 ms; the wavefront is sent
+once per replan (see `_wavefront`).
 Layers hang under one group node each (`layers`), so a panel can toggle `.visible` without
 fighting the scene, which hides and shows the leaf nodes itself (e.g. an empty path).
 """
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import math
 import threading
-import time
 from collections.abc import Callable, Sequence
 from typing import Literal
 
@@ -22,6 +22,7 @@ import viser
 from numpy.typing import ArrayLike, NDArray
 
 from medagv_viz.app._assets import FOOTPRINT_RADIUS, agv_glb_bytes
+from medagv_viz.app._wavefront import WavefrontLayer
 from medagv_viz.ward import Circle, GridFrame, Ward
 
 CircleKind = Literal["map", "static", "discovered", "dynamic"]
@@ -48,8 +49,6 @@ _HEAD_RGB: RGB = (200, 140, 100)
 PLACE_RGB: RGB = (25, 145, 75)
 RAW_PATH_RGB: RGB = (127, 140, 141)
 SMOOTH_PATH_RGB: RGB = (214, 40, 90)
-WAVE_LOWERED_RGB: RGB = (52, 130, 219)
-WAVE_RAISED_RGB: RGB = (243, 140, 18)
 _AGV_DISC_RGB: RGB = (38, 110, 190)
 
 # Heights (m) of the flat layers. Three.js sorts transparent nodes by their origin's depth,
@@ -70,7 +69,6 @@ _MIN_FLOOR_PIXELS = 1200
 _PEDESTRIAN_HEIGHT = 1.45
 _HEAD_RADIUS = 0.11
 _IDENTITY_WXYZ = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
-_FLOOR = np.asarray(FLOOR_RGB, dtype=np.float32)
 
 
 def top_down_camera(
@@ -282,12 +280,10 @@ class WardScene:
         ward: Ward,
         *,
         wall_height: float = 1.0,
-        wavefront_fade: float = 1.5,
     ) -> None:
         self.server = server
         self.ward = ward
         self.frame = ward.frame
-        self.wavefront_fade = wavefront_fade
         self._lock = threading.RLock()
         self._drag_callbacks: list[PedestrianDragCallback] = []
         self._drags: dict[int, tuple[int, NDArray[np.float64], NDArray[np.float64]]] = {}
@@ -318,7 +314,7 @@ class WardScene:
         self._add_pedestrians()
         self._add_places()
         self._add_paths()
-        self._add_wavefront()
+        self.wavefront = WavefrontLayer(server, self.frame, "/wavefront", _Z_WAVE)
 
     # -- camera ------------------------------------------------------------------------
 
@@ -635,69 +631,36 @@ class WardScene:
 
     # -- wavefront ---------------------------------------------------------------------
 
-    def _add_wavefront(self) -> None:
-        self._wave = self.server.scene.add_point_cloud(
-            "/wavefront/cells",
-            np.zeros((1, 3), dtype=np.float32),
-            np.zeros((1, 3), dtype=np.uint8),
-            point_size=self.frame.resolution,
-            point_shape="square",
-            point_shading="flat",
-            precision="float32",
-            position=(0.0, 0.0, _Z_WAVE),
-            visible=False,
-        )
-        self._wave_xyz = np.zeros((0, 3), dtype=np.float32)
-        self._wave_rgb = np.zeros((0, 3), dtype=np.float32)
-        self._wave_shown = 0
-        self._wave_t0: float | None = None
-
     def set_wavefront(
-        self, xy: NDArray[np.floating], raised: NDArray[np.bool_], now: float | None = None
+        self,
+        cells: NDArray[np.integer],
+        raised: NDArray[np.bool_],
+        path_cells: NDArray[np.integer] | None = None,
+        *,
+        replay: float = 0.0,
+        now: float | None = None,
     ) -> None:
-        """Show a replan's expanded cells `(K, 2)` in expansion order; `raised` marks the cells
-        whose cost rose. They fade out over `wavefront_fade` s as `tick` is called; `now` is
-        on the clock `tick` uses (default `time.monotonic()`).
+        """Show a replan's expanded flat cells (`row * cols + col`, expansion order), which
+        of them rose in cost, and the new path's cells `(N, 2)` as rows and columns. The layer
+        stays until the next replan (or `wavefront.hold` s); `replay` > 0 reveals it slowly.
         """
-        xy = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         raised = np.asarray(raised, dtype=bool).reshape(-1)
-        if len(raised) != len(xy):
-            raise ValueError(f"{len(xy)} cells but {len(raised)} raised flags")
-        rgb = np.where(raised[:, None], WAVE_RAISED_RGB, WAVE_LOWERED_RGB).astype(np.float32)
-        with self._lock:
-            self._wave_xyz = np.column_stack((xy, np.zeros(len(xy), dtype=np.float32)))
-            self._wave_rgb = rgb
-            self._wave_shown = -1  # force a points update
-            self.wavefront_until(len(xy), now)
+        if len(raised) != len(cells):
+            raise ValueError(f"{len(cells)} cells but {len(raised)} raised flags")
+        flat = None
+        if path_cells is not None:
+            rc = np.asarray(path_cells, dtype=np.int64).reshape(-1, 2)
+            flat = rc[:, 0] * self.frame.cols + rc[:, 1]
+        self.wavefront.show(cells, raised, flat, replay=replay, now=now)
 
-    def wavefront_until(self, k: int, now: float | None = None) -> None:
-        """Show only the first k expanded cells (a slow-motion replay) and restart the fade."""
-        with self._lock, self.server.atomic():
-            k = int(np.clip(k, 0, len(self._wave_xyz)))
-            self._wave_t0 = time.monotonic() if now is None else now
-            if k == 0:
-                self._wave.visible = False
-            else:
-                if k != self._wave_shown:
-                    self._wave.points = self._wave_xyz[:k]
-                self._wave.colors = self._wave_rgb[:k].astype(np.uint8)
-                self._wave.visible = True
-            self._wave_shown = k
+    def replay_wavefront(self, duration: float = 3.0, now: float | None = None) -> None:
+        """Replay the last wavefront in expansion order over `duration` s (slow motion)."""
+        self.wavefront.replay(duration, now)
 
     def tick(self, now: float | None = None) -> None:
-        """Advance the wavefront fade: blend the cells' colours toward the floor, then hide them."""
-        now = time.monotonic() if now is None else now
-        with self._lock:
-            if self._wave_t0 is None or self._wave_shown <= 0:
-                return
-            age = now - self._wave_t0
-            if age >= self.wavefront_fade:
-                self._wave.visible = False
-                self._wave_t0 = None
-                return
-            base = self._wave_rgb[: self._wave_shown]
-            a = max(age, 0.0) / self.wavefront_fade
-            self._wave.colors = (base + a * (_FLOOR - base)).astype(np.uint8)
+        """Advance the wavefront's replay and fade: a few small messages, whatever its size."""
+        self.wavefront.tick(now)
 
     # -- clicks ------------------------------------------------------------------------
 

@@ -1,0 +1,261 @@
+"""The D* wavefront as a layer people can study: the cells a replan expanded, drawn once.
+
+A replan's expanded cells are merged into rectangles of one colour (lowered, raised, or on
+the new path) and sent once, as a few batched meshes: one per slice of the expansion order,
+so that a slow-motion replay only toggles visibility, and fading only changes one opacity
+per node. What a frame costs therefore does not grow with the wavefront's size; what a
+replan costs is ~72 bytes per rectangle (four vertices, two triangles).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import viser
+from numpy.typing import NDArray
+
+from medagv_viz.ward import GridFrame
+
+RGB = tuple[int, int, int]
+
+# Lit meshes render lighter than their colour (e.g. 52, 130, 219 shows as 95, 168, 225): these
+# show as a clear blue, orange and green.
+WAVE_LOWERED_RGB: RGB = (20, 90, 200)
+WAVE_RAISED_RGB: RGB = (235, 105, 0)
+WAVE_PATH_RGB: RGB = (40, 150, 20)
+SLICES = 12
+"""Slices of the expansion order; a replay reveals one after the other."""
+_QUAD_F = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+
+
+def label_boxes(labels: NDArray[np.integer]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Cover the non-zero cells of a label grid with few boxes of one label each.
+
+    Row runs of equal labels, then identical runs in consecutive rows merged upwards.
+    Returns `(B, 4)` half-open `[row0, row1, col0, col1]` boxes that tile the non-zero
+    cells exactly, and each box's label `(B,)`.
+    """
+    rows_n, cols_n = labels.shape
+    padded = np.zeros((rows_n, cols_n + 2), dtype=np.int64)
+    padded[:, 1:-1] = labels
+    r, j = np.nonzero(padded[:, 1:] != padded[:, :-1])  # run boundaries, row-major order
+    same_row = r[:-1] == r[1:]
+    rows, c0, c1 = r[:-1][same_row], j[:-1][same_row], j[1:][same_row]
+    lab = padded[rows, c0 + 1]
+    keep = lab != 0
+    rows, c0, c1, lab = rows[keep], c0[keep], c1[keep], lab[keep]
+    if rows.size == 0:
+        return np.empty((0, 4), dtype=np.int64), np.empty(0, dtype=np.int64)
+    order = np.lexsort((rows, c0, c1, lab))
+    rows, c0, c1, lab = rows[order], c0[order], c1[order], lab[order]
+    new = np.ones(rows.size, dtype=bool)
+    new[1:] = (
+        (lab[1:] != lab[:-1])
+        | (c0[1:] != c0[:-1])
+        | (c1[1:] != c1[:-1])
+        | (rows[1:] != rows[:-1] + 1)
+    )
+    starts = np.flatnonzero(new)
+    ends = np.append(starts[1:], rows.size) - 1
+    boxes = np.column_stack((rows[starts], rows[ends] + 1, c0[starts], c1[starts]))
+    return boxes.astype(np.int64), lab[starts].astype(np.int64)
+
+
+def wavefront_labels(
+    shape: tuple[int, int],
+    cells: NDArray[np.integer],
+    raised: NDArray[np.bool_],
+    path_cells: NDArray[np.integer] | None = None,
+    slices: int = SLICES,
+    path_halo: int = 1,
+) -> NDArray[np.int64]:
+    """Label each grid cell by its last expansion: `1 + 2 * slice + raised`, 0 if never
+    expanded, and `1 + 2 * slices` for the new path's cells and the `path_halo` cells around
+    them (which win over both), so that the band shows on either side of the path's line."""
+    n = int(shape[0] * shape[1])
+    labels = np.zeros(n, dtype=np.int64)
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+    raised = np.asarray(raised, dtype=bool).reshape(-1)
+    k = len(cells)
+    if k:
+        flipped, first = np.unique(cells[::-1], return_index=True)
+        last = k - 1 - first  # index of each cell's last expansion
+        labels[flipped] = 1 + 2 * (last * slices // k) + raised[last]
+    labels = labels.reshape(shape)
+    if path_cells is not None and len(path_cells):
+        on_path = np.zeros(n, dtype=bool)
+        on_path[np.asarray(path_cells, dtype=np.int64).reshape(-1)] = True
+        band = np.pad(on_path.reshape(shape), path_halo)
+        wide = np.zeros(shape, dtype=bool)
+        for dr in range(2 * path_halo + 1):
+            for dc in range(2 * path_halo + 1):
+                wide |= band[dr : dr + shape[0], dc : dc + shape[1]]
+        labels[wide] = 1 + 2 * slices
+    return labels
+
+
+class WavefrontLayer:
+    """The last replan's wavefront, under one scene node, shown until the next replan.
+
+    `show()` sends the cells once; `tick()` (every frame) reveals slices during a replay,
+    then, if `hold` is finite, fades the layer out over `fade` seconds.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        frame: GridFrame,
+        root: str,
+        z: float,
+        *,
+        opacity: float = 0.8,
+        hold: float = math.inf,
+        fade: float = 1.0,
+    ) -> None:
+        self.server, self.frame, self.root, self.z = server, frame, root, z
+        self.opacity = opacity
+        self.hold = hold
+        self.fade = fade
+        self._lock = threading.RLock()
+        self._nodes: list[list[viser.MeshHandle]] = [[] for _ in range(SLICES + 1)]
+        self._visible = [False] * (SLICES + 1)
+        self._shown_opacity = opacity
+        self._t0: float | None = None  # when the layer (or its replay) started
+        self._replay = 0.0  # seconds the current reveal takes (0: all at once)
+        self.cells = 0  # expanded cells in the layer
+        self.boxes = 0  # rectangles they were merged into
+
+    @property
+    def showing(self) -> bool:
+        return any(self._visible)
+
+    def show(
+        self,
+        cells: NDArray[np.integer],
+        raised: NDArray[np.bool_],
+        path_cells: NDArray[np.integer] | None = None,
+        *,
+        replay: float = 0.0,
+        now: float | None = None,
+    ) -> None:
+        """Replace the layer with one replan's expanded flat cells (expansion order) and the
+        new path's flat cells; `replay` > 0 reveals them over that many seconds."""
+        frame = self.frame
+        labels = wavefront_labels(frame.shape, cells, raised, path_cells)
+        boxes, lab = label_boxes(labels)
+        res, (ox, oy) = frame.resolution, frame.origin
+        x0, y0 = ox + boxes[:, 2] * res, oy + boxes[:, 0] * res
+        x1, y1 = ox + boxes[:, 3] * res, oy + boxes[:, 1] * res
+        zeros = np.zeros(len(boxes))
+        corners = np.stack(
+            (
+                np.column_stack((x0, y0, zeros)),
+                np.column_stack((x1, y0, zeros)),
+                np.column_stack((x1, y1, zeros)),
+                np.column_stack((x0, y1, zeros)),
+            ),
+            axis=1,
+        ).astype(np.float32)  # (B, 4, 3), counter-clockwise seen from above
+        with self._lock, self.server.atomic():
+            self._t0 = time.monotonic() if now is None else now
+            self._replay = replay
+            self._shown_opacity = self.opacity
+            self.cells, self.boxes = int(len(np.unique(cells))), len(boxes)
+            for g in range(SLICES + 1):
+                for node in self._nodes[g]:
+                    node.remove()
+                self._nodes[g] = []
+                self._visible[g] = replay <= 0
+                for colour, rgb in enumerate(
+                    (WAVE_PATH_RGB,) if g == SLICES else (WAVE_LOWERED_RGB, WAVE_RAISED_RGB)
+                ):
+                    mine = lab == 1 + 2 * g + colour
+                    if not mine.any():
+                        continue
+                    quads = corners[mine]
+                    faces = (
+                        _QUAD_F[None, :, :]
+                        + 4 * np.arange(len(quads), dtype=np.uint32)[:, None, None]
+                    )
+                    self._nodes[g].append(
+                        self.server.scene.add_mesh_simple(
+                            f"{self.root}/slice_{g:02d}_{colour}",
+                            quads.reshape(-1, 3),
+                            faces.reshape(-1, 3),
+                            color=rgb,
+                            opacity=self.opacity,
+                            flat_shading=True,
+                            cast_shadow=False,
+                            receive_shadow=False,
+                            position=(0.0, 0.0, self.z),
+                            visible=replay <= 0,
+                        )
+                    )
+        self.tick(self._t0)
+
+    def replay(self, duration: float, now: float | None = None) -> None:
+        """Reveal the layer again, slice by slice in expansion order, over `duration` s."""
+        with self._lock:
+            if not any(self._nodes):
+                return
+            self._t0 = time.monotonic() if now is None else now
+            self._replay = duration
+            self._set_opacity(self.opacity)
+            for g in range(SLICES + 1):
+                self._set_visible(g, False)
+        self.tick(self._t0)
+
+    def clear(self) -> None:
+        with self._lock, self.server.atomic():
+            for g, nodes in enumerate(self._nodes):
+                for node in nodes:
+                    node.remove()
+                self._nodes[g] = []
+                self._visible[g] = False
+            self._t0 = None
+            self.cells = self.boxes = 0
+
+    def tick(self, now: float | None = None) -> None:
+        """Reveal due slices, then fade out once `hold` seconds have passed since the reveal."""
+        now = time.monotonic() if now is None else now
+        with self._lock, self.server.atomic():
+            if self._t0 is None:
+                return
+            age = now - self._t0
+            if self._replay > 0 and age < self._replay:
+                due = int(age / self._replay * SLICES) + 1
+                for g in range(SLICES):
+                    self._set_visible(g, g < due)
+                self._set_visible(SLICES, False)
+                return
+            for g in range(SLICES + 1):
+                self._set_visible(g, True)
+            shown_for = age - max(self._replay, 0.0)
+            if shown_for < self.hold:
+                self._set_opacity(self.opacity)
+                return
+            left = 1.0 - (shown_for - self.hold) / self.fade if self.fade > 0 else 0.0
+            if left <= 0:
+                for g in range(SLICES + 1):
+                    self._set_visible(g, False)
+                self._t0 = None
+                return
+            self._set_opacity(round(self.opacity * left, 2))
+
+    def _set_visible(self, g: int, visible: bool) -> None:
+        if self._visible[g] == visible:
+            return
+        for node in self._nodes[g]:
+            node.visible = visible
+        self._visible[g] = visible
+
+    def _set_opacity(self, opacity: float) -> None:
+        if opacity == self._shown_opacity:
+            return
+        self._shown_opacity = opacity
+        for nodes in self._nodes:
+            for node in nodes:
+                node.opacity = opacity
