@@ -21,7 +21,7 @@ from browser import (
 from playwright.sync_api import Browser, Page
 
 from medagv_viz.app import LiveApp
-from medagv_viz.sessions import load_session
+from medagv_viz.sessions import export_session, load_session
 from medagv_viz.simulation import SimConfig
 from medagv_viz.ward import bundled_maps_dir, load_ward
 
@@ -193,3 +193,8 @@ def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_pa
     assert Replayer(session).run().trajectory_sha256 == original
     assert log.with_suffix(".viser").stat().st_size > 1000
     assert log.with_suffix(".html").stat().st_size > 100_000
+    # the panel names the export commands, and a live recording exports to the same run
+    assert (
+        f"medagv-viz export {log} {log.with_suffix('.mcap')}" in app.panel.recording_status.content
+    )
+    assert export_session(log, tmp_path / "live.mcap").trajectory_sha256 == original

@@ -25,7 +25,7 @@ from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
 from medagv_viz.paths import PathMetrics, path_metrics
 from medagv_viz.planning import warm_up
-from medagv_viz.sessions import Replayer, Session
+from medagv_viz.sessions import Replayer, Session, export_commands
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -559,7 +559,11 @@ class LiveApp:
         self.recording = None
         self.panel.record.label = "Record"
         names = ", ".join(p.name for p in paths)
-        self.panel.recording_status.content = f"Saved {names} in {paths[0].parent}"
+        commands = export_commands(paths[0])
+        self.panel.recording_status.content = f"Saved {names} in {paths[0].parent}. " + (
+            "Export (Foxglove MCAP, video, ROS 2 bag): " + "; ".join(f"`{c}`" for c in commands)
+        )
+        self._notify("Recording saved", f"{names} in {paths[0].parent}. Export: {commands[0]}")
         print(f"medagv-viz: recorded {', '.join(map(str, paths))}", file=sys.stderr)
 
     def frame_stats(self) -> dict[str, float]:

@@ -5,6 +5,7 @@ from medagv_viz.sessions._exporters import (
     FORMATS,
     ExportError,
     ExportResult,
+    export_commands,
     export_format,
     export_session,
 )
@@ -30,6 +31,7 @@ __all__ = [
     "SessionLog",
     "SessionRecorder",
     "SessionRun",
+    "export_commands",
     "export_format",
     "export_session",
     "load_session",

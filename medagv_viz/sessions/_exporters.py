@@ -129,3 +129,10 @@ def export_session(
         trajectory_sha256=outcome.trajectory_sha256,
         recorded_sha256=(session.end_outcome or {}).get("trajectory_sha256"),
     )
+
+
+def export_commands(session_path: Path) -> list[str]:
+    """The commands that turn a recorded log into each export format (shown after a
+    recording, so users learn the formats exist)."""
+    stem = session_path.with_suffix("")
+    return [f"medagv-viz export {session_path} {stem}{suffix}" for suffix in (".mcap", ".mp4", "/")]
