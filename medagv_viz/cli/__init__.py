@@ -1,4 +1,4 @@
-"""The `medagv-viz` command: serve the live view, plan, run benchmarks, simulate, compare."""
+"""The `medagv-viz` command: serve the live view, plan, run benchmarks, simulate, compare, sweep."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ from medagv_viz.cli.plan import add_plan_parser, add_scen_parser
 from medagv_viz.cli.replay import add_replay_parser
 from medagv_viz.cli.serve import add_serve_parser
 from medagv_viz.cli.simulate import add_simulate_parser
+from medagv_viz.cli.sweep import add_sweep_parser
+from medagv_viz.cli.sweep_report import add_sweep_report_parser
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_parser(sub)
     add_export_parser(sub)
     add_bench_parser(sub)
+    add_sweep_parser(sub)
+    add_sweep_report_parser(sub)
     return parser
 
 

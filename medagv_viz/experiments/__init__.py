@@ -19,6 +19,30 @@ from medagv_viz.experiments._bench import (
     with_crossing_pedestrians,
 )
 from medagv_viz.experiments._compare import PLANNERS, claim_holds, compare, evaluation_field
+from medagv_viz.experiments._sweep import (
+    RESULT_COLUMNS,
+    ResultStore,
+    SpecError,
+    SweepPlan,
+    SweepSpec,
+    SweepSummary,
+    load_maps,
+    load_spec,
+    open_client,
+    parse_spec,
+    plan_sweep,
+    run_grid,
+    run_key,
+    run_one,
+    run_sweep,
+)
+from medagv_viz.experiments._sweep_report import (
+    SweepReport,
+    pareto_figure,
+    pareto_front,
+    read_results,
+    sweep_report,
+)
 
 __all__ = [
     "DEFAULT_SIZES",
@@ -32,6 +56,13 @@ __all__ = [
     "SCENARIO_TITLES",
     "BenchMap",
     "CostCheck",
+    "RESULT_COLUMNS",
+    "ResultStore",
+    "SpecError",
+    "SweepReport",
+    "SweepPlan",
+    "SweepSpec",
+    "SweepSummary",
     "build_report",
     "claim_holds",
     "compare",
@@ -41,4 +72,17 @@ __all__ = [
     "run_all",
     "ward_map",
     "with_crossing_pedestrians",
+    "load_maps",
+    "load_spec",
+    "open_client",
+    "parse_spec",
+    "plan_sweep",
+    "pareto_figure",
+    "pareto_front",
+    "read_results",
+    "run_grid",
+    "run_key",
+    "run_one",
+    "run_sweep",
+    "sweep_report",
 ]
