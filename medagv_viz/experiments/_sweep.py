@@ -507,6 +507,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             yield client
         return
     n = workers or os.cpu_count() or 1
+    warm_up_once()  # compile (first time) here, once: the workers then load numba's cache
     with _workers_ignore_sigint():
         cluster = LocalCluster(
             n_workers=n,
