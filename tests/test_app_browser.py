@@ -37,8 +37,8 @@ def app(tmp_path: Path) -> Iterator[LiveApp]:
         maps_dir=MAPS,
         record_dir=tmp_path / "recordings",
         autoplay=False,
+        record_on_start=False,  # recordings are started by the tests that want them
     )
-    live._record_on_start = False  # recordings are started by the tests that want them
     live.start()
     assert live.ready.wait(120), "the planner did not get ready"
     yield live
@@ -173,17 +173,17 @@ def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_pa
     x, y = (float(v) for v in path[len(path) // 4])
     click_world(page, client, x, y)
     wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "the click's obstacle")
-    app.run_in_sim_thread(app._toggle_play)  # pause for the drag: people stand still
+    app.run_in_sim_thread(app.toggle_play)  # pause for the drag: people stand still
     wait_for(lambda: not app.playing, 5.0, "pause")
     name = app.simulation.crowd.names[1]
     px, py = app.simulation.crowd[name].position
     drag_world(page, client, (px, py, 1.0), (px + 1.0, py, 1.0))
     wait_for(lambda: abs(app.simulation.crowd[name].position[0] - px - 1.0) < 0.5, 10.0, "drag")
-    app.run_in_sim_thread(app._toggle_play)
+    app.run_in_sim_thread(app.toggle_play)
     time.sleep(1.0)
-    app.run_in_sim_thread(app._toggle_play)
+    app.run_in_sim_thread(app.toggle_play)
     wait_for(lambda: not app.playing, 5.0, "pause")
-    app.run_in_sim_thread(app._toggle_recording)
+    app.run_in_sim_thread(app.toggle_recording)
     wait_for(lambda: app.recording is None, 20.0, "the recording to be written")
     original = app.simulation.outcome().trajectory_sha256
     (log,) = (tmp_path / "recordings").glob("*.jsonl")

@@ -31,15 +31,21 @@ def _settle(app: LiveApp) -> None:
 
 def _steps(app: LiveApp, n: int) -> None:
     for _ in range(n):
-        app.run_in_sim_thread(app._step_once)
+        app.run_in_sim_thread(app.step_once)
     _settle(app)
 
 
 def _record_live(ward: Ward, directory: Path, record_first: bool) -> tuple[Path, str]:
     """Edits in three batches over two steps, recorded from the start or back-filled."""
     config = SimConfig(seed=SEED, preset=ward.planner.preset, planner=ward.planner)
-    app = LiveApp(ward, port=0, config=config, record_dir=directory, autoplay=False)
-    app._record_on_start = record_first
+    app = LiveApp(
+        ward,
+        port=0,
+        config=config,
+        record_dir=directory,
+        autoplay=False,
+        record_on_start=record_first,
+    )
     app.start()
     try:
         assert app.ready.wait(120), "the planner did not get ready"
@@ -57,9 +63,9 @@ def _record_live(ward: Ward, directory: Path, record_first: bool) -> tuple[Path,
         _settle(app)
         _steps(app, 30)
         if not record_first:
-            app.run_in_sim_thread(app._toggle_recording)
+            app.run_in_sim_thread(app.toggle_recording)
         _steps(app, 10)
-        app.run_in_sim_thread(app._toggle_recording)
+        app.run_in_sim_thread(app.toggle_recording)
         _settle(app)
         assert app.recording is None
         sha = app.simulation.outcome().trajectory_sha256

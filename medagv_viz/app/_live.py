@@ -20,32 +20,28 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD, Panel, build_panel
+from medagv_viz.app._controller import Controller
+from medagv_viz.app._panel import Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
+from medagv_viz.app._sessions import SessionControl
 from medagv_viz.paths import PathMetrics, path_metrics
 from medagv_viz.planning import warm_up
-from medagv_viz.sessions import Replayer, Session, export_commands
+from medagv_viz.sessions import Replayer, Session
 from medagv_viz.simulation import (
     AddObstacle,
-    AddPedestrian,
     Arrived,
     Discovered,
     Edit,
     EditApplied,
-    EditRefused,
     EStop,
     Event,
     MissionDone,
-    MovePedestrian,
     NoPath,
     PathFound,
     Refused,
-    ReleasePedestrian,
     RemoveObstacle,
     Replanned,
-    SetGoal,
-    SetPlanner,
     SimConfig,
     Simulation,
 )
@@ -92,7 +88,9 @@ class LiveApp:
         record_dir: Path | None = None,
         replay: Session | None = None,
         autoplay: bool = True,
+        record_on_start: bool | None = None,
     ) -> None:
+        """`record_dir` alone also starts a recording at once (`record_on_start` None)."""
         check_port(host, port)
         self.ward = ward
         self.config = config or SimConfig()
@@ -104,9 +102,11 @@ class LiveApp:
         self.scene = WardScene(self.server, ward)
         self.simulation: Simulation | None = None
         self.replayer: Replayer | None = None
-        self._replay_session = replay
-        self.recording: Recording | None = None
-        self._record_on_start = record_dir is not None
+        self.replay_session = replay
+        self.sessions = SessionControl(
+            self, record_dir is not None if record_on_start is None else record_on_start
+        )
+        self.controller = Controller(self)
         self.playing = autoplay
         self._due = 0.0  # simulation steps owed to the wall clock
         if not autoplay:
@@ -127,8 +127,8 @@ class LiveApp:
         self._metrics: PathMetrics | None = None
         self.frame_ms: list[float] = []
         self.click_to_path_ms: list[float] = []  # server side: click received -> path sent
-        self._clicked_at: float | None = None
-        self._wire()
+        self.clicked_at: float | None = None
+        self.controller.wire()
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -158,11 +158,25 @@ class LiveApp:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5.0)
         if self.recording is not None and self.simulation is not None:
-            self._finish_recording()
+            self.sessions.finish()
         self.server.stop()
 
     def run_in_sim_thread(self, command: Callable[[], None]) -> None:
         self._commands.put(command)
+
+    @property
+    def recording(self) -> Recording | None:
+        return self.sessions.recording
+
+    def submit(
+        self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
+    ) -> bool:
+        """Hand an edit to the simulation (from any thread); see `Controller.submit`."""
+        return self.controller.submit(edit, client, quiet)
+
+    def toggle_recording(self) -> None:
+        """Start or finish a recording (on the sim thread)."""
+        self.sessions.toggle()
 
     # ------------------------------------------------------------------ the simulation thread
 
@@ -177,7 +191,7 @@ class LiveApp:
             flush=True,
         )
         warm_up()
-        self._new_simulation()
+        self.reset()
         self.ready.set()
         next_tick = time.perf_counter()
         while not self._stop.is_set():
@@ -203,25 +217,25 @@ class LiveApp:
             else:
                 next_tick = time.perf_counter()
 
-    def _new_simulation(self) -> None:
+    def reset(self) -> None:
         if self.recording is not None:
-            self._finish_recording()
+            self.sessions.finish()
         self._inbox = []
         self._plan = self._shown_plan = None
         self._replans = 0
         self._circles_changed = True
         self._plot = []
-        if self._replay_session is not None:
-            self.replayer = Replayer(self._replay_session, [self._inbox.append])
+        if self.replay_session is not None:
+            self.replayer = Replayer(self.replay_session, [self._inbox.append])
             self.simulation = self.replayer.simulation
         else:
             self.replayer = None
             self.simulation = Simulation(self.ward, self.config, [self._inbox.append])
         self._drain_events()
-        self.panel.status.content = self._status_text()
-        if self._record_on_start:
-            self._record_on_start = False
-            self._start_recording()
+        self.panel.status.content = self.status_text()
+        if self.sessions.record_on_start:
+            self.sessions.record_on_start = False
+            self.sessions.start()
 
     def _advance(self) -> None:
         sim = self.simulation
@@ -234,7 +248,7 @@ class LiveApp:
         if self.replayer is not None and self.replayer.finished:
             self.playing = False
             self.panel.play.label = "Play"
-            self._notify("Replay finished", "Press Play to continue live; edits branch off.")
+            self.notify("Replay finished", "Press Play to continue live; edits branch off.")
 
     def _drain_events(self) -> None:
         """Show what the simulation published since the last drain (on the sim thread)."""
@@ -249,13 +263,13 @@ class LiveApp:
                 case EditApplied(edit=AddObstacle() | RemoveObstacle()):
                     self._circles_changed = True
                 case Refused(reason=reason):
-                    self._notify("Edit refused", reason, "red")
+                    self.notify("Edit refused", reason, "red")
                 case Arrived(place=place):
-                    self._notify("Stop reached", f"Reached {place}.", "blue")
+                    self.notify("Stop reached", f"Reached {place}.", "blue")
                 case _ if type(event) in NOTIFY:
                     if isinstance(event, Discovered):
                         self._circles_changed = True
-                    self._notify(*NOTIFY[type(event)])
+                    self.notify(*NOTIFY[type(event)])
 
     def _show_wavefront(self, event: Replanned) -> None:
         """Draw a replan's wavefront (an empty one keeps the last); replay a paused edit's."""
@@ -281,7 +295,7 @@ class LiveApp:
         metrics = self._path_metrics()
         return metrics.heading_change_deg if metrics is not None else 0.0
 
-    def _notify(self, title: str, body: str, color: str = "blue") -> None:
+    def notify(self, title: str, body: str, color: str = "blue") -> None:
         for client in self.server.get_clients().values():
             client.add_notification(title, body, auto_close_seconds=4.0, color=color)
 
@@ -307,13 +321,14 @@ class LiveApp:
             plan = self._plan
             if plan is not None and plan is not self._shown_plan:
                 self._shown_plan = plan
-                if self._clicked_at is not None:
-                    self.click_to_path_ms.append((time.perf_counter() - self._clicked_at) * 1e3)
-                    self._clicked_at = None
+                if self.clicked_at is not None:
+                    self.click_to_path_ms.append((time.perf_counter() - self.clicked_at) * 1e3)
+                    self.clicked_at = None
                 raw = plan.result.points
                 smooth = plan.smoothed.xy if plan.smoothed is not None else raw
                 self.scene.set_paths(raw, smooth)
-                self._goal_gizmo.position = (*plan.goal, 0.05)
+                if self.controller.goal_gizmo is not None:
+                    self.controller.goal_gizmo.position = (*plan.goal, 0.05)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
             self.scene.tick()
@@ -329,8 +344,8 @@ class LiveApp:
                 data = np.asarray(self._plot[-300:]).T
                 self.panel.plot.data = (data[0], data[1], data[2])
 
-    def _status_text(self) -> str:
-        mode = "replaying " + self._replay_session.path.name if self.replayer else "live"
+    def status_text(self) -> str:
+        mode = "replaying " + self.replay_session.path.name if self.replayer else "live"
         name = self.ward.source.name if self.ward.source else self.ward.name
         return f"**{name}** ({mode}). Click the floor to use the tool; drag people and the goal."
 
@@ -361,210 +376,39 @@ class LiveApp:
 
     # ------------------------------------------------------------------ interactions
 
-    def _wire(self) -> None:
-        panel, server = self.panel, self.server
-        self._wire_scene_only()
-
-        @server.scene.on_click()
-        def _(event: viser.ScenePointerEvent) -> None:
-            point = self.scene.floor_point(event.ray_origin, event.ray_direction)
-            if point is None:
-                self._notify_client(event.client, "Outside the map", "Click on the floor.")
-                return
-            x, y = point
-            self._clicked_at = time.perf_counter()
-            if self.scene.pick_pedestrian(x, y) is not None:
-                return  # a click on a person is the start of a drag, not an edit
-            tool = panel.tool.value
-            edit: Edit
-            if tool == "Add obstacle":
-                edit = AddObstacle(x, y, float(panel.radius.value))
-            elif tool == "Remove obstacle":
-                edit = RemoveObstacle(x, y, reach=max(1.0, float(panel.radius.value)))
-            elif tool == "Add pedestrian":
-                edit = AddPedestrian(x, y, mode="manual")
-            else:
-                edit = SetGoal(x, y)
-            self.submit(edit, event.client)
-
-        @panel.play.on_click
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._toggle_play)
-
-        @panel.step.on_click
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._step_once)
-
-        @panel.reset.on_click
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._new_simulation)
-
-        @panel.apply_planner.on_click
-        def _(event: viser.GuiEvent) -> None:
-            weights = tuple(float(w.value) for w in panel.weights)
-            try:
-                edit = SetPlanner(panel.preset.value, weights, panel.threat.value, panel.turn.value)
-            except EditRefused as exc:
-                self._notify_client(event.client, "Refused", str(exc))
-                return
-            self.submit(edit, event.client)
-
-        for label, checkbox in panel.layers.items():
-            checkbox.on_update(self._layer_toggle(label))
-
-        @panel.replay_wavefront.on_click
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._replay_last_wavefront)
-
-        @panel.wavefront_hold.on_update
-        def _(_event: object) -> None:
-            self.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
-
-        @panel.map_picker.on_update
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._switch_map)
-
-        @panel.record.on_click
-        def _(_event: object) -> None:
-            self.run_in_sim_thread(self._toggle_recording)
-
-    def submit(
-        self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
-    ) -> bool:
-        """Hand an edit to the simulation; a refusal becomes a notification."""
-        sim = self.simulation
-        if sim is None:
-            return False
-        if self.replayer is not None and not isinstance(edit, ReleasePedestrian):
-            self.run_in_sim_thread(self._take_over)
-        try:
-            sim.submit(edit)
-            return True
-        except EditRefused as exc:
-            if not quiet:
-                if client is not None:
-                    self._notify_client(client, "Edit refused", str(exc))
-                else:
-                    self._notify("Edit refused", str(exc), "red")
-            return False
-
-    def _notify_client(self, client: viser.ClientHandle, title: str, body: str) -> None:
-        client.add_notification(title, body, auto_close_seconds=4.0, color="red")
-
-    def _layer_toggle(self, label: str) -> Callable[[object], None]:
-        def toggle(_event: object) -> None:
-            visible = bool(self.panel.layers[label].value)
-            self.scene.layers[LAYERS[label]].visible = visible
-            if label == "Threat heat map" and visible and self.simulation is not None:
-                self.scene.set_threat(self.simulation.field.threat)
-
-        return toggle
-
-    def _toggle_play(self) -> None:
+    def toggle_play(self) -> None:
         self.playing = not self.playing
         self.panel.play.label = "Pause" if self.playing else "Play"
         self.panel.play.icon = viser.Icon.PLAYER_PAUSE if self.playing else viser.Icon.PLAYER_PLAY
 
-    def _step_once(self) -> None:
+    def step_once(self) -> None:
         if self.playing:
-            self._toggle_play()
+            self.toggle_play()
         self._advance()
 
-    def _replay_last_wavefront(self) -> None:
+    def replay_last_wavefront(self) -> None:
         self.scene.replay_wavefront(REPLAY_S)
 
-    def _take_over(self) -> None:
-        """The user edits a replay: stop feeding the log and branch a new recording."""
-        replayer = self.replayer
-        if replayer is None or self.simulation is None:
-            return
-        replayer.take_over()
-        self.replayer = None
-        session = self._replay_session
-        self._replay_session = None
-        self.recording = Recording(
-            self.server, session.path.parent, self.simulation, branch_of=session
-        )
-        self.panel.recording_status.content = f"Branched into **{self.recording.stem.name}**"
-        self.panel.status.content = self._status_text()
-        self._notify("Took over", f"Your edits branch into {self.recording.stem.name}.jsonl")
-
-    def _switch_map(self) -> None:
+    def switch_map(self) -> None:
         chosen = next((p for p in self.maps if p.name == self.panel.map_picker.value), None)
         if chosen is None or chosen == self.ward.source:
             return
         try:
             ward = load_ward(chosen)
         except ValueError as exc:
-            self._notify("Cannot open map", str(exc), "red")
+            self.notify("Cannot open map", str(exc), "red")
             return
         if self.recording is not None:
-            self._finish_recording()
+            self.sessions.finish()
         self.ward = ward
         self.config = replace(self.config, planner=None)
-        self._replay_session = None
+        self.replay_session = None
         self.server.scene.reset()
         self.scene = WardScene(self.server, ward)
-        self._wire_scene_only()
+        self.controller.wire_scene()
         for client in self.server.get_clients().values():
             self.scene.reset_camera(client)
-        self._new_simulation()
-
-    def _wire_scene_only(self) -> None:
-        """Re-attach what lives in the scene after a map switch cleared it."""
-        self._goal_gizmo = self.server.scene.add_transform_controls(
-            "/goal_gizmo",
-            scale=max(self.ward.frame.width_m, self.ward.frame.height_m) / 25,
-            active_axes=(True, True, False),
-            disable_rotations=True,
-            depth_test=False,
-            position=(*self.ward.places.get("goal", (0.0, 0.0)), 0.05),
-        )
-
-        @self._goal_gizmo.on_update
-        def _(event: viser.TransformControlsEvent) -> None:
-            if event.phase != "end":
-                return
-            x, y = float(self._goal_gizmo.position[0]), float(self._goal_gizmo.position[1])
-            self.submit(SetGoal(x, y))
-
-        @self.scene.on_pedestrian_drag
-        def _(index: int, x: float, y: float, phase: str) -> None:
-            sim = self.simulation
-            if sim is None or index >= len(sim.crowd.names):
-                return
-            name = sim.crowd.names[index]
-            self.submit(MovePedestrian(name, x, y), quiet=True)
-            if phase == "end":
-                self.submit(ReleasePedestrian(name), quiet=True)
-
-    def _toggle_recording(self) -> None:
-        if self.recording is None:
-            self._start_recording()
-        else:
-            self._finish_recording()
-
-    def _start_recording(self) -> None:
-        assert self.simulation is not None
-        if self.ward.source is None:
-            self._notify("Cannot record", "Only maps loaded from a file can be recorded.", "red")
-            return
-        self.recording = Recording(self.server, self.record_dir, self.simulation)
-        self.panel.record.label = "Stop recording"
-        self.panel.recording_status.content = f"Recording **{self.recording.stem.name}**"
-
-    def _finish_recording(self) -> None:
-        assert self.recording is not None and self.simulation is not None
-        paths = self.recording.finish(self.simulation.outcome())
-        self.recording = None
-        self.panel.record.label = "Record"
-        names = ", ".join(p.name for p in paths)
-        commands = export_commands(paths[0])
-        self.panel.recording_status.content = f"Saved {names} in {paths[0].parent}. " + (
-            "Export (Foxglove MCAP, video, ROS 2 bag): " + "; ".join(f"`{c}`" for c in commands)
-        )
-        self._notify("Recording saved", f"{names} in {paths[0].parent}. Export: {commands[0]}")
-        print(f"medagv-viz: recorded {', '.join(map(str, paths))}", file=sys.stderr)
+        self.reset()
 
     def frame_stats(self) -> dict[str, float]:
         ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)

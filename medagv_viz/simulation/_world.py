@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 from medagv_viz.paths import SmoothedPath, smooth_path
 from medagv_viz.planning import (
     AStar,
-    CircleHandle,
     CostField,
     CostModel,
     DStarLite,
@@ -30,7 +29,7 @@ from medagv_viz.planning import (
     PlanResult,
     Preset,
 )
-from medagv_viz.simulation._agv import AgvState, PathFollower, predict_stop_distance
+from medagv_viz.simulation._agv import AgvState, PathFollower
 from medagv_viz.simulation._edits import (
     AddObstacle,
     AddPedestrian,
@@ -60,7 +59,9 @@ from medagv_viz.simulation._events import (
     Subscriber,
     Subscription,
 )
+from medagv_viz.simulation._obstacles import Obstacles
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
+from medagv_viz.simulation._safety import Safety
 from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Stop, Ward
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
@@ -83,14 +84,6 @@ class SimConfig:
     patience: float = 3.0
     retry_every: float = 1.0
     dynamic_count: int | None = None
-
-
-@dataclass
-class _Tracked:
-    """A pedestrian as the planner currently sees it (a conservative circle)."""
-
-    handle: CircleHandle
-    truth_cells: bool = False
 
 
 @dataclass(frozen=True)
@@ -145,29 +138,15 @@ class Simulation:
         self._preset: Preset = config.preset
         self._hash = hashlib.sha256()
 
-        frame, agv = ward.frame, ward.agv
-        self._hidden = list(ward.unknown_obstacles) + list(
+        agv = ward.agv
+        hidden = list(ward.unknown_obstacles) + list(
             ward.dynamic_obstacles[: config.dynamic_count]
             if config.dynamic_count is not None
             else ward.dynamic_obstacles
         )
-        # The physical world (every real obstacle, no inflation) for collisions and clearance.
-        self.truth = CostField(
-            frame,
-            ward.occupied,
-            CostModel(threat_margin=agv.radius + agv.sensor_range),
-            list(ward.static_obstacles) + self._hidden,
-        )
         self.model = CostModel.preset(self._preset, self._defaults, agv.radius)
-        self.field = CostField(frame, ward.occupied, self.model)
-        self._removable: dict[int, CircleHandle] = {}  # planner handle id -> truth handle
-        self._static_handles: dict[int, CircleHandle] = {}
-        for circle in ward.static_obstacles:
-            handle, _ = self.field.add_circle(circle)
-            self._static_handles[handle.id] = handle
-        self.discovered: list[Circle] = []
-        self.user_obstacles: dict[int, Circle] = {}
-        self._tracked: dict[str, _Tracked] = {}
+        self.obstacles = Obstacles(ward, self.model, hidden)
+        self.safety = Safety(ward.frame, agv, self.obstacles.truth, config.stop_margin)
 
         self.crowd = PedestrianCrowd.from_specs(ward.pedestrians, self._rng, self._walkable)
         for agent in self.crowd:  # the seed decides where along their walks people start
@@ -194,11 +173,8 @@ class Simulation:
         self.replan_log: list[tuple[float, float, int]] = []  # (time, ms, expansions)
         self.distance_m = 0.0
         self.trajectory: list[tuple[float, float, float]] = [(self.agv.x, self.agv.y, self.agv.yaw)]
-        self.collisions = 0
         self.e_stops = 0
         self.no_path_waits = 0
-        self.min_sep_people = math.inf
-        self.min_sep_obstacles = math.inf
         self._sense()
         self._plan_from_scratch("start")
 
@@ -237,7 +213,7 @@ class Simulation:
             gap = math.hypot(edit.x - self.agv.x, edit.y - self.agv.y)
             if gap < radius + self.ward.agv.radius + 0.05:
                 raise EditRefused("a pedestrian there would overlap the AGV")
-            if not self.truth.is_free(edit.x, edit.y):
+            if not self.obstacles.truth.is_free(edit.x, edit.y):
                 raise EditRefused(f"({edit.x:.2f}, {edit.y:.2f}) is inside a wall or obstacle")
         if isinstance(edit, SetGoal) and self.field.blocked[frame.world_to_cell(edit.x, edit.y)]:
             raise EditRefused(f"goal ({edit.x:.2f}, {edit.y:.2f}) lies inside an obstacle")
@@ -251,14 +227,9 @@ class Simulation:
     def _apply(self, edit: Edit) -> None:
         match edit:
             case AddObstacle(x=x, y=y, radius=radius):
-                circle = Circle(x, y, radius)
-                handle, changed = self.field.add_circle(circle)
-                truth, _ = self.truth.add_circle(circle)
-                self._removable[handle.id] = truth
-                self.user_obstacles[handle.id] = circle
-                self._changed(changed)
+                self._changed(self.obstacles.add(Circle(x, y, radius)))
             case RemoveObstacle(x=x, y=y, reach=reach):
-                self._remove_obstacle_near(x, y, reach)
+                self._changed(self.obstacles.remove_near(x, y, reach), force=True)
             case AddPedestrian():
                 self._pedestrian_counter += 1
                 name = edit.name or f"visitor {self._pedestrian_counter}"
@@ -278,9 +249,9 @@ class Simulation:
                     self.crowd.release(name)
             case RemovePedestrian(name=name):
                 self.crowd.remove(name)
-                tracked = self._tracked.pop(name, None)
-                if tracked is not None:
-                    self._changed(self.field.remove_circle(tracked.handle), force=True)
+                changed = self.obstacles.untrack(name)
+                if changed is not None:
+                    self._changed(changed, force=True)
             case SetGoal(x=x, y=y):
                 self.mission = self.mission[: self.stop_index] + [Stop(f"goal@{x:.2f},{y:.2f}")]
                 self.goal = (x, y)
@@ -288,28 +259,6 @@ class Simulation:
                 self._plan_from_scratch("goal")
             case SetPlanner():
                 self._switch_planner(edit)
-
-    def _remove_obstacle_near(self, x: float, y: float, reach: float) -> None:
-        candidates: list[tuple[float, int]] = []
-        for key, circle in self.field.circles.items():
-            if key in self.user_obstacles or key in self._static_handles:
-                d = math.hypot(circle.x - x, circle.y - y) - circle.radius
-                if d <= reach:
-                    candidates.append((d, key))
-        if not candidates:
-            raise EditRefused(f"no removable obstacle within {reach} m of ({x:.2f}, {y:.2f})")
-        _, key = min(candidates)
-        changed = self.field.remove_circle(key)
-        if key in self.user_obstacles:
-            del self.user_obstacles[key]
-            self.truth.remove_circle(self._removable.pop(key))
-        else:
-            circle = self._static_handles.pop(key).circle
-            for tkey, tcircle in self.truth.circles.items():
-                if tcircle == circle:
-                    self.truth.remove_circle(tkey)
-                    break
-        self._changed(changed, force=True)
 
     def _switch_planner(self, edit: SetPlanner) -> None:
         defaults = self._defaults
@@ -322,18 +271,7 @@ class Simulation:
         self._defaults = defaults
         self._preset = edit.preset  # type: ignore[assignment]
         self.model = CostModel.preset(self._preset, defaults, self.ward.agv.radius)
-        circles = self.field.circles
-        self.field = CostField(self.ward.frame, self.ward.occupied, self.model)
-        # keep the circle ids stable: re-add in id order, so handles keep meaning
-        remap: dict[int, CircleHandle] = {}
-        for key in sorted(circles):
-            handle, _ = self.field.add_circle(circles[key])
-            remap[key] = handle
-        self._static_handles = {remap[k].id: remap[k] for k in self._static_handles}
-        self.user_obstacles = {remap[k].id: c for k, c in self.user_obstacles.items()}
-        self._removable = {remap[k].id: t for k, t in self._removable.items()}
-        for tracked in self._tracked.values():
-            tracked.handle = remap[tracked.handle.id]
+        self.obstacles.rebuild(self.model)
         self.planner = self._make_planner()
         self._plan_from_scratch("planner")
 
@@ -390,9 +328,9 @@ class Simulation:
             replan_ms_total=float(sum(ms)),
             replan_ms_max=float(max(ms, default=0.0)),
             expansions=sum(e for _, _, e in self.replan_log),
-            collisions=self.collisions,
-            min_separation_pedestrians_m=self.min_sep_people,
-            min_separation_obstacles_m=self.min_sep_obstacles,
+            collisions=self.safety.collisions,
+            min_separation_pedestrians_m=self.safety.min_sep_people,
+            min_separation_obstacles_m=self.safety.min_sep_obstacles,
             e_stops=self.e_stops,
             no_path_waits=self.no_path_waits,
             trajectory_sha256=self._hash.hexdigest(),
@@ -419,7 +357,7 @@ class Simulation:
         return math.atan2(target[1] - start[1], target[0] - start[0])
 
     def _walkable(self, x: float, y: float) -> bool:
-        return self.truth.is_free(x, y)
+        return self.obstacles.truth.is_free(x, y)
 
     def _make_planner(self) -> Planner:
         return AStar(self.field) if self._preset == "astar" else DStarLite(self.field)
@@ -526,14 +464,12 @@ class Simulation:
     def _sense(self) -> None:
         """Reveal hidden obstacles in range; track pedestrians in range as conservative circles."""
         ax, ay, rng = self.agv.x, self.agv.y, self.ward.agv.sensor_range
-        for circle in list(self._hidden):
+        obstacles = self.obstacles
+        for circle in list(obstacles.hidden):
             if math.hypot(circle.x - ax, circle.y - ay) - circle.radius <= rng:
-                self._hidden.remove(circle)
-                self.discovered.append(circle)
-                _, changed = self.field.add_circle(circle)
+                changed = obstacles.reveal(circle)
                 self._emit(Discovered, circle=circle)
                 self._changed(changed, force=True)
-        res = self.ward.frame.resolution
         horizon = self.config.pedestrian_horizon
         seen = set()
         for agent in self.crowd:
@@ -541,24 +477,13 @@ class Simulation:
             if math.hypot(x - ax, y - ay) - agent.radius > rng:
                 continue
             seen.add(agent.name)
-            circle = Circle(x, y, self._conservative(agent, horizon))
-            tracked = self._tracked.get(agent.name)
-            if tracked is None:
-                handle, changed = self.field.add_circle(circle)
-                self._tracked[agent.name] = _Tracked(handle)
-                self._changed(changed)
-                continue
-            old = tracked.handle.circle
-            if (
-                math.hypot(old.x - x, old.y - y) >= 0.5 * res
-                or abs(old.radius - circle.radius) >= 0.5 * res
-            ):
-                tracked.handle, changed = self.field.move_circle(
-                    tracked.handle, x, y, circle.radius
-                )
-                self._changed(changed)
-        for name in [n for n in self._tracked if n not in seen]:
-            self._changed(self.field.remove_circle(self._tracked.pop(name).handle), force=True)
+            moved = obstacles.track(agent.name, Circle(x, y, self._conservative(agent, horizon)))
+            if moved is not None:
+                self._changed(moved)
+        for name in [n for n in obstacles.tracked_names() if n not in seen]:
+            gone = obstacles.untrack(name)
+            assert gone is not None
+            self._changed(gone, force=True)
 
     def _conservative(self, agent: PedestrianAgent, horizon: float) -> float:
         """The disc the person may reach within the horizon, but never over the AGV itself.
@@ -581,7 +506,7 @@ class Simulation:
             if self._dwell_left <= 1e-9:
                 self._next_stop()
             return
-        hazard = self._hazard_ahead()
+        hazard = self.safety.hazard_ahead(self.agv, self.follower, self.crowd)
         if hazard:
             self._clear_for = 0.0
             if self.mode != "e-stop" and self.mode != "waiting":
@@ -602,72 +527,16 @@ class Simulation:
             if self._stopped_for >= self.config.creep_after:
                 limit = self.config.creep_speed
         new = self.follower.step(self.agv, dt, limit)
-        if not self._pose_is_safe(new.x, new.y):
+        if not self.safety.pose_is_safe(self.agv, new.x, new.y, self.crowd):
             new = replace(self.agv, speed=0.0, yaw_rate=0.0)
         self.distance_m += math.hypot(new.x - self.agv.x, new.y - self.agv.y)
         self.agv = new
-        self._measure_separation()
+        if self.safety.measure(self.agv, self.crowd):
+            self._emit(Collision, x=self.agv.x, y=self.agv.y)
         if self.mode == "driving" and self.follower.done:
             gx, gy = self.goal
             if math.hypot(self.agv.x - gx, self.agv.y - gy) <= max(0.2, spec.radius):
                 self._arrive()
-
-    def _hazard_ahead(self) -> bool:
-        """Whether the path within the stop distance runs into a pedestrian.
-
-        Only path points that come closer to a person than the AGV is now count, so the AGV
-        may always drive away from someone standing beside it.
-        """
-        spec = self.ward.agv
-        if len(self.crowd) == 0:
-            return False
-        reach = predict_stop_distance(self.agv.speed, spec.max_accel) + self.config.stop_margin
-        ahead = self.follower.points_ahead(reach + spec.radius)
-        if ahead.size == 0:
-            return False
-        people = self.crowd.positions()
-        limit = self.crowd.radii() + spec.radius + self.config.stop_margin
-        here = np.hypot(*(people - (self.agv.x, self.agv.y)).T)
-        d = np.linalg.norm(ahead[:, None, :] - people[None, :, :], axis=2)
-        return bool(((d < limit[None, :]) & (d < here[None, :] - 1e-6)).any())
-
-    def _pose_is_safe(self, x: float, y: float) -> bool:
-        spec = self.ward.agv
-        if not self.ward.frame.contains_point(x, y):
-            return False
-        row, col = self.ward.frame.world_to_cell(x, y)
-        res = self.ward.frame.resolution
-        if self.truth.distance[row, col] < spec.radius - 0.5 * res:
-            moved_in = self.truth.distance[row, col] < self._truth_distance_here()
-            if moved_in:
-                return False
-        if len(self.crowd):
-            d = np.hypot(*(self.crowd.positions() - (x, y)).T)
-            gaps = d - self.crowd.radii() - spec.radius
-            here = np.hypot(*(self.crowd.positions() - (self.agv.x, self.agv.y)).T)
-            here_gaps = here - self.crowd.radii() - spec.radius
-            if ((gaps < 0.02) & (gaps < here_gaps)).any():
-                return False
-        return True
-
-    def _truth_distance_here(self) -> float:
-        row, col = self.ward.frame.world_to_cell(self.agv.x, self.agv.y)
-        return float(self.truth.distance[row, col])
-
-    def _measure_separation(self) -> None:
-        spec = self.ward.agv
-        res = self.ward.frame.resolution
-        sep_obstacle = self._truth_distance_here() - spec.radius
-        self.min_sep_obstacles = min(self.min_sep_obstacles, sep_obstacle)
-        collided = sep_obstacle < -0.5 * res - 1e-9
-        if len(self.crowd):
-            d = np.hypot(*(self.crowd.positions() - (self.agv.x, self.agv.y)).T)
-            sep = float((d - self.crowd.radii() - spec.radius).min())
-            self.min_sep_people = min(self.min_sep_people, sep)
-            collided = collided or sep < 0.0
-        if collided:
-            self.collisions += 1
-            self._emit(Collision, x=self.agv.x, y=self.agv.y)
 
     def _arrive(self) -> None:
         stop = self.mission[self.stop_index]
@@ -704,11 +573,39 @@ class Simulation:
         with self._lock:
             return len(self._pending)
 
+    @property
+    def field(self) -> CostField:
+        """The planner's map (replaced when the planner preset changes)."""
+        return self.obstacles.field
+
+    @property
+    def truth(self) -> CostField:
+        """The physical world: every real obstacle, no inflation."""
+        return self.obstacles.truth
+
+    @property
+    def discovered(self) -> list[Circle]:
+        return self.obstacles.discovered
+
+    @property
+    def user_obstacles(self) -> dict[int, Circle]:
+        return self.obstacles.user_obstacles
+
+    @property
+    def collisions(self) -> int:
+        return self.safety.collisions
+
+    @property
+    def min_sep_people(self) -> float:
+        return self.safety.min_sep_people
+
+    @property
+    def min_sep_obstacles(self) -> float:
+        return self.safety.min_sep_obstacles
+
     def tracked_radii(self) -> dict[str, float]:
         """Radius of each sensed pedestrian's conservative circle in the planner's map."""
-        return {name: t.handle.circle.radius for name, t in self._tracked.items()}
+        return self.obstacles.tracked_radii()
 
     def removable_obstacles(self) -> list[Circle]:
-        keys = list(self._static_handles) + list(self.user_obstacles)
-        circles = self.field.circles
-        return [circles[k] for k in keys if k in circles]
+        return self.obstacles.removable()

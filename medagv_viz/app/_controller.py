@@ -1,0 +1,171 @@
+"""The controller: turns GUI events (floor clicks, drags, buttons) into validated edits for the
+simulation and into commands for the simulation thread. It never touches the simulation
+itself: edits go through `Simulation.submit`, commands through `LiveApp.run_in_sim_thread`."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import viser
+
+from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD
+from medagv_viz.simulation import (
+    AddObstacle,
+    AddPedestrian,
+    Edit,
+    EditRefused,
+    MovePedestrian,
+    ReleasePedestrian,
+    RemoveObstacle,
+    SetGoal,
+    SetPlanner,
+)
+
+if TYPE_CHECKING:
+    from medagv_viz.app._live import LiveApp
+
+
+class Controller:
+    """Wires the panel and the scene of one `LiveApp` to edits and commands."""
+
+    def __init__(self, app: LiveApp) -> None:
+        self.app = app
+        self.goal_gizmo: viser.TransformControlsHandle | None = None
+
+    def wire(self) -> None:
+        """Attach the callbacks of the panel and the scene (once, at start)."""
+        app = self.app
+        panel, server = app.panel, app.server
+        self.wire_scene()
+
+        @server.scene.on_click()
+        def _(event: viser.ScenePointerEvent) -> None:
+            point = app.scene.floor_point(event.ray_origin, event.ray_direction)
+            if point is None:
+                self.notify_client(event.client, "Outside the map", "Click on the floor.")
+                return
+            x, y = point
+            app.clicked_at = time.perf_counter()
+            if app.scene.pick_pedestrian(x, y) is not None:
+                return  # a click on a person is the start of a drag, not an edit
+            tool = panel.tool.value
+            edit: Edit
+            if tool == "Add obstacle":
+                edit = AddObstacle(x, y, float(panel.radius.value))
+            elif tool == "Remove obstacle":
+                edit = RemoveObstacle(x, y, reach=max(1.0, float(panel.radius.value)))
+            elif tool == "Add pedestrian":
+                edit = AddPedestrian(x, y, mode="manual")
+            else:
+                edit = SetGoal(x, y)
+            self.submit(edit, event.client)
+
+        @panel.play.on_click
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.toggle_play)
+
+        @panel.step.on_click
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.step_once)
+
+        @panel.reset.on_click
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.reset)
+
+        @panel.apply_planner.on_click
+        def _(event: viser.GuiEvent) -> None:
+            weights = tuple(float(w.value) for w in panel.weights)
+            try:
+                edit = SetPlanner(panel.preset.value, weights, panel.threat.value, panel.turn.value)
+            except EditRefused as exc:
+                self.notify_client(event.client, "Refused", str(exc))
+                return
+            self.submit(edit, event.client)
+
+        for label, checkbox in panel.layers.items():
+            checkbox.on_update(self._layer_toggle(label))
+
+        @panel.replay_wavefront.on_click
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.replay_last_wavefront)
+
+        @panel.wavefront_hold.on_update
+        def _(_event: object) -> None:
+            app.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
+
+        @panel.map_picker.on_update
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.switch_map)
+
+        @panel.record.on_click
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(app.toggle_recording)
+
+    def wire_scene(self) -> None:
+        """Attach what lives in the scene (again after a map switch cleared it)."""
+        app = self.app
+        ward = app.ward
+        gizmo = app.server.scene.add_transform_controls(
+            "/goal_gizmo",
+            scale=max(ward.frame.width_m, ward.frame.height_m) / 25,
+            active_axes=(True, True, False),
+            disable_rotations=True,
+            depth_test=False,
+            position=(*ward.places.get("goal", (0.0, 0.0)), 0.05),
+        )
+        self.goal_gizmo = gizmo
+
+        @gizmo.on_update
+        def _(event: viser.TransformControlsEvent) -> None:
+            if event.phase != "end":
+                return
+            x, y = float(gizmo.position[0]), float(gizmo.position[1])
+            self.submit(SetGoal(x, y))
+
+        @app.scene.on_pedestrian_drag
+        def _(index: int, x: float, y: float, phase: str) -> None:
+            sim = app.simulation
+            if sim is None or index >= len(sim.crowd.names):
+                return
+            name = sim.crowd.names[index]
+            self.submit(MovePedestrian(name, x, y), quiet=True)
+            if phase == "end":
+                self.submit(ReleasePedestrian(name), quiet=True)
+
+    def submit(
+        self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
+    ) -> bool:
+        """Hand an edit to the simulation; a refusal becomes a notification."""
+        app = self.app
+        sim = app.simulation
+        if sim is None:
+            return False
+        if app.replayer is not None and not isinstance(edit, ReleasePedestrian):
+            app.run_in_sim_thread(app.sessions.take_over)
+        try:
+            sim.submit(edit)
+            return True
+        except EditRefused as exc:
+            if not quiet:
+                if client is not None:
+                    self.notify_client(client, "Edit refused", str(exc))
+                else:
+                    app.notify("Edit refused", str(exc), "red")
+            return False
+
+    @staticmethod
+    def notify_client(client: viser.ClientHandle, title: str, body: str) -> None:
+        client.add_notification(title, body, auto_close_seconds=4.0, color="red")
+
+    def _layer_toggle(self, label: str) -> Callable[[object], None]:
+        app = self.app
+
+        def toggle(_event: object) -> None:
+            visible = bool(app.panel.layers[label].value)
+            app.scene.layers[LAYERS[label]].visible = visible
+            if label == "Threat heat map" and visible and app.simulation is not None:
+                app.scene.set_threat(app.simulation.field.threat)
+
+        return toggle
