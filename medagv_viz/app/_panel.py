@@ -14,7 +14,7 @@ import numpy as np
 import viser
 import viser.uplot
 
-from medagv_viz.ward import PlannerDefaults
+from medagv_viz.ward import PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
 
 TOOLS = ("Add obstacle", "Remove obstacle", "Add pedestrian", "Set goal")
 LAYERS = {
@@ -79,16 +79,14 @@ def build_panel(
             "Obstacle radius (m)", min=0.2, max=5.0, step=0.1, initial_value=0.8
         )
     with gui.add_folder("Planner"):
-        preset = gui.add_dropdown(
-            "Preset", ("improved", "traditional", "astar"), initial_value=defaults.preset
-        )
+        preset = gui.add_dropdown("Preset", PRESETS, initial_value=defaults.preset)
         labels = ("a (cost so far)", "b (heuristic)", "c (turn)", "d (threat)")
         weights = tuple(
             gui.add_number(label, initial_value=float(value), min=0.0, step=0.1)
             for label, value in zip(labels, defaults.weights, strict=True)
         )
-        threat = gui.add_dropdown("Threat model", ("decay", "paper"), initial_value=defaults.threat)
-        turn = gui.add_dropdown("Turn model", ("angle", "deviation"), initial_value=defaults.turn)
+        threat = gui.add_dropdown("Threat model", THREAT_MODELS, initial_value=defaults.threat)
+        turn = gui.add_dropdown("Turn model", TURN_MODELS, initial_value=defaults.turn)
         apply_planner = gui.add_button("Apply planner settings")
     with gui.add_folder("Layers", expand_by_default=False):
         layers = {

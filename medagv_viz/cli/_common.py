@@ -14,7 +14,15 @@ from typing import Any
 import numpy as np
 
 from medagv_viz.planning import CostModel, PlanningError
-from medagv_viz.ward import PlannerDefaults, Ward, WardFormatError, load_ward
+from medagv_viz.ward import (
+    PRESETS,
+    THREAT_MODELS,
+    TURN_MODELS,
+    PlannerDefaults,
+    Ward,
+    WardFormatError,
+    load_ward,
+)
 
 DEFAULT_MAP = "hospital_ward"
 
@@ -66,7 +74,7 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
     """The planner options `plan`, `simulate` and `serve` share."""
     parser.add_argument(
         "--planner",
-        choices=("improved", "traditional", "astar"),
+        choices=PRESETS,
         default=None,
         help="planner preset (default: the map's)",
     )
@@ -76,8 +84,8 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
         "b (heuristic), c (turn, cells per radian), d (threat)",
     )
     parser.add_argument("--diagonal", type=float, help="diagonal step cost (default 1.41)")
-    parser.add_argument("--threat", choices=("decay", "paper"), help="threat model, eq. (1)")
-    parser.add_argument("--turn", choices=("angle", "deviation"), help="turn model (eq. 4)")
+    parser.add_argument("--threat", choices=THREAT_MODELS, help="threat model, eq. (1)")
+    parser.add_argument("--turn", choices=TURN_MODELS, help="turn model (eq. 4)")
     parser.add_argument("--threat-margin", type=float, help="threat margin in metres")
 
 

@@ -21,6 +21,7 @@ from medagv_viz.cli._common import (
 from medagv_viz.paths import path_metrics, smooth_path, write_path
 from medagv_viz.planning import AStar, CostField, CostModel, DStarLite
 from medagv_viz.ward import (
+    SMOOTHING_METHODS,
     Scenario,
     Ward,
     WardFormatError,
@@ -42,7 +43,7 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     )
     add_model_options(p)
     p.add_argument("--robot-radius", type=float, help="AGV radius in metres (default: the map's)")
-    p.add_argument("--smoothing", choices=("chord", "paper"), default="chord")
+    p.add_argument("--smoothing", choices=SMOOTHING_METHODS, default="chord")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--export", help="write the smoothed path to FILE.json (nav_msgs/Path) or .csv")
     p.set_defaults(run=run_plan)

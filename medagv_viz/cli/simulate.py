@@ -15,7 +15,7 @@ from medagv_viz.cli._common import (
 )
 from medagv_viz.sessions import SessionRecorder
 from medagv_viz.simulation import Outcome, SimConfig, Simulation
-from medagv_viz.ward import Ward
+from medagv_viz.ward import SMOOTHINGS, Ward
 
 
 def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
@@ -24,7 +24,7 @@ def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--until", type=float, default=600.0, help="sim seconds (default 600)")
     p.add_argument("--dt", type=float, default=0.05, help="time step in seconds")
-    p.add_argument("--smoothing", choices=("chord", "paper", "none"), default="chord")
+    p.add_argument("--smoothing", choices=SMOOTHINGS, default="chord")
     p.add_argument("--record", metavar="DIR", help="write a session log into DIR")
     add_model_options(p)
     p.add_argument("--json", action="store_true")

@@ -7,10 +7,9 @@ from medagv_viz.paths._export import (
     yaw_from_quaternion,
 )
 from medagv_viz.paths._metrics import PathMetrics, RunMetrics, path_metrics
-from medagv_viz.paths._smoothing import SMOOTHING_METHODS, SmoothedPath, smooth_path
+from medagv_viz.paths._smoothing import SmoothedPath, smooth_path
 
 __all__ = [
-    "SMOOTHING_METHODS",
     "PathMetrics",
     "RunMetrics",
     "SmoothedPath",

@@ -19,17 +19,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import CubicSpline, PPoly
 
 from medagv_viz.planning import CostField
-from medagv_viz.ward import GridFrame
-
-SmoothingMethod = Literal["chord", "paper"]
-SMOOTHING_METHODS: tuple[SmoothingMethod, ...] = ("chord", "paper")
+from medagv_viz.ward import SMOOTHING_METHODS, GridFrame, SmoothingMethod
 
 _MAX_REFITS = 64
 _MAX_KNOT_GAP = 8  # steps between knots on a straight run

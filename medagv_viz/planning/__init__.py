@@ -1,7 +1,7 @@
 """Planning: the cost model, the cost field, and the incremental and from-scratch planners."""
 
 from medagv_viz.planning._field import CircleHandle, CostField, threat_cost
-from medagv_viz.planning._model import PRESETS, CostModel, Preset, ThreatModel, TurnModel
+from medagv_viz.planning._model import CostModel
 from medagv_viz.planning._planners import (
     AStar,
     Cell,
@@ -15,7 +15,6 @@ from medagv_viz.planning._planners import (
 )
 
 __all__ = [
-    "PRESETS",
     "AStar",
     "Cell",
     "CircleHandle",
@@ -25,9 +24,6 @@ __all__ = [
     "Planner",
     "PlanningError",
     "PlanResult",
-    "Preset",
-    "ThreatModel",
-    "TurnModel",
     "Wavefront",
     "heading_index",
     "threat_cost",

@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import distance_transform_edt
 
-from medagv_viz.planning._model import CostModel, ThreatModel
-from medagv_viz.ward import Circle, GridFrame
+from medagv_viz.planning._model import CostModel
+from medagv_viz.ward import Circle, GridFrame, ThreatModel
 
 
 def threat_cost(

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Literal
 
-from medagv_viz.ward import PlannerDefaults
-
-ThreatModel = Literal["decay", "paper"]
-TurnModel = Literal["angle", "deviation"]
-Preset = Literal["improved", "traditional", "astar"]
-PRESETS: tuple[Preset, ...] = ("improved", "traditional", "astar")
+from medagv_viz.ward import (
+    PRESETS,
+    THREAT_MODELS,
+    TURN_MODELS,
+    PlannerDefaults,
+    Preset,
+    ThreatModel,
+    TurnModel,
+)
 
 
 @dataclass(frozen=True)
@@ -44,10 +46,12 @@ class CostModel:
             raise ValueError(f"CostModel.a must be > 0, got {self.a}")
         if not 1.0 <= self.diagonal <= 2.0:
             raise ValueError(f"CostModel.diagonal must lie in [1, 2], got {self.diagonal}")
-        if self.threat not in ("decay", "paper"):
-            raise ValueError(f"CostModel.threat must be 'decay' or 'paper', got {self.threat!r}")
-        if self.turn not in ("angle", "deviation"):
-            raise ValueError(f"CostModel.turn must be 'angle' or 'deviation', got {self.turn!r}")
+        if self.threat not in THREAT_MODELS:
+            raise ValueError(
+                f"CostModel.threat must be one of {THREAT_MODELS}, got {self.threat!r}"
+            )
+        if self.turn not in TURN_MODELS:
+            raise ValueError(f"CostModel.turn must be one of {TURN_MODELS}, got {self.turn!r}")
 
     @property
     def heuristic_weight(self) -> float:

@@ -33,7 +33,7 @@ from medagv_viz.simulation import (
     edit_from_dict,
     edit_to_dict,
 )
-from medagv_viz.ward import PlannerDefaults, Ward, load_ward
+from medagv_viz.ward import PlannerDefaults, Ward, literal_choices, load_ward
 
 FORMAT_VERSION = 1
 
@@ -62,11 +62,23 @@ def _config_to_dict(config: SimConfig) -> dict[str, Any]:
     return dataclasses.asdict(config)
 
 
-def _config_from_dict(data: dict[str, Any]) -> SimConfig:
+def _check_choices(cls: type, data: dict[str, Any], where: str) -> None:
+    """Option fields hold one of their allowed values (the same lists the CLI offers)."""
+    for name, allowed in literal_choices(cls).items():
+        if name in data and data[name] not in allowed:
+            raise SessionFormatError(
+                f"{where}: {name} {data[name]!r} is not one of "
+                f"{', '.join(repr(v) for v in allowed)}"
+            )
+
+
+def _config_from_dict(data: dict[str, Any], where: str) -> SimConfig:
     data = dict(data)
+    _check_choices(SimConfig, data, f"{where} config")
     planner = data.get("planner")
     if planner is not None:
         planner = dict(planner)
+        _check_choices(PlannerDefaults, planner, f"{where} config.planner")
         planner["weights"] = tuple(planner["weights"])
         data["planner"] = PlannerDefaults(**planner)
     return SimConfig(**data)
@@ -212,7 +224,7 @@ def load_session(path: str | os.PathLike[str]) -> Session:
     if header is None:
         raise SessionFormatError(f"{path}: empty file; expected a 'session' header line")
     try:
-        config = _config_from_dict(header["config"])
+        config = _config_from_dict(header["config"], f"{path}:1:")
         map_path = Path(header["map"])
     except (KeyError, TypeError) as exc:
         raise SessionFormatError(f"{path}:1: bad session header: {exc}") from None

@@ -6,7 +6,16 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from medagv_viz.planning import PRESETS
+from medagv_viz.ward import (
+    PRESETS,
+    THREAT_MODELS,
+    TURN_MODELS,
+    PedestrianMode,
+    Preset,
+    ThreatModel,
+    TurnModel,
+    literal_choices,
+)
 
 
 class EditRefused(ValueError):
@@ -38,7 +47,7 @@ class AddPedestrian:
     x: float
     y: float
     name: str = ""
-    mode: str = "manual"
+    mode: PedestrianMode = "manual"
     speed: float = 1.0
     radius: float = 0.3
 
@@ -77,18 +86,18 @@ class SetGoal:
 class SetPlanner:
     """Switch the planner preset and, optionally, its weights and models."""
 
-    preset: str = "improved"
+    preset: Preset = "improved"
     weights: tuple[float, float, float, float] | None = None
-    threat: str | None = None
-    turn: str | None = None
+    threat: ThreatModel | None = None
+    turn: TurnModel | None = None
 
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise EditRefused(f"unknown planner preset {self.preset!r}; use one of {PRESETS}")
-        if self.threat not in (None, "decay", "paper"):
-            raise EditRefused(f"unknown threat model {self.threat!r}; use 'decay' or 'paper'")
-        if self.turn not in (None, "angle", "deviation"):
-            raise EditRefused(f"unknown turn model {self.turn!r}; use 'angle' or 'deviation'")
+        if self.threat is not None and self.threat not in THREAT_MODELS:
+            raise EditRefused(f"unknown threat model {self.threat!r}; use one of {THREAT_MODELS}")
+        if self.turn is not None and self.turn not in TURN_MODELS:
+            raise EditRefused(f"unknown turn model {self.turn!r}; use one of {TURN_MODELS}")
 
 
 Edit = (
@@ -131,6 +140,10 @@ def edit_from_dict(data: dict[str, Any]) -> Edit:
     if extra:
         raise ValueError(f"{kind}: unknown field(s) {', '.join(sorted(extra))}")
     args = {k: v for k, v in data.items() if k != "type"}
+    for name, allowed in literal_choices(cls).items():
+        if name in args and args[name] not in allowed:
+            choices = ", ".join(repr(v) for v in allowed)
+            raise ValueError(f"{kind}: {name} {args[name]!r} is not one of {choices}")
     if isinstance(args.get("weights"), list):
         args["weights"] = tuple(args["weights"])
     try:

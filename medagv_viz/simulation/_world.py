@@ -27,7 +27,6 @@ from medagv_viz.planning import (
     DStarLite,
     Planner,
     PlanResult,
-    Preset,
 )
 from medagv_viz.simulation._agv import AgvState, PathFollower
 from medagv_viz.simulation._edits import (
@@ -62,7 +61,7 @@ from medagv_viz.simulation._events import (
 from medagv_viz.simulation._obstacles import Obstacles
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
 from medagv_viz.simulation._safety import Safety
-from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Stop, Ward
+from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Preset, Smoothing, Stop, Ward
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
 
@@ -75,7 +74,7 @@ class SimConfig:
     dt: float = 0.05
     preset: Preset = "improved"
     planner: PlannerDefaults | None = None
-    smoothing: Literal["chord", "paper", "none"] = "chord"
+    smoothing: Smoothing = "chord"
     pedestrian_horizon: float = 0.3
     stop_margin: float = 0.15
     resume_after: float = 0.5

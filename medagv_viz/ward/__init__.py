@@ -14,8 +14,35 @@ from medagv_viz.ward._model import (
     WardFormatError,
 )
 from medagv_viz.ward._movingai import Scenario, movingai_cell
+from medagv_viz.ward._options import (
+    PEDESTRIAN_MODES,
+    PRESETS,
+    SMOOTHING_METHODS,
+    SMOOTHINGS,
+    THREAT_MODELS,
+    TURN_MODELS,
+    PedestrianMode,
+    Preset,
+    Smoothing,
+    SmoothingMethod,
+    ThreatModel,
+    TurnModel,
+    literal_choices,
+)
 
 __all__ = [
+    "PEDESTRIAN_MODES",
+    "PRESETS",
+    "SMOOTHINGS",
+    "SMOOTHING_METHODS",
+    "THREAT_MODELS",
+    "TURN_MODELS",
+    "PedestrianMode",
+    "Preset",
+    "Smoothing",
+    "SmoothingMethod",
+    "ThreatModel",
+    "TurnModel",
     "AgvSpec",
     "Circle",
     "GridFrame",
@@ -32,4 +59,5 @@ __all__ = [
     "bundled_maps_dir",
     "resolve_map",
     "movingai_cell",
+    "literal_choices",
 ]

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from medagv_viz.ward._grid import GridFrame
+from medagv_viz.ward._options import PedestrianMode, Preset, ThreatModel, TurnModel
 
 Point = tuple[float, float]
 
@@ -38,7 +38,7 @@ class Pedestrian:
     name: str
     route: tuple[Point, ...]
     speed: float = 1.0
-    mode: Literal["loop", "bounce", "random", "manual"] = "bounce"
+    mode: PedestrianMode = "bounce"
     radius: float = 0.3
 
 
@@ -61,11 +61,11 @@ class PlannerDefaults:
     `turn_weight` c is in cells per radian, `threat_margin` is in metres.
     """
 
-    preset: Literal["improved", "traditional", "astar"] = "improved"
+    preset: Preset = "improved"
     weights: tuple[float, float, float, float] = (1.0, 1.0, 0.5, 1.0)
-    threat: Literal["decay", "paper"] = "decay"
+    threat: ThreatModel = "decay"
     threat_margin: float = 2.0
-    turn: Literal["angle", "deviation"] = "angle"
+    turn: TurnModel = "angle"
     diagonal: float = 1.41
 
 

@@ -14,7 +14,7 @@ import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn, get_args, get_type_hints
+from typing import Any, NoReturn
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +30,7 @@ from medagv_viz.ward._model import (
     Ward,
     WardFormatError,
 )
+from medagv_viz.ward._options import literal_choices
 
 _MISSING: Any = object()
 
@@ -50,7 +51,7 @@ _TABLES = {
 
 def _choices(cls: type, name: str) -> tuple[str, ...]:
     """The values of a `Literal` field of the model, so the format follows the model."""
-    return get_args(get_type_hints(cls)[name])
+    return tuple(str(v) for v in literal_choices(cls)[name])
 
 
 def show(value: Any) -> str:
