@@ -317,3 +317,20 @@ def test_video_has_a_frame_per_step_at_the_session_rate(
     px = ((cols[pick] + 0.5) * 0.1 * scale).astype(int)
     py = (BAND_PX + 500 - (rows[pick] + 0.5) * 0.1 * scale).astype(int)
     assert (last[py, px] < 128).mean() > 0.9
+
+
+def test_a_wavefront_lists_each_expanded_cell_once_in_first_expansion_order(recorded: Path):
+    from medagv_viz.sessions import SessionRun
+
+    run = SessionRun(load_session(recorded))
+    first = next(run.frames())
+    wave = run.simulation.result.wavefront
+    (shown,) = first.wavefronts
+    cells = run.ward.frame.cells_to_world(
+        np.column_stack((wave.cells // run.ward.frame.cols, wave.cells % run.ward.frame.cols))
+    )
+    seen: dict[tuple[float, float], bool] = {}
+    for (x, y), rose in zip(cells, wave.raised, strict=True):
+        seen[(x, y)] = seen.get((x, y), False) or bool(rose)
+    assert [tuple(p) for p in shown.xy] == list(seen)  # dicts keep first-insertion order
+    assert shown.raised.tolist() == list(seen.values())

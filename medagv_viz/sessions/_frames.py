@@ -24,7 +24,7 @@ from medagv_viz.simulation import (
     Simulation,
     event_record,
 )
-from medagv_viz.ward import Circle, Ward
+from medagv_viz.ward import Circle, GridFrame, Ward
 
 Progress = Callable[[int, int | None], None]
 """Called after each frame with (steps done, total steps or None for a cut-off log)."""
@@ -34,8 +34,9 @@ MAX_SIM_TIME = 3600.0  # a cut-off log whose AGV never finishes stops here, as `
 
 @dataclass(frozen=True)
 class Wavefront:
-    """One replan's expanded cells as world points in expansion order; `raised` marks the
-    cells whose cost rose."""
+    """One replan's expanded cells as world points, each cell once, in the order of its first
+    expansion (the heading lattice expands a cell once per arrival heading: ~8x as many);
+    `raised` marks the cells whose cost rose in any of their expansions."""
 
     xy: NDArray[np.float64]
     raised: NDArray[np.bool_]
@@ -129,6 +130,18 @@ def _headings(xy: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.append(yaw, yaw[-1])
 
 
+def _wavefront(
+    frame: GridFrame, cells: NDArray[np.int64], raised: NDArray[np.bool_], reason: str
+) -> Wavefront:
+    unique, first, inverse = np.unique(cells, return_index=True, return_inverse=True)
+    rose = np.zeros(len(unique), dtype=bool)
+    np.logical_or.at(rose, inverse.ravel(), np.asarray(raised, dtype=bool))
+    order = np.argsort(first, kind="stable")
+    flat = unique[order]
+    xy = frame.cells_to_world(np.column_stack((flat // frame.cols, flat % frame.cols)))
+    return Wavefront(xy, rose[order], reason)
+
+
 class SessionRun:
     """Re-runs a session log headless and yields one `Frame` per step."""
 
@@ -172,15 +185,7 @@ class SessionRun:
         for event in events:
             if isinstance(event, Replanned):
                 wavefronts.append((event.wavefront, event.reason))
-        cols = frame.cols
-        waves = tuple(
-            Wavefront(
-                frame.cells_to_world(np.column_stack((w.cells // cols, w.cells % cols))),
-                np.asarray(w.raised, dtype=bool),
-                reason,
-            )
-            for w, reason in wavefronts
-        )
+        waves = tuple(_wavefront(frame, w.cells, w.raised, reason) for w, reason in wavefronts)
         user = tuple(sim.user_obstacles.values())
         static = tuple(c for c in sim.removable_obstacles() if c not in set(user))
         circles = (static, user, tuple(sim.discovered))

@@ -237,20 +237,18 @@ def _pedestrians(m: _Messages, f: Frame) -> Any:
 def _wavefront(
     m: _Messages, t: float, xy: NDArray[np.float64], raised: NDArray[np.bool_], res: float
 ) -> Any:
-    """One CUBE_LIST of the expanded cells, coloured lowered / raised."""
+    """Two CUBE_LISTs of the expanded cells: those whose cost fell (id 0), and rose (id 1)."""
     marker = m.t["visualization_msgs/msg/Marker"]
-    lowered, up = m.color("lowered"), m.color("raised")
-    cube = m.marker(
-        t,
-        "wavefront",
-        0,
-        marker.CUBE_LIST,
-        "lowered",
-        scale=(res, res, 0.02),
-        points=[m.point(float(x), float(y), 0.01) for x, y in xy],
-        colors=[up if r else lowered for r in raised],
-    )
-    return m.markers([cube])
+    return m.markers(
+        [
+            m.marker(
+                t, "wavefront", i, marker.CUBE_LIST, kind,
+                scale=(res, res, 0.02),
+                points=[m.point(float(x), float(y), 0.01) for x, y in xy[mask]],
+            )
+            for i, (kind, mask) in enumerate((("lowered", ~raised), ("raised", raised)))
+        ]
+    )  # fmt: skip
 
 
 def write_rosbag(run: SessionRun, path: Path, progress: Progress | None = None) -> int:
