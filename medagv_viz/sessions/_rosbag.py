@@ -253,7 +253,7 @@ def _wavefront(
 
 def write_rosbag(run: SessionRun, path: Path, progress: Progress | None = None) -> int:
     """Write the run as a bag directory at `path`, or, for `path` ending in .db3, as that one
-    sqlite3 storage file (what `ros2 bag play FILE.db3` and rosbags' readers open as well)."""
+    sqlite3 storage file without metadata.yaml (rosbags' Reader opens it as is)."""
     bag_dir = path.with_suffix("") if path.suffix == ".db3" else path
     m = _Messages()
     frames = 0
