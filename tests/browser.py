@@ -97,15 +97,14 @@ def wait_for(
 
 
 def _camera_ready(client: viser.ClientHandle, server: viser.ViserServer) -> bool:
-    """The client has reported a camera and it sits where the server's initial camera says."""
+    """The client has reported a camera that looks straight down (the server's initial view,
+    or the one it fitted to this client's canvas) and has not moved for 0.7 s."""
     try:
-        position = client.camera.position
+        wxyz, stamp = client.camera.wxyz, client.camera.update_timestamp
     except AssertionError:  # no camera report yet
         return False
-    expected = server.initial_camera.position
-    return bool(
-        np.allclose(position, expected, atol=1e-3 * max(1.0, float(np.abs(expected).max())))
-    )
+    forward = viser.transforms.SO3(np.asarray(wxyz)).as_matrix()[:, 2]
+    return bool(forward[2] < -0.99 and time.time() - stamp > 0.7)
 
 
 def open_viser(
@@ -116,7 +115,7 @@ def open_viser(
     collapse_panel: bool = True,
 ) -> viser.ClientHandle | None:
     """Load the viser client, wait for its canvas and a live websocket; with `server`, also for
-    the new client's camera to reach the server's initial camera, and return that client.
+    the new client's camera to settle looking down, and return that client.
 
     `collapse_panel` folds the floating control panel to its title bar: with its scene tree
     it otherwise covers the right side of the canvas and swallows clicks there.
@@ -139,7 +138,7 @@ def open_viser(
                 return client
         return None
 
-    client = wait_for(new_ready_client, timeout, "the page's camera to report the initial view")
+    client = wait_for(new_ready_client, timeout, "the page's camera to settle on the top view")
     assert isinstance(client, viser.ClientHandle)
     return client
 

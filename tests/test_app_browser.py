@@ -17,6 +17,7 @@ from browser import (
     drag_world,
     open_viser,
     wait_for,
+    world_to_canvas,
 )
 from playwright.sync_api import Browser, Page
 
@@ -198,3 +199,83 @@ def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_pa
         f"medagv-viz export {log} {log.with_suffix('.mcap')}" in app.panel.recording_status.content
     )
     assert export_session(log, tmp_path / "live.mcap").trajectory_sha256 == original
+
+
+_PANEL_BOX = """() => {
+  const r = document.querySelector('[data-testid=floating-panel]').getBoundingClientRect();
+  return {x: r.x, y: r.y, width: r.width, height: r.height};
+}"""
+
+
+_INPUT_VALUES = "() => Array.from(document.querySelectorAll('input'), (i) => i.value)"
+
+
+def _dark_box(pixels: np.ndarray) -> tuple[int, int, int, int, np.ndarray]:
+    """Bounding box (u0, u1, v0, v1) of the wall-dark pixels, and their mask."""
+    dark = pixels.astype(int).max(axis=2) < 110
+    # Columns and rows with a run of wall: labels and the corner axes gizmo have fewer.
+    us, vs = np.nonzero(dark.sum(axis=0) > 40)[0], np.nonzero(dark.sum(axis=1) > 40)[0]
+    return int(us[0]), int(us[-1]), int(vs[0]), int(vs[-1]), dark
+
+
+def test_whole_ward_is_visible_left_of_the_panel(app: LiveApp, browser: Browser) -> None:
+    page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    wait_for(lambda: not canvas_is_blank(page), 20.0, "the ward")
+    panel = page.evaluate(_PANEL_BOX)
+    u0, u1, v0, v1, dark = _dark_box(canvas_pixels(page))
+    # Both outer side walls: full-height dark columns at the left and right ends of the ward,
+    # and the right one clear of the panel.
+    assert u0 > 0 and u1 < panel["x"], f"walls span u {u0}..{u1}, panel from {panel['x']}"
+    for u in (u0, u1):
+        assert dark[v0 : v1 + 1, u : u + 3].any(axis=1).mean() > 0.9
+    frame = app.ward.frame
+    for x in (frame.origin[0], frame.origin[0] + frame.width_m):
+        u, _ = world_to_canvas(client, page, x, frame.origin[1] + frame.height_m / 2)
+        assert 0 < u < panel["x"]
+    page.context.close()
+
+
+def test_two_browsers_keep_their_own_tools(app: LiveApp, browser: Browser) -> None:
+    pages = [
+        browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
+    ]
+    clients = [open_viser(p, app.port, app.server, collapse_panel=False) for p in pages]
+    views = [app.views.view(c.client_id) for c in clients]
+    views[0].tool.value = "Set goal"  # what picking it in browser A's dropdown does
+    wait_for(lambda: "Set goal" in pages[0].evaluate(_INPUT_VALUES), 10.0, "A's dropdown")
+    assert app.views.tool(clients[1].client_id) == "Add obstacle"
+    assert "Add obstacle" in pages[1].evaluate(_INPUT_VALUES)
+    assert "Set goal" not in pages[1].evaluate(_INPUT_VALUES)
+    app.panel.radius.value = 0.4
+    path = app.simulation.result.points
+    bx, by = (float(v) for v in path[len(path) // 3])
+    click_world(pages[1], clients[1], bx, by)  # B: an obstacle
+    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "B's obstacle")
+    gx, gy = app.ward.places["lab"]
+    click_world(pages[0], clients[0], gx, gy)  # A: the goal
+    wait_for(lambda: np.hypot(*np.subtract(app.simulation.goal, (gx, gy))) < 0.2, 10.0, "goal")
+    assert len(app.simulation.user_obstacles) == 1
+    for p in pages:
+        p.context.close()
+
+
+def test_paint_drag_adds_a_line_of_obstacles_and_clear_mine_removes_them(
+    app: LiveApp, page: Page
+) -> None:
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    view = app.views.view(client.client_id)
+    view.tool.value = "Paint obstacles (drag)"
+    app.panel.radius.value = 0.3
+    start, end = (17.0, 3.0), (21.0, 3.0)  # an empty stretch of the lower room's floor
+    drag_world(page, client, (*start, 0.0), (*end, 0.0), steps=6)
+    wait_for(lambda: len(app.simulation.user_obstacles) >= 8, 15.0, "a line of obstacles")
+    circles = list(app.simulation.user_obstacles.values())
+    xs = np.array([c.x for c in circles])
+    ys = np.array([c.y for c in circles])
+    assert np.abs(ys - start[1]).max() < 0.3  # on the line
+    assert xs.min() < start[0] + 0.5 and xs.max() > end[0] - 0.8  # along all of it
+    gaps = np.diff(np.sort(xs))
+    assert gaps.max() <= 2 * 0.3 + 0.05  # touching: a wall, not a dotted line
+    page.get_by_role("button", name="Clear my obstacles").click()
+    wait_for(lambda: len(app.simulation.user_obstacles) == 0, 10.0, "my obstacles cleared")

@@ -12,13 +12,10 @@ import viser
 
 from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD
 from medagv_viz.simulation import (
-    AddObstacle,
-    AddPedestrian,
     Edit,
     EditRefused,
     MovePedestrian,
     ReleasePedestrian,
-    RemoveObstacle,
     SetGoal,
     SetPlanner,
 )
@@ -46,21 +43,8 @@ class Controller:
             if point is None:
                 self.notify_client(event.client, "Outside the map", "Click on the floor.")
                 return
-            x, y = point
             app.clicked_at = time.perf_counter()
-            if app.scene.pick_pedestrian(x, y) is not None:
-                return  # a click on a person is the start of a drag, not an edit
-            tool = panel.tool.value
-            edit: Edit
-            if tool == "Add obstacle":
-                edit = AddObstacle(x, y, float(panel.radius.value))
-            elif tool == "Remove obstacle":
-                edit = RemoveObstacle(x, y, reach=max(1.0, float(panel.radius.value)))
-            elif tool == "Add pedestrian":
-                edit = AddPedestrian(x, y, mode="manual")
-            else:
-                edit = SetGoal(x, y)
-            self.submit(edit, event.client)
+            app.tools.click(event.client, *point)
 
         @panel.play.on_click
         def _(_event: object) -> None:
@@ -133,6 +117,10 @@ class Controller:
             self.submit(MovePedestrian(name, x, y), quiet=True)
             if phase == "end":
                 self.submit(ReleasePedestrian(name), quiet=True)
+
+        @app.scene.on_floor_drag
+        def _(client: viser.ClientHandle, x: float, y: float, phase: str) -> None:
+            app.tools.drag(client, x, y, phase)
 
     def submit(
         self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False

@@ -25,6 +25,8 @@ from medagv_viz.app._panel import Panel, build_panel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
 from medagv_viz.app._sessions import SessionControl
+from medagv_viz.app._tools import EditTools
+from medagv_viz.app._views import ClientViews
 from medagv_viz.paths import PathMetrics, path_metrics
 from medagv_viz.planning import warm_up
 from medagv_viz.sessions import Replayer, Session
@@ -128,6 +130,20 @@ class LiveApp:
         self.frame_ms: list[float] = []
         self.click_to_path_ms: list[float] = []  # server side: click received -> path sent
         self.clicked_at: float | None = None
+        self.views = ClientViews(
+            self.server,
+            fit=lambda client: self.scene.reset_camera(client),
+            on_clear_mine=lambda client: self.tools.clear_mine(client),
+            order=self.panel.status.order + 0.5,
+        )
+        self.tools = EditTools(
+            self.views,
+            self.submit,
+            lambda: self.simulation,
+            lambda: self.scene,
+            lambda: float(self.panel.radius.value),
+        )
+        self._followed: dict[int, tuple[float, float]] = {}  # client id -> AGV xy it centres
         self.controller.wire()
 
     # ------------------------------------------------------------------ lifecycle
@@ -225,6 +241,7 @@ class LiveApp:
         self._replans = 0
         self._circles_changed = True
         self._plot = []
+        self.tools.forget()
         if self.replay_session is not None:
             self.replayer = Replayer(self.replay_session, [self._inbox.append])
             self.simulation = self.replayer.simulation
@@ -307,6 +324,7 @@ class LiveApp:
         t0 = time.perf_counter()
         with self.server.atomic():
             self.scene.set_agv(sim.agv.x, sim.agv.y, sim.agv.yaw)
+            self._follow_agv(sim.agv.x, sim.agv.y)
             crowd = sim.crowd
             tracked = sim.tracked_radii()
             self.scene.set_pedestrians(
@@ -343,6 +361,18 @@ class LiveApp:
             if self._plot:
                 data = np.asarray(self._plot[-300:]).T
                 self.panel.plot.data = (data[0], data[1], data[2])
+
+    def _follow_agv(self, x: float, y: float) -> None:
+        """Centre the browsers that follow the AGV on it, once it moved a couple of cm."""
+        followers = self.views.followers()
+        ids = {client.client_id for client in followers}
+        for key in [k for k in self._followed if k not in ids]:
+            del self._followed[key]
+        for client in followers:
+            last = self._followed.get(client.client_id)
+            if last is None or abs(last[0] - x) + abs(last[1] - y) > 0.02:
+                self._followed[client.client_id] = (x, y)
+                self.scene.centre_camera_on(client, x, y)
 
     def status_text(self) -> str:
         mode = "replaying " + self.replay_session.path.name if self.replayer else "live"
@@ -406,8 +436,7 @@ class LiveApp:
         self.server.scene.reset()
         self.scene = WardScene(self.server, ward)
         self.controller.wire_scene()
-        for client in self.server.get_clients().values():
-            self.scene.reset_camera(client)
+        self.views.fit_all()
         self.reset()
 
     def frame_stats(self) -> dict[str, float]:

@@ -16,7 +16,6 @@ import viser.uplot
 
 from medagv_viz.ward import PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
 
-TOOLS = ("Add obstacle", "Remove obstacle", "Add pedestrian", "Set goal")
 LAYERS = {
     "Walls": "walls",
     "Obstacles": "obstacles",
@@ -41,7 +40,6 @@ class Panel:
     step: viser.GuiButtonHandle
     reset: viser.GuiButtonHandle
     speed: viser.GuiSliderHandle
-    tool: viser.GuiDropdownHandle
     radius: viser.GuiSliderHandle
     preset: viser.GuiDropdownHandle
     weights: tuple[viser.GuiNumberHandle, ...]
@@ -74,7 +72,6 @@ def build_panel(
             "Wavefront stays", tuple(WAVEFRONT_HOLD), initial_value=next(iter(WAVEFRONT_HOLD))
         )
     with gui.add_folder("Edit"):
-        tool = gui.add_dropdown("Click tool", TOOLS, initial_value=TOOLS[0])
         radius = gui.add_slider(
             "Obstacle radius (m)", min=0.2, max=5.0, step=0.1, initial_value=0.8
         )
@@ -127,7 +124,6 @@ def build_panel(
         step=step,
         reset=reset,
         speed=speed,
-        tool=tool,
         radius=radius,
         preset=preset,
         weights=weights,

@@ -32,6 +32,8 @@ construction site) and the paper's dynamic (black) circles."""
 DragPhase = Literal["start", "update", "end"]
 PedestrianDragCallback = Callable[[int, float, float, DragPhase], None]
 """`callback(index, x, y, phase)`: pedestrian `index` is being dragged to world (x, y)."""
+FloorDragCallback = Callable[[viser.ClientHandle, float, float, DragPhase], None]
+"""`callback(client, x, y, phase)`: a browser drags across the floor, now at world (x, y)."""
 
 RGB = tuple[int, int, int]
 
@@ -63,7 +65,6 @@ _Z_AGV_DISC = 0.02
 
 CAMERA_FOV = math.radians(16.0)
 """Narrow vertical fov: viser has no orthographic camera, so look down from high above."""
-_DEFAULT_ASPECT = 4 / 3  # a conservative guess: wider windows get side margins
 _VIEW_MARGIN = 1.06
 _MIN_FLOOR_PIXELS = 1200
 _PEDESTRIAN_HEIGHT = 1.45
@@ -71,18 +72,33 @@ _HEAD_RADIUS = 0.11
 _IDENTITY_WXYZ = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
 
 
-def top_down_camera(
-    frame: GridFrame, aspect: float = _DEFAULT_ASPECT, fov: float = CAMERA_FOV
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Camera position and look-at that frame the whole map, north up.
+PANEL_PX = 350
+"""Canvas pixels that viser's floating panel covers on the right: 20 em of 16 px at the
+"medium" control width, plus 15 px of padding either side."""
+NOMINAL_CANVAS = (1600, 950)
+"""The canvas the initial camera is fitted to, before a browser reports its own size."""
 
+
+def fitted_camera(
+    frame: GridFrame,
+    width_px: int,
+    height_px: int,
+    fov: float = CAMERA_FOV,
+    panel_px: int = PANEL_PX,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Camera position and look-at that show the whole map, north up, in the part of a
+    `width_px` x `height_px` canvas left of the control panel.
+
+    A canvas too narrow to spare the panel's width (under twice of it) fits the whole canvas.
     The tiny -y offset gives the orbit controls a defined "screen up" (+y) while the view
     stays straight down.
     """
-    cx = frame.origin[0] + frame.width_m / 2
-    cy = frame.origin[1] + frame.height_m / 2
-    half_h = _VIEW_MARGIN * max(frame.height_m, frame.width_m / aspect) / 2
+    free = width_px - panel_px if width_px >= 2 * panel_px else width_px
+    half_h = _VIEW_MARGIN * max(frame.height_m, frame.width_m * height_px / free) / 2
     height = half_h / math.tan(fov / 2)
+    metres_per_px = 2 * half_h / height_px
+    cx = frame.origin[0] + frame.width_m / 2 + metres_per_px * (width_px - free) / 2
+    cy = frame.origin[1] + frame.height_m / 2
     return np.array([cx, cy - 1e-3, height]), np.array([cx, cy, 0.0])
 
 
@@ -286,6 +302,7 @@ class WardScene:
         self.frame = ward.frame
         self._lock = threading.RLock()
         self._drag_callbacks: list[PedestrianDragCallback] = []
+        self._floor_callbacks: list[FloorDragCallback] = []
         self._drags: dict[int, tuple[int, NDArray[np.float64], NDArray[np.float64]]] = {}
         scene = server.scene
         self.layers: dict[str, viser.SceneNodeHandle] = {
@@ -309,6 +326,7 @@ class WardScene:
         self._set_initial_camera()
         self._set_lighting()
         self._add_map(wall_height)
+        self._floor.on_drag(self._on_floor_drag)
         self._add_circle_layers()
         self._add_agv()
         self._add_pedestrians()
@@ -319,7 +337,7 @@ class WardScene:
     # -- camera ------------------------------------------------------------------------
 
     def _set_initial_camera(self) -> None:
-        position, look_at = top_down_camera(self.frame)
+        position, look_at = fitted_camera(self.frame, *NOMINAL_CANVAS)
         cam = self.server.initial_camera
         cam.fov = CAMERA_FOV
         cam.up = (0.0, 0.0, 1.0)
@@ -347,24 +365,36 @@ class WardScene:
         )
 
     def reset_camera(self, client: viser.ClientHandle) -> None:
-        """Back to the top-down view of the whole map, fitted to this client's aspect."""
+        """Back to the top-down view of the whole map, fitted to this client's canvas."""
         try:
-            aspect = client.camera.aspect
-        except (AssertionError, ZeroDivisionError):
+            size = client.camera.image_width, client.camera.image_height
+        except AssertionError:
             return  # no camera report yet: the client starts from the initial top-down view
-        position, look_at = top_down_camera(self.frame, aspect)
+        if min(size) <= 0:
+            return
+        position, look_at = fitted_camera(self.frame, *size)
         with client.atomic():
             client.camera.fov = CAMERA_FOV
             client.camera.up_direction = (0.0, 0.0, 1.0)
             client.camera.position = position
             client.camera.look_at = look_at
 
+    def centre_camera_on(self, client: viser.ClientHandle, x: float, y: float) -> None:
+        """Keep this client's zoom but look straight down at (x, y), as "follow AGV" does."""
+        try:
+            height = float(client.camera.position[2])
+        except AssertionError:
+            return
+        with client.atomic():
+            client.camera.position = (x, y - 1e-3, height)
+            client.camera.look_at = (x, y, 0.0)
+
     # -- static map --------------------------------------------------------------------
 
     def _add_map(self, wall_height: float) -> None:
         f, scene = self.frame, self.server.scene
         centre = (f.origin[0] + f.width_m / 2, f.origin[1] + f.height_m / 2)
-        scene.add_image(
+        self._floor = scene.add_image(
             "/floor/grid",
             floor_image(f, self.ward.occupied),
             f.width_m,
@@ -662,7 +692,22 @@ class WardScene:
         """Advance the wavefront's replay and fade: a few small messages, whatever its size."""
         self.wavefront.tick(now)
 
-    # -- clicks ------------------------------------------------------------------------
+    # -- clicks and floor drags --------------------------------------------------------
+
+    def on_floor_drag(self, callback: FloorDragCallback) -> FloorDragCallback:
+        """Call `callback(client, x, y, phase)` while a browser drags across the floor
+        (~20 Hz, in phase order on viser's event loop: keep it short). A drag on the floor
+        no longer orbits the camera; the right button still pans. Usable as a decorator."""
+        self._floor_callbacks.append(callback)
+        return callback
+
+    async def _on_floor_drag(self, event: viser.SceneNodeDragEvent) -> None:
+        camera = np.asarray(event.client.camera.position, dtype=np.float64)
+        hit = _ray_to_plane(camera, np.asarray(event.end_position) - camera, 0.0)
+        if hit is None or not self.frame.contains_point(float(hit[0]), float(hit[1])):
+            return
+        for callback in self._floor_callbacks:
+            callback(event.client, float(hit[0]), float(hit[1]), event.phase)
 
     def floor_point(
         self, ray_origin: ArrayLike, ray_direction: ArrayLike

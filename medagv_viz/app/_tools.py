@@ -1,0 +1,153 @@
+"""What a click or a drag across the floor does, under each browser's own tool.
+
+Tools only build edits and hand them to `submit`; the simulation applies them between steps.
+Obstacles are remembered per browser, so that "Clear my obstacles" removes only one's own.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Callable
+
+import viser
+
+from medagv_viz.app._scene import WardScene
+from medagv_viz.app._views import ClientViews
+from medagv_viz.simulation import (
+    AddObstacle,
+    AddPedestrian,
+    Edit,
+    RemoveObstacle,
+    RemovePedestrian,
+    SetGoal,
+    Simulation,
+)
+from medagv_viz.ward import Circle
+
+Submit = Callable[[Edit, viser.ClientHandle | None, bool], bool]
+"""`submit(edit, client, quiet)`: hand an edit to the simulation; False if it was refused."""
+
+
+class EditTools:
+    """Turns clicks and floor drags into edits according to the browser's chosen tool."""
+
+    def __init__(
+        self,
+        views: ClientViews,
+        submit: Submit,
+        simulation: Callable[[], Simulation | None],
+        scene: Callable[[], WardScene],
+        radius: Callable[[], float],
+    ) -> None:
+        self.views = views
+        self._submit = submit
+        self._simulation = simulation
+        self._scene = scene
+        self._radius = radius
+        self._lock = threading.Lock()
+        self._mine: dict[int, list[Circle]] = {}  # client id -> obstacles it placed
+        self._last_paint: dict[int, tuple[float, float]] = {}
+        self._erased: set[Circle] = set()  # removals submitted, not to be submitted twice
+
+    def forget(self) -> None:
+        """A new world (Reset, map switch): nobody owns an obstacle any more."""
+        with self._lock:
+            self._mine.clear()
+            self._last_paint.clear()
+            self._erased.clear()
+
+    def owned(self, client_id: int) -> list[Circle]:
+        with self._lock:
+            return list(self._mine.get(client_id, ()))
+
+    def click(self, client: viser.ClientHandle, x: float, y: float) -> None:
+        tool = self.views.tool(client.client_id)
+        scene = self._scene()
+        person = scene.pick_pedestrian(x, y, tolerance=0.3)
+        if tool == "Remove pedestrian":
+            sim = self._simulation()
+            if person is None or sim is None or person >= len(sim.crowd.names):
+                self._submit_notice(client, "No pedestrian there", "Click on a person.")
+                return
+            self._submit(RemovePedestrian(sim.crowd.names[person]), client, False)
+            return
+        if person is not None:
+            return  # a click on a person is the start of a drag, not an edit
+        radius = self._radius()
+        if tool in ("Add obstacle", "Paint obstacles (drag)"):
+            self._add_obstacle(client, x, y, radius, quiet=False)
+        elif tool in ("Remove obstacle", "Erase obstacles (drag)"):
+            self._submit(RemoveObstacle(x, y, reach=max(1.0, radius)), client, False)
+        elif tool == "Add pedestrian":
+            self._submit(AddPedestrian(x, y, mode="manual"), client, False)
+        elif tool == "Set goal":
+            self._submit(SetGoal(x, y), client, False)
+
+    def drag(self, client: viser.ClientHandle, x: float, y: float, phase: str) -> None:
+        """Paint a line of obstacles, or erase the obstacles the cursor passes over."""
+        tool = self.views.tool(client.client_id)
+        key = client.client_id
+        radius = self._radius()
+        if tool == "Paint obstacles (drag)":
+            with self._lock:
+                last = self._last_paint.get(key) if phase != "start" else None
+            if last is None:
+                self._add_obstacle(client, x, y, radius, quiet=True)
+                last = (x, y)
+            else:
+                # Obstacles one radius apart: a continuous wall however fast the cursor moves.
+                gap = math.hypot(x - last[0], y - last[1])
+                steps = int(gap / radius)
+                for i in range(1, steps + 1):
+                    t = i * radius / gap
+                    px, py = last[0] + t * (x - last[0]), last[1] + t * (y - last[1])
+                    self._add_obstacle(client, px, py, radius, quiet=True)
+                    last = (px, py)
+            with self._lock:
+                if phase == "end":
+                    self._last_paint.pop(key, None)
+                else:
+                    self._last_paint[key] = last
+        elif tool == "Erase obstacles (drag)":
+            self._erase_near(client, x, y, max(radius, 0.3))
+
+    def clear_mine(self, client: viser.ClientHandle) -> None:
+        """Remove the obstacles this browser placed that are still there."""
+        sim = self._simulation()
+        if sim is None:
+            return
+        present = set(sim.user_obstacles.values())
+        with self._lock:
+            mine = [c for c in self._mine.pop(client.client_id, []) if c in present]
+        for circle in mine:
+            self._submit(RemoveObstacle(circle.x, circle.y, reach=0.01), client, True)
+        client.add_notification(
+            "Cleared", f"Removed {len(mine)} of your obstacles.", auto_close_seconds=3.0
+        )
+
+    def _add_obstacle(
+        self, client: viser.ClientHandle, x: float, y: float, radius: float, quiet: bool
+    ) -> None:
+        if self._submit(AddObstacle(x, y, radius), client, quiet):
+            with self._lock:
+                self._mine.setdefault(client.client_id, []).append(Circle(x, y, radius))
+
+    def _erase_near(self, client: viser.ClientHandle, x: float, y: float, reach: float) -> None:
+        sim = self._simulation()
+        if sim is None:
+            return
+        present = list(sim.user_obstacles.values())
+        with self._lock:
+            self._erased &= set(present)  # removed ones may be placed (and erased) again
+        for circle in present:
+            if math.hypot(circle.x - x, circle.y - y) - circle.radius > reach:
+                continue
+            with self._lock:
+                if circle in self._erased:
+                    continue
+                self._erased.add(circle)
+            self._submit(RemoveObstacle(circle.x, circle.y, reach=0.01), client, True)
+
+    def _submit_notice(self, client: viser.ClientHandle, title: str, body: str) -> None:
+        client.add_notification(title, body, auto_close_seconds=3.0, color="orange")

@@ -1,0 +1,109 @@
+"""Each browser's own tools and view: a "My view" folder built on `client.gui` per connection.
+
+The world is shared by every browser, but what a click does (the tool) and where the camera
+looks are not: browser B picking "Set goal" must not change browser A's tool. State lives
+here keyed by client id, and is dropped when the browser disconnects.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import viser
+
+TOOLS = (
+    "Add obstacle",
+    "Paint obstacles (drag)",
+    "Erase obstacles (drag)",
+    "Remove obstacle",
+    "Add pedestrian",
+    "Remove pedestrian",
+    "Set goal",
+)
+DEFAULT_TOOL = TOOLS[0]
+
+
+@dataclass
+class ClientView:
+    """One browser's widgets; their values are read when that browser clicks or drags."""
+
+    client: viser.ClientHandle
+    tool: viser.GuiDropdownHandle
+    follow: viser.GuiCheckboxHandle
+    reset_view: viser.GuiButtonHandle
+    clear_mine: viser.GuiButtonHandle
+
+
+class ClientViews:
+    """Builds a "My view" folder for every browser that connects and fits its camera.
+
+    `fit(client)` frames the ward for that browser's canvas (left of the panel);
+    `on_clear_mine(client)` is called when a browser asks to clear the obstacles it placed.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        fit: Callable[[viser.ClientHandle], None],
+        on_clear_mine: Callable[[viser.ClientHandle], None],
+        order: float,
+    ) -> None:
+        self.server = server
+        self._fit = fit
+        self._on_clear_mine = on_clear_mine
+        self._order = order
+        self._lock = threading.Lock()
+        self._views: dict[int, ClientView] = {}
+        server.on_client_connect(self._connect)
+        server.on_client_disconnect(self._disconnect)
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        gui = client.gui
+        with gui.add_folder("My view and tools", order=self._order):
+            tool = gui.add_dropdown("Click tool", TOOLS, initial_value=DEFAULT_TOOL)
+            clear_mine = gui.add_button("Clear my obstacles", icon=viser.Icon.ERASER)
+            reset_view = gui.add_button("Reset view", icon=viser.Icon.ZOOM_RESET)
+            follow = gui.add_checkbox("Follow AGV", initial_value=False)
+        view = ClientView(client, tool, follow, reset_view, clear_mine)
+
+        @reset_view.on_click
+        def _(_event: object) -> None:
+            follow.value = False
+            self._fit(client)
+
+        @clear_mine.on_click
+        def _(_event: object) -> None:
+            self._on_clear_mine(client)
+
+        with self._lock:
+            self._views[client.client_id] = view
+        self._fit(client)
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self._views.pop(client.client_id, None)
+
+    def view(self, client_id: int) -> ClientView | None:
+        """This browser's widgets (None once it disconnected)."""
+        with self._lock:
+            return self._views.get(client_id)
+
+    def tool(self, client_id: int) -> str:
+        """The click tool this browser has chosen."""
+        with self._lock:
+            view = self._views.get(client_id)
+        return str(view.tool.value) if view is not None else DEFAULT_TOOL
+
+    def followers(self) -> list[viser.ClientHandle]:
+        """The browsers whose camera follows the AGV."""
+        with self._lock:
+            return [v.client for v in self._views.values() if v.follow.value]
+
+    def fit_all(self) -> None:
+        """Frame the (new) ward in every browser, as after a map switch."""
+        with self._lock:
+            clients = [v.client for v in self._views.values()]
+        for client in clients:
+            self._fit(client)
