@@ -22,12 +22,15 @@ def _q(x: np.ndarray) -> np.ndarray:
 
 
 def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 0) -> float:
-    """Shortest path cost by scipy's Dijkstra over a graph built here from the model's text.
+    """Shortest path cost (m) by scipy's Dijkstra over a graph built here from the model's text.
 
     States are cells (plain grid) or (cell, arrival heading) on the lattice; an edge enters a
     free cell, a diagonal needs both orthogonal neighbours free unless corners may be cut.
+    An edge costs step_m * multiplier + c * turned angle, or + c * step_m * deviation, in
+    metres; the planner rounds each edge to 2^-20 of a cell length.
     """
     rows, cols = field.frame.shape
+    res = field.frame.resolution
     mult = field.multiplier
     lattice = model.uses_lattice
     heads = 8 if lattice else 1
@@ -43,13 +46,13 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
         if k % 2 == 1 and not model.corner_cutting:
             ok &= np.isfinite(mult[r, nc]) & np.isfinite(mult[nr, c])
         r, c, nr, nc, m = r[ok], c[ok], nr[ok], nc[ok], m[ok]
-        step = model.diagonal if k % 2 else 1.0
-        base = step * m
+        step_m = (model.diagonal if k % 2 else 1.0) * res
+        base = step_m * m
         if model.c > 0 and model.turn == "deviation":
             bearing = np.arctan2(goal[0] - nr, goal[1] - nc)
             dev = np.abs(np.angle(np.exp(1j * (bearing - k * math.pi / 4))))
             dev[(nr == goal[0]) & (nc == goal[1])] = 0.0
-            base = base + model.c * dev
+            base = base + model.c * step_m * dev
         for h in range(heads):
             turn = 0.0
             if lattice:
@@ -57,10 +60,10 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
                 turn = model.c * min(d, 8 - d) * math.pi / 4
             src.append((r * cols + c) * heads + h)
             dst.append((nr * cols + nc) * heads + (k if lattice else 0))
-            wts.append(_q(base + turn))
+            wts.append(_q((base + turn) / res) * res)
     n = rows * cols * heads
     w = np.concatenate(wts)
-    # csgraph treats explicit zeros as missing edges; every edge here costs >= 1
+    # csgraph treats explicit zeros as missing edges; every edge here costs >= res
     graph = csr_matrix((w, (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
     s = (start[0] * cols + start[1]) * heads + (heading if lattice else 0)
     dist = dijkstra(graph, indices=s)
@@ -108,7 +111,8 @@ def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
     reachable = 0
     for _ in range(n_maps):
         size = int(rng.integers(8, 30))
-        frame, occupied, circles = random_world(rng, size, int(rng.integers(0, 12)))
+        res = float(rng.choice([1.0, 0.5, 0.25]))
+        frame, occupied, circles = random_world(rng, size, int(rng.integers(0, 12)), res)
         field = CostField(frame, occupied, model, circles)
         if (~field.blocked).sum() < 2:
             continue

@@ -14,6 +14,7 @@ from medagv_viz.paths._smoothing import (
     _chord_curve,
     _paper_curve,
     _turning_points,
+    knot_gap,
     smooth_path,
 )
 from medagv_viz.planning._field import CostField
@@ -151,7 +152,8 @@ def test_refit_removes_a_collision_and_counts_it() -> None:
     assert out.refits >= 1
     assert not out.fallback
     assert blocked_samples(out.xy, field) == 0
-    assert len(out.knots) > _turning_points(points, 0.75 * frame.resolution).sum()
+    res = frame.resolution
+    assert len(out.knots) > _turning_points(points, 0.75 * res, knot_gap(res)).sum()
 
 
 def test_fallback_returns_the_raw_polyline_rather_than_a_colliding_curve() -> None:
@@ -235,12 +237,14 @@ def test_chord_spline_passes_through_its_knots(heading: float | None) -> None:
         assert math.atan2(d[1], d[0]) == pytest.approx(heading, abs=1e-12)
 
 
-def test_knots_are_the_turning_points_plus_one_per_eight_straight_steps() -> None:
-    field = open_field()
+@pytest.mark.parametrize("res", [1.0, 0.5])
+def test_knots_are_the_turning_points_plus_one_per_eight_straight_metres(res: float) -> None:
+    field = open_field(res=res)
     points = l_path(field)  # 19 steps east, then 20 north
     out = smooth_path(points, field)
     assert out.refits == 0
-    np.testing.assert_array_equal(out.knots, points[[0, 8, 19, 27, 39]])
+    expected = [0, 8, 19, 27, 39] if res == 1.0 else [0, 19, 39]  # 8 m = 16 steps at 0.5 m
+    np.testing.assert_array_equal(out.knots, points[expected])
     for knot in out.knots:  # the output runs through (close to) every knot
         assert np.min(np.linalg.norm(out.xy - knot, axis=1)) <= 0.5 * field.frame.resolution
 

@@ -720,7 +720,7 @@ def test_hospital_ward_layout() -> None:
     assert all(0.6 <= p.speed <= 1.4 and p.radius == 0.3 for p in ward.pedestrians)
     assert {p.mode for p in ward.pedestrians} <= {"bounce", "loop"}
     assert ward.agv.radius == 0.35 and ward.agv.sensor_range == 3.0 and ward.agv.max_speed == 1.0
-    assert ward.planner.weights == (1.0, 1.0, 5.0, 1.0) and ward.planner.threat_margin == 0.6
+    assert ward.planner.weights == (1.0, 1.0, 0.5, 1.0) and ward.planner.threat_margin == 0.6
     assert ward.static_obstacles == () and ward.dynamic_obstacles == ()
 
 

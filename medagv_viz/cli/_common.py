@@ -80,8 +80,9 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--weights",
-        help="A,B,C,D: the paper's weights a (cost so far), "
-        "b (heuristic), c (turn, cells per radian), d (threat)",
+        help="A,B,C,D: the paper's weights a (cost so far), b (heuristic), c (turn: metres "
+        "per radian turned, or per metre and radian deviated with --turn deviation), "
+        "d (threat: extra metres per metre travelled and unit of threat)",
     )
     parser.add_argument("--diagonal", type=float, help="diagonal step cost (default 1.41)")
     parser.add_argument("--threat", choices=THREAT_MODELS, help="threat model, eq. (1)")

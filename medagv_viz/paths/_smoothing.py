@@ -28,7 +28,7 @@ from medagv_viz.planning import CostField
 from medagv_viz.ward import SMOOTHING_METHODS, GridFrame, SmoothingMethod
 
 _MAX_REFITS = 64
-_MAX_KNOT_GAP = 8  # steps between knots on a straight run
+_MAX_KNOT_GAP_M = 8.0  # metres between knots on a straight run, at any resolution
 _CORNER_TOLERANCE = 0.75  # cells: how far a staircase may stray from a dropped corner
 _CORNER_EPS = 1e-9  # cells: a polyline through a cell corner touches all four cells
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
@@ -91,7 +91,7 @@ def smooth_path(
     allowed[rows[inside], cols[inside]] = True
 
     knots0 = (
-        _turning_points(pts, _CORNER_TOLERANCE * res)
+        _turning_points(pts, _CORNER_TOLERANCE * res, knot_gap(res))
         if method == "chord"
         else np.ones(len(pts), dtype=bool)
     )
@@ -116,6 +116,11 @@ def smooth_path(
     return SmoothedPath(xy, yaw, method, refits, True, pts)
 
 
+def knot_gap(res: float) -> int:
+    """Grid steps between knots on a straight run: 8 m at any resolution, at least 2."""
+    return max(2, round(_MAX_KNOT_GAP_M / res))
+
+
 def _drop_repeats(pts: NDArray[np.float64]) -> NDArray[np.float64]:
     """Remove consecutive duplicate points: a zero-length step has no direction."""
     keep = np.ones(len(pts), dtype=bool)
@@ -124,15 +129,15 @@ def _drop_repeats(pts: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _turning_points(
-    pts: NDArray[np.float64], tolerance: float, max_gap: int = _MAX_KNOT_GAP
+    pts: NDArray[np.float64], tolerance: float, max_gap: int = 8
 ) -> NDArray[np.bool_]:
     """Mask of the path's corners: the start, the end and the vertices Douglas-Peucker keeps.
 
     A grid path approximates a slanted straight line by a staircase; a spline through every
     step of it would wiggle. Points closer than `tolerance` to the line through their
-    neighbours are dropped. Long straight runs keep a point every `max_gap` steps: with
-    knots only at the corners a cubic swings wide of a long leg, which an AGV would drive
-    as an S.
+    neighbours are dropped. Long straight runs keep a point every `max_gap` steps (8 m:
+    a gap in metres keeps the curve the same at any resolution): with knots only at the
+    corners a cubic swings wide of a long leg, which an AGV would drive as an S.
     """
     mask = np.zeros(len(pts), dtype=bool)
     mask[0] = mask[-1] = True

@@ -95,9 +95,11 @@ def edge_cost(mult, cols, r, c, head, k, model):
     The move must stay on the map (callers check with `_on_map`). Entering a blocked cell or
     (without corner cutting) a diagonal past a blocked orthogonal neighbour costs +inf. A
     blocked cell can always be left, so that an AGV that a new obstacle has swallowed can
-    still escape. The step (1 or the diagonal) times the multiplier of the entered cell,
-    plus the turn term (the heading change on the lattice, or the deviation from the bearing
-    to the goal), is quantized. Every kernel prices its edges here, so that the same edge
+    still escape. Costs are in cell lengths (metres / resolution; the model scales `turn_w`
+    to match): the step (1 or the diagonal) times the multiplier of the entered cell, plus
+    the turn term (turn_w times the heading change on the lattice, or times the step and the
+    deviation from the bearing to the goal: a deviation is paid per metre travelled), is
+    quantized. Every kernel prices its edges here, so that the same edge
     always costs the same, bit for bit.
     """
     heads, corner, turn_model, gr, gc, diag, turn_w = model
@@ -109,18 +111,19 @@ def edge_cost(mult, cols, r, c, head, k, model):
     side_b = mult[nr * cols + c]
     if m == INF:
         return INF
-    cost = m
+    step = 1.0
     if k & 1:
         if corner == 0 and (side_a == INF or side_b == INF):
             return INF
-        cost = diag * m
+        step = diag
+    cost = step * m
     if turn_model == TURN_ANGLE and heads == 8:
         d = abs(head - k)
         if d > 4:
             d = 8 - d
         cost += turn_w * d * (math.pi / 4.0)
     elif turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
-        cost += turn_w * _deviation(k, gr - nr, gc - nc)
+        cost += turn_w * step * _deviation(k, gr - nr, gc - nc)
     return quantize(cost)
 
 

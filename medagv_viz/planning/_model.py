@@ -19,12 +19,18 @@ from medagv_viz.ward import (
 class CostModel:
     """How a move is priced and which moves exist.
 
-    Edge cost = step (1 orthogonal, `diagonal` diagonal) x (1 + d * J(entered cell)) + c * turn,
-    search key = a * cost-so-far + b * octile heuristic (only b / a matters for the order).
-    `c` is in cells per radian; `threat_margin` and `robot_radius` are in metres.
-    With c > 0 and the "angle" turn model the search runs on a heading lattice (cell x 8
-    arrival headings); the "deviation" model (eq. 4) prices an edge by its own direction
-    and the bearing to the goal, so it is exact on the plain grid.
+    Every cost is in metres, so that one ward gives one route at any grid resolution:
+    edge cost = step_m x (1 + d * J(entered cell)) + turn term, with step_m the step's length
+    (resolution, or `diagonal` x resolution) and search key = a * cost-so-far + b * octile
+    heuristic in metres (only b / a matters for the order).
+
+    - `d` is dimensionless: a metre travelled through threat J costs d * J metres extra.
+    - `c`, "angle" model: metres per radian turned (a 90 degree turn costs c * pi / 2 m);
+      the search runs on a heading lattice (cell x 8 arrival headings).
+    - `c`, "deviation" model (eq. 4): metres per metre travelled and radian of deviation of
+      the move from the bearing to the goal; exact on the plain grid.
+    - `threat_margin` and `robot_radius` are in metres, `diagonal` is a ratio (1.41 or
+      sqrt 2) to the orthogonal step.
     """
 
     a: float = 1.0

@@ -47,7 +47,7 @@ class Wavefront:
 
 @dataclass(frozen=True)
 class PlanResult:
-    """The answer of one plan or replan. `cost` is +inf and `cells` empty when unreachable."""
+    """The answer of one plan or replan. `cost` (m) is +inf and `cells` empty when unreachable."""
 
     reachable: bool
     cost: float
@@ -115,8 +115,13 @@ class _GridSearch:
         self._ip = np.array(
             [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0], dtype=np.int64
         )
+        # The kernels count in cell lengths: a cost in metres divided by the resolution. The
+        # model's c is in metres per radian turned (so c / res cell lengths), or in metres
+        # per metre travelled and radian deviated (the same in cell lengths per cell length).
+        self._res = field.frame.resolution
+        turn_w = self.model.c / self._res if self.model.turn == "angle" else self.model.c
         self._fp = np.array(
-            [self.model.diagonal, self.model.c, self.model.heuristic_weight], dtype=np.float64
+            [self.model.diagonal, turn_w, self.model.heuristic_weight], dtype=np.float64
         )
         self._mult = field.multiplier.reshape(-1)
         self._log = np.empty(LOG_CAPACITY, dtype=np.int32)
@@ -192,7 +197,7 @@ class _GridSearch:
         reachable = states.shape[0] > 0 and math.isfinite(cost)
         return PlanResult(
             reachable=reachable,
-            cost=float(cost) if reachable else math.inf,
+            cost=float(cost) * self._res if reachable else math.inf,
             cells=cells,
             points=points,
             headings=headings,
@@ -202,7 +207,7 @@ class _GridSearch:
         )
 
     def path_cost(self, cells: NDArray[np.int64], heading: float = 0.0) -> float:
-        """The cost model's price of a cell path (for checking any planner against another)."""
+        """The cost model's price (m) of a cell path (for checking one planner against another)."""
         flat = cells[:, 0] * self._cols + cells[:, 1]
         if self.heads == 8:
             states = flat * 8
@@ -212,7 +217,8 @@ class _GridSearch:
                 states[i] += _move_index(int(dr), int(dc))
         else:
             states = flat
-        return float(k.path_cost(self._mult, self._rows, self._cols, states, self._ip, self._fp))
+        cost = k.path_cost(self._mult, self._rows, self._cols, states, self._ip, self._fp)
+        return float(cost) * self._res
 
 
 def warm_up() -> None:
@@ -433,9 +439,9 @@ class DStarLite(_GridSearch):
         )
 
     def cost_to_goal(self, cell: Cell) -> float:
-        """The settled cost-to-goal of a cell (min over arrival headings on the lattice)."""
+        """The settled cost-to-goal (m) of a cell (min over arrival headings on the lattice)."""
         base = (cell[0] * self._cols + cell[1]) * self.heads
-        return float(self._g[base : base + self.heads].min())
+        return float(self._g[base : base + self.heads].min()) * self._res
 
     def _queue(self, s: int) -> None:
         start = self._start_state() if self.start is not None else s

@@ -57,8 +57,9 @@ class AgvSpec:
 class PlannerDefaults:
     """The planner settings a map asks for; the CLI and the panel may override them.
 
-    `weights` are the paper's (a, b, c, d): cost-so-far, heuristic, turn and threat.
-    `turn_weight` c is in cells per radian, `threat_margin` is in metres.
+    `weights` are the paper's (a, b, c, d): cost-so-far, heuristic, turn and threat, in
+    physical units (see `CostModel`): c in metres per radian turned, d per metre travelled
+    (dimensionless); `threat_margin` is in metres.
     """
 
     preset: Preset = "improved"
