@@ -1,60 +1,258 @@
-"""The paper's experiment: every planner drives the same map with 0..k dynamic obstacles,
-judged by one ruler (the decaying threat on the world as it really is)."""
+"""The paper's experiment (§4, Figs 5-9): every planner drives a map with 0..k dynamic
+obstacles, judged by one ruler (the decaying threat on the world as that run met it).
+
+Dynamic obstacles appear in front of the AGV on its route, as in the paper: obstacle i (in
+the map's order, with the map's radius) is placed at `DynamicSchedule.times[i]` seconds on
+the path the AGV is then following, `ahead_m` metres ahead of it. The times and distance
+are the same for every planner, so each meets its own obstacles and none is penalised by
+another's route. A run `met` an obstacle when, on sensing it, the path it was following
+ran through it (inflated by the AGV's radius).
+"""
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import NDArray
+from scipy import stats
 
 from medagv_viz.paths import path_metrics
-from medagv_viz.planning import CostField, CostModel
-from medagv_viz.simulation import SimConfig, Simulation
-from medagv_viz.ward import Ward
+from medagv_viz.planning import AStar, CostField, CostModel, warm_up
+from medagv_viz.simulation import Event, SimConfig, Simulation
+from medagv_viz.ward import Circle, PlannerDefaults, Stop, Ward, load_ward
 
 PLANNERS = ("traditional", "improved", "astar")
+METRICS = ("heading_change_deg", "threat_exposure", "length_m")
+Smoothing = Literal["chord", "paper"]
 
 
-def evaluation_field(ward: Ward, count: int) -> CostField:
-    """The world as it really is (every obstacle present), priced with the decaying threat,
-    so that all planners are judged by the same ruler."""
-    d = ward.planner
-    model = CostModel(
-        d=1.0, threat="decay", threat_margin=d.threat_margin, robot_radius=ward.agv.radius
+@dataclass(frozen=True)
+class Readings:
+    """Which reading of the paper's formulas the planners use (defaults: the corrected ones).
+
+    `threat` eq. (1), `turn` eq. (4), `smoothing` §3.3, `cost_form` eqs (5)/(9) ("paper":
+    node terms of f), `heuristic` the traditional baseline's (eq. 6 "euclidean" or octile).
+    """
+
+    threat: Literal["decay", "paper"] = "decay"
+    turn: Literal["angle", "deviation"] = "angle"
+    smoothing: Smoothing = "chord"
+    cost_form: Literal["edge", "paper"] = "edge"
+    heuristic: Literal["octile", "euclidean"] = "octile"
+
+    def planner_defaults(self, ward: Ward) -> PlannerDefaults:
+        return replace(
+            ward.planner,
+            threat=self.threat,
+            turn=self.turn,
+            cost_form=self.cost_form,
+            heuristic=self.heuristic,
+        )
+
+    def label(self) -> str:
+        """The readings that differ from the defaults, e.g. "threat=paper", or "defaults"."""
+        base = Readings()
+        diff = [f"{k}={v}" for k, v in self.__dict__.items() if getattr(base, k) != v]
+        return ", ".join(diff) or "defaults"
+
+
+@dataclass(frozen=True)
+class DynamicSchedule:
+    """When (s) each dynamic obstacle appears and how far (m) ahead on the AGV's path; the
+    distance defaults to the AGV's sensor range, so that it is sensed as it appears."""
+
+    times: tuple[float, ...] = (5.0, 15.0, 25.0, 35.0)
+    ahead_m: float | None = None
+
+
+@dataclass
+class Run:
+    """One simulated drive: the compare row and what the figures draw."""
+
+    row: dict[str, Any]
+    trajectory: NDArray[np.float64]  # (N, 3): x, y, yaw
+    dynamic: list[Circle] = field(default_factory=list)  # as placed
+    met_at: list[tuple[float, float]] = field(default_factory=list)  # AGV position on sensing
+
+
+def paper_like_ward(seed: int) -> Ward:
+    """A random map like the paper's Fig. 4: 100 m x 100 m, 1 m cells, 20 static circles of
+    radius 2-6 m, start (9.5, 9.5), goal (90.5, 90.5), 4 dynamic circles of radius 2-3 m.
+
+    Circles keep the threat margin clear of start and goal, and the map is redrawn until
+    the improved planner has a path. The dynamic circles' positions (on the diagonal) are
+    only for `simulate` and `serve`; `compare` places them on each planner's own path.
+    """
+    base = load_ward("paper_100")
+    rng = np.random.default_rng(seed)
+    start, goal = base.places["start"], base.places["goal"]
+    keep = base.agv.radius + base.planner.threat_margin + 1.0
+    model = CostModel.preset("improved", base.planner, base.agv.radius)
+    while True:
+        circles: list[Circle] = []
+        while len(circles) < 20:
+            x, y = rng.uniform(0.0, 100.0, 2)
+            r = float(rng.uniform(2.0, 6.0))
+            if min(math.dist((x, y), start), math.dist((x, y), goal)) > r + keep:
+                circles.append(Circle(float(x), float(y), r))
+        field_ = CostField(base.frame, base.occupied, model, circles)
+        s, g = base.frame.world_to_cell(*start), base.frame.world_to_cell(*goal)
+        if AStar(field_).plan(s, g).reachable:
+            break
+    dynamic = tuple(
+        Circle(
+            start[0] + f * (goal[0] - start[0]),
+            start[1] + f * (goal[1] - start[1]),
+            float(rng.uniform(2.0, 3.0)),
+        )
+        for f in (0.2, 0.4, 0.6, 0.8)
     )
-    circles = list(ward.static_obstacles) + list(ward.unknown_obstacles)
-    circles += list(ward.dynamic_obstacles[:count])
-    return CostField(ward.frame, ward.occupied, model, circles)
+    return replace(
+        base,
+        name=f"paper_like_{seed}",
+        static_obstacles=tuple(circles),
+        dynamic_obstacles=dynamic,
+        mission=(Stop("goal"),),
+        source=None,
+    )
 
 
-def compare(ward: Ward, counts: list[int], seed: int, until: float) -> list[dict[str, Any]]:
-    rows = []
-    for count in counts:
-        field = evaluation_field(ward, count)
-        for planner in PLANNERS:
-            for smoothing in ("none", "chord"):
-                config = SimConfig(
-                    seed=seed, preset=planner, dynamic_count=count, smoothing=smoothing
-                )
-                sim = Simulation(ward, config)
-                outcome = sim.run(until)
-                traj = np.asarray(sim.trajectory)
-                metrics = path_metrics(traj[:, :2], field, yaw=traj[:, 2]).as_dict()
-                rows.append(
-                    {
-                        "dynamic": count,
-                        "planner": planner,
-                        "path": "raw" if smoothing == "none" else "smoothed",
-                        "reached": outcome.done,
-                        "sim_time": outcome.sim_time,
-                        **metrics,
-                        "replans": outcome.replans,
-                        "replan_ms_total": outcome.replan_ms_total,
-                        "replan_ms_max": outcome.replan_ms_max,
-                        "collisions": outcome.collisions,
-                    }
-                )
-    return rows
+def evaluation_field(ward: Ward, circles: Iterable[Circle] = ()) -> CostField:
+    """The world as it really was (static, unknown and the run's dynamic obstacles), priced
+    with the decaying threat, so that all planners are judged by the same ruler."""
+    model = CostModel(
+        d=1.0,
+        threat="decay",
+        threat_margin=ward.planner.threat_margin,
+        robot_radius=ward.agv.radius,
+    )
+    everything = list(ward.static_obstacles) + list(ward.unknown_obstacles) + list(circles)
+    return CostField(ward.frame, ward.occupied, model, everything)
+
+
+def _place_ahead(sim: Simulation, radius: float, ahead: float) -> Circle | None:
+    """A circle centred `ahead` metres along the AGV's current path (nearer if the path
+    ends sooner), or None if it would cover the AGV or the goal."""
+    agv = sim.ward.agv
+    rest = sim.follower.points_ahead(1e9)
+    if len(rest) < 2:
+        return None
+    remaining = float(np.linalg.norm(np.diff(rest, axis=0), axis=1).sum())
+    clear = radius + agv.radius
+    s = min(ahead, remaining - clear - sim.ward.frame.resolution)
+    x, y = sim.follower.points_ahead(s)[-1]
+    if math.hypot(x - sim.agv.x, y - sim.agv.y) < clear + 0.5:
+        return None
+    if math.hypot(x - sim.goal[0], y - sim.goal[1]) < clear + sim.ward.frame.resolution:
+        return None
+    return Circle(float(x), float(y), radius)
+
+
+def simulate_run(
+    ward: Ward,
+    planner: str,
+    count: int,
+    *,
+    seed: int = 0,
+    until: float = 300.0,
+    smoothing: Literal["none", "chord", "paper"] = "chord",
+    readings: Readings = Readings(),
+    schedule: DynamicSchedule = DynamicSchedule(),
+) -> Run:
+    """Drive `planner` over `ward` with its first `count` dynamic obstacles placed on its path."""
+    if count > min(len(ward.dynamic_obstacles), len(schedule.times)):
+        raise ValueError(
+            f"{ward.name}: {count} dynamic obstacles asked, the map or schedule has fewer"
+        )
+    config = SimConfig(
+        seed=seed,
+        preset=planner,  # type: ignore[arg-type]
+        planner=readings.planner_defaults(ward),
+        dynamic_count=0,
+        smoothing=smoothing,
+    )
+    sim = Simulation(ward, config)
+    ahead = schedule.ahead_m if schedule.ahead_m is not None else ward.agv.sensor_range
+    pending = [(schedule.times[i], c.radius) for i, c in enumerate(ward.dynamic_obstacles[:count])]
+    placed: list[Circle] = []
+    met: dict[int, tuple[float, float]] = {}
+
+    def on_event(event: Event) -> None:
+        if event.kind != "discovered":
+            return
+        for i, c in enumerate(placed):
+            if i not in met and (c.x, c.y) == (event.data["x"], event.data["y"]):
+                path = sim.follower.points_ahead(1e9)
+                gap = np.hypot(path[:, 0] - c.x, path[:, 1] - c.y).min() if len(path) else np.inf
+                if gap < c.radius + ward.agv.radius:
+                    met[i] = (sim.agv.x, sim.agv.y)
+
+    sim.listeners.append(on_event)
+    while sim.time < until - 1e-9 and sim.mode != "done":
+        if pending and sim.time >= pending[0][0] - 1e-9 and sim.mode == "driving":
+            circle = _place_ahead(sim, pending[0][1], ahead)
+            pending.pop(0)
+            if circle is not None:
+                placed.append(circle)
+                sim.hide_obstacle(circle)
+        sim.step()
+    outcome = sim.outcome()
+    traj = np.asarray(sim.trajectory)
+    metrics = path_metrics(traj[:, :2], evaluation_field(ward, placed), yaw=traj[:, 2]).as_dict()
+    row = {
+        "dynamic": count,
+        "planner": planner,
+        "path": "raw" if smoothing == "none" else "smoothed",
+        "reached": outcome.done,
+        "sim_time": outcome.sim_time,
+        **metrics,
+        "replans": outcome.replans,
+        "replan_ms_total": outcome.replan_ms_total,
+        "replan_ms_max": outcome.replan_ms_max,
+        "collisions": outcome.collisions,
+        "dynamic_met": len(met),
+    }
+    return Run(row, traj, placed, [met[i] for i in sorted(met)])
+
+
+def compare_row(ward: Ward, planner: str, count: int, **options: Any) -> dict[str, Any]:
+    """One compare simulation's row (see `simulate_run` for the options)."""
+    return simulate_run(ward, planner, count, **options).row
+
+
+def compare_runs(
+    ward: Ward,
+    counts: Sequence[int],
+    seed: int = 0,
+    until: float = 300.0,
+    readings: Readings = Readings(),
+) -> list[Run]:
+    """Every planner, raw and smoothed, for every dynamic count; the kernels warmed first,
+    so that no replan time includes loading them."""
+    warm_up()
+    return [
+        simulate_run(
+            ward, planner, count, seed=seed, until=until, smoothing=smoothing, readings=readings
+        )
+        for count in counts
+        for planner in PLANNERS
+        for smoothing in ("none", readings.smoothing)
+    ]
+
+
+def compare(
+    ward: Ward,
+    counts: Sequence[int],
+    seed: int = 0,
+    until: float = 300.0,
+    readings: Readings = Readings(),
+) -> list[dict[str, Any]]:
+    """The rows of `compare_runs`."""
+    return [run.row for run in compare_runs(ward, counts, seed, until, readings)]
 
 
 def claim_holds(rows: list[dict[str, Any]], count: int, path: str) -> dict[str, bool]:
@@ -65,3 +263,119 @@ def claim_holds(rows: list[dict[str, Any]], count: int, path: str) -> dict[str, 
         "heading_change": imp["heading_change_deg"] < trad["heading_change_deg"],
         "threat_exposure": imp["threat_exposure"] < trad["threat_exposure"],
     }
+
+
+READING_VARIANTS: tuple[Readings, ...] = (
+    Readings(),
+    Readings(threat="paper"),
+    Readings(turn="deviation"),
+    Readings(smoothing="paper"),
+    Readings(cost_form="paper"),
+    Readings(heuristic="euclidean"),
+    Readings(
+        threat="paper",
+        turn="deviation",
+        smoothing="paper",
+        cost_form="paper",
+        heuristic="euclidean",
+    ),
+)
+
+
+def readings_table(
+    ward: Ward,
+    counts: Sequence[int],
+    seed: int = 0,
+    until: float = 300.0,
+    variants: Sequence[Readings] = READING_VARIANTS,
+) -> list[dict[str, Any]]:
+    """For each reading, on the smoothed drives: the dynamic counts where improved turns less
+    and where it meets less threat than traditional."""
+    table = []
+    for readings in variants:
+        rows = [
+            simulate_run(
+                ward, p, c, seed=seed, until=until, smoothing=readings.smoothing, readings=readings
+            ).row
+            for c in counts
+            for p in ("traditional", "improved")
+        ]
+        verdicts = {c: claim_holds(rows, c, "smoothed") for c in counts}
+        table.append(
+            {
+                "readings": readings.label(),
+                "heading_reduced": [c for c in counts if verdicts[c]["heading_change"]],
+                "threat_reduced": [c for c in counts if verdicts[c]["threat_exposure"]],
+                "counts": list(counts),
+            }
+        )
+    return table
+
+
+def random_map_rows(
+    n_maps: int,
+    counts: Sequence[int],
+    first_seed: int = 0,
+    until: float = 300.0,
+    readings: Readings = Readings(),
+    planners: Sequence[str] = ("traditional", "improved"),
+) -> list[dict[str, Any]]:
+    """Smoothed drives on `n_maps` seeded `paper_like_ward`s; each row names its map seed."""
+    warm_up()
+    rows = []
+    for seed in range(first_seed, first_seed + n_maps):
+        ward = paper_like_ward(seed)
+        for count in counts:
+            for planner in planners:
+                row = compare_row(
+                    ward,
+                    planner,
+                    count,
+                    seed=seed,
+                    until=until,
+                    smoothing=readings.smoothing,
+                    readings=readings,
+                )
+                rows.append({"map_seed": seed, **row})
+    return rows
+
+
+def mean_ci(values: Sequence[float], level: float = 0.95) -> tuple[float, float]:
+    """Mean and the half-width of its Student-t confidence interval (0 for one value)."""
+    x = np.asarray(values, dtype=np.float64)
+    if len(x) < 2:
+        return float(x.mean()), 0.0
+    half = stats.t.ppf(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return float(x.mean()), float(half)
+
+
+def random_map_stats(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per dynamic count and metric: each planner's mean ± 95% CI over the maps, and the
+    paired Wilcoxon signed-rank test of improved against traditional (same map, same count).
+
+    Maps where either drive failed to arrive are left out of the pairs (reported as `n`).
+    """
+    out = []
+    for count in sorted({r["dynamic"] for r in rows}):
+        by = {
+            (r["map_seed"], r["planner"]): r
+            for r in rows
+            if r["dynamic"] == count and r["reached"] and math.isfinite(r["threat_exposure"])
+        }
+        seeds = sorted({s for s, p in by if p == "improved" and (s, "traditional") in by})
+        for metric in METRICS:
+            imp = [by[(s, "improved")][metric] for s in seeds]
+            trad = [by[(s, "traditional")][metric] for s in seeds]
+            entry: dict[str, Any] = {"dynamic": count, "metric": metric, "n": len(seeds)}
+            for name, values in (("improved", imp), ("traditional", trad)):
+                mean, half = mean_ci(values) if values else (math.nan, math.nan)
+                entry[f"{name}_mean"], entry[f"{name}_ci95"] = mean, half
+            diff = np.subtract(imp, trad)
+            if len(seeds) and np.any(diff != 0):
+                test = stats.wilcoxon(imp, trad)
+                entry["wilcoxon_stat"], entry["p_value"] = float(test.statistic), float(test.pvalue)
+            else:
+                entry["wilcoxon_stat"], entry["p_value"] = math.nan, math.nan
+            entry["improved_lower"] = int(np.sum(diff < 0))
+            out.append(entry)
+    return out

@@ -1,6 +1,7 @@
 """Planning: the cost model, the cost field, and the incremental and from-scratch planners."""
 
 from medagv_viz.planning._field import CircleHandle, CostField, threat_cost
+from medagv_viz.planning._form_search import FormSearch, make_planner
 from medagv_viz.planning._model import CostModel
 from medagv_viz.planning._planners import (
     AStar,
@@ -19,13 +20,17 @@ __all__ = [
     "Cell",
     "CircleHandle",
     "CostField",
+    "CostForm",
     "CostModel",
     "DStarLite",
+    "FormSearch",
+    "Heuristic",
     "Planner",
     "PlanningError",
     "PlanResult",
     "Wavefront",
     "heading_index",
+    "make_planner",
     "threat_cost",
     "warm_up",
 ]

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from medagv_viz.ward import (
+    COST_FORMS,
+    HEURISTICS,
     PRESETS,
     THREAT_MODELS,
     TURN_MODELS,
+    CostForm,
+    Heuristic,
     PlannerDefaults,
     Preset,
     ThreatModel,
@@ -31,6 +36,10 @@ class CostModel:
       the move from the bearing to the goal; exact on the plain grid.
     - `threat_margin` and `robot_radius` are in metres, `diagonal` is a ratio (1.41 or
       sqrt 2) to the orthogonal step.
+    - `cost_form` "paper": eqs (5)/(9) as printed: the steps cost their length only and
+      c * thr(X) + d * J(X) (metres) is added to each node's key f, where thr is the turn
+      (or deviation) at X; a from-scratch A* searches it (see `FormSearch`).
+    - `heuristic` "euclidean": eq. (6), the key's heuristic is the straight-line distance.
     """
 
     a: float = 1.0
@@ -43,6 +52,8 @@ class CostModel:
     turn: TurnModel = "angle"
     corner_cutting: bool = False
     robot_radius: float = 0.0
+    cost_form: CostForm = "edge"
+    heuristic: Heuristic = "octile"
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "c", "d", "threat_margin", "robot_radius"):
@@ -58,10 +69,24 @@ class CostModel:
             )
         if self.turn not in TURN_MODELS:
             raise ValueError(f"CostModel.turn must be one of {TURN_MODELS}, got {self.turn!r}")
+        if self.cost_form not in COST_FORMS:
+            raise ValueError(
+                f"CostModel.cost_form must be one of {COST_FORMS}, got {self.cost_form!r}"
+            )
+        if self.heuristic not in HEURISTICS:
+            raise ValueError(
+                f"CostModel.heuristic must be one of {HEURISTICS}, got {self.heuristic!r}"
+            )
 
     @property
     def heuristic_weight(self) -> float:
         return self.b / self.a
+
+    @property
+    def needs_form_search(self) -> bool:
+        """Whether only the from-scratch `FormSearch` prices this model (node terms in f, or a
+        Euclidean heuristic, which the incremental kernels do not offer)."""
+        return self.cost_form == "paper" or self.heuristic == "euclidean"
 
     @property
     def uses_lattice(self) -> bool:
@@ -76,7 +101,8 @@ class CostModel:
 
         "improved" and "astar" share the paper's cost model (turn and threat terms, no corner
         cutting); "traditional" is the D* the paper compares against: all 8 children alike,
-        corner cutting allowed, c = d = 0.
+        corner cutting allowed, c = d = 0, the octile heuristic unless the defaults ask for
+        the Euclidean one (then with sqrt 2 diagonal steps: eq. 6's Euclidean distances).
         """
         defaults = defaults or PlannerDefaults()
         a, b, c, d = defaults.weights
@@ -90,9 +116,13 @@ class CostModel:
             threat_margin=defaults.threat_margin,
             turn=defaults.turn,
             robot_radius=robot_radius,
+            cost_form=defaults.cost_form,
         )
         if name == "traditional":
-            return replace(model, c=0.0, d=0.0, corner_cutting=True)
+            model = replace(model, c=0.0, d=0.0, corner_cutting=True, cost_form="edge")
+            if defaults.heuristic == "euclidean":
+                model = replace(model, heuristic="euclidean", diagonal=math.sqrt(2.0))
+            return model
         if name in ("improved", "astar"):
             return model
         raise ValueError(f"unknown planner preset {name!r}; expected one of {', '.join(PRESETS)}")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -224,6 +224,7 @@ class _GridSearch:
 def warm_up() -> None:
     """Load (or compile, once: ~10 s) every planner kernel on a tiny grid, so that no later
     plan, replan or benchmark pays for compilation."""
+    from medagv_viz.planning._form_search import FormSearch
     from medagv_viz.ward import Circle, GridFrame
 
     frame = GridFrame(6, 6, 1.0)
@@ -242,6 +243,8 @@ def warm_up() -> None:
             planner.replan()
         d = DStarLite(field)
         d.plan((0, 0), (5, 5))
+        for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
+            FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
         states = d._path[1] if d._path is not None else np.zeros(1, dtype=np.int64)
         k.first_divergence(d._mult, 6, 6, d._g, states, np.zeros(1, np.int64), d._ip, d._fp)
 

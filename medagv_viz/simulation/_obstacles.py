@@ -86,6 +86,11 @@ class Obstacles:
                     break
         return changed
 
+    def hide(self, circle: Circle) -> None:
+        """An obstacle that is there from now on, unknown to the planner until sensed."""
+        self.truth.add_circle(circle)
+        self.hidden.append(circle)
+
     def reveal(self, circle: Circle) -> Cells:
         """A hidden obstacle was sensed: the planner learns of it."""
         self.hidden.remove(circle)

@@ -21,12 +21,11 @@ from numpy.typing import NDArray
 
 from medagv_viz.paths import SmoothedPath, smooth_path
 from medagv_viz.planning import (
-    AStar,
     CostField,
     CostModel,
-    DStarLite,
     Planner,
     PlanResult,
+    make_planner,
 )
 from medagv_viz.simulation._agv import AgvState, PathFollower
 from medagv_viz.simulation._edits import (
@@ -274,6 +273,11 @@ class Simulation:
         self.planner = self._make_planner()
         self._plan_from_scratch("planner")
 
+    def hide_obstacle(self, circle: Circle) -> None:
+        """An obstacle that is there from now on but unknown to the planner until the AGV
+        senses it: the paper's dynamic obstacles, which appear in front of the AGV."""
+        self.obstacles.hide(circle)
+
     # ------------------------------------------------------------------ stepping
 
     def apply_pending(self) -> None:
@@ -359,7 +363,7 @@ class Simulation:
         return self.obstacles.truth.is_free(x, y)
 
     def _make_planner(self) -> Planner:
-        return AStar(self.field) if self._preset == "astar" else DStarLite(self.field)
+        return make_planner(self.field, incremental=self._preset != "astar")
 
     def _agv_cell(self) -> tuple[int, int]:
         frame = self.ward.frame

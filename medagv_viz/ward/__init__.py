@@ -15,12 +15,16 @@ from medagv_viz.ward._model import (
 )
 from medagv_viz.ward._movingai import Scenario, movingai_cell
 from medagv_viz.ward._options import (
+    COST_FORMS,
+    HEURISTICS,
     PEDESTRIAN_MODES,
     PRESETS,
     SMOOTHING_METHODS,
     SMOOTHINGS,
     THREAT_MODELS,
     TURN_MODELS,
+    CostForm,
+    Heuristic,
     PedestrianMode,
     Preset,
     Smoothing,
@@ -31,12 +35,16 @@ from medagv_viz.ward._options import (
 )
 
 __all__ = [
+    "COST_FORMS",
+    "HEURISTICS",
     "PEDESTRIAN_MODES",
     "PRESETS",
     "SMOOTHINGS",
     "SMOOTHING_METHODS",
     "THREAT_MODELS",
     "TURN_MODELS",
+    "CostForm",
+    "Heuristic",
     "PedestrianMode",
     "Preset",
     "Smoothing",

@@ -9,7 +9,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from medagv_viz.ward._grid import GridFrame
-from medagv_viz.ward._options import PedestrianMode, Preset, ThreatModel, TurnModel
+from medagv_viz.ward._options import (
+    CostForm,
+    Heuristic,
+    PedestrianMode,
+    Preset,
+    ThreatModel,
+    TurnModel,
+)
 
 Point = tuple[float, float]
 
@@ -59,7 +66,10 @@ class PlannerDefaults:
 
     `weights` are the paper's (a, b, c, d): cost-so-far, heuristic, turn and threat, in
     physical units (see `CostModel`): c in metres per radian turned, d per metre travelled
-    (dimensionless); `threat_margin` is in metres.
+    (dimensionless); `threat_margin` is in metres. `cost_form` "paper" reads eqs (5)/(9)
+    literally (turn and threat as per-node terms of f, not edge costs); `heuristic` is the
+    traditional baseline's ("euclidean": eq. 6, with sqrt 2 diagonals; the improved planner
+    keeps eq. 8's octile).
     """
 
     preset: Preset = "improved"
@@ -68,6 +78,8 @@ class PlannerDefaults:
     threat_margin: float = 2.0
     turn: TurnModel = "angle"
     diagonal: float = 1.41
+    cost_form: CostForm = "edge"
+    heuristic: Heuristic = "octile"
 
 
 @dataclass(frozen=True)

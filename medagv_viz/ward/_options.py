@@ -16,6 +16,12 @@ THREAT_MODELS: tuple[ThreatModel, ...] = get_args(ThreatModel)
 TurnModel = Literal["angle", "deviation"]
 TURN_MODELS: tuple[TurnModel, ...] = get_args(TurnModel)
 
+CostForm = Literal["edge", "paper"]  # eqs 5/9: turn and threat in the edges, or in f
+COST_FORMS: tuple[CostForm, ...] = get_args(CostForm)
+
+Heuristic = Literal["octile", "euclidean"]
+HEURISTICS: tuple[Heuristic, ...] = get_args(Heuristic)
+
 PedestrianMode = Literal["loop", "bounce", "random", "manual"]
 PEDESTRIAN_MODES: tuple[PedestrianMode, ...] = get_args(PedestrianMode)
 

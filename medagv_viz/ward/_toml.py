@@ -409,7 +409,18 @@ def _read_agv(fields: Fields) -> AgvSpec:
 
 def _read_planner(fields: Fields) -> PlannerDefaults:
     d = PlannerDefaults()
-    fields.check_keys(("preset", "weights", "threat", "threat_margin", "turn", "diagonal"))
+    fields.check_keys(
+        (
+            "preset",
+            "weights",
+            "threat",
+            "threat_margin",
+            "turn",
+            "diagonal",
+            "cost_form",
+            "heuristic",
+        )
+    )
     return PlannerDefaults(
         preset=fields.choice("preset", _choices(PlannerDefaults, "preset"), d.preset),
         weights=fields.numbers("weights", 4, d.weights),
@@ -417,6 +428,8 @@ def _read_planner(fields: Fields) -> PlannerDefaults:
         threat_margin=fields.positive("threat_margin", d.threat_margin),
         turn=fields.choice("turn", _choices(PlannerDefaults, "turn"), d.turn),
         diagonal=fields.number("diagonal", d.diagonal, low=1.0, high=2.0),
+        cost_form=fields.choice("cost_form", _choices(PlannerDefaults, "cost_form"), d.cost_form),
+        heuristic=fields.choice("heuristic", _choices(PlannerDefaults, "heuristic"), d.heuristic),
     )
 
 
