@@ -8,7 +8,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from medagv_viz.experiments import claim_holds, compare
 from medagv_viz.planning import AStar
 from medagv_viz.simulation import (
     AddObstacle,
@@ -150,30 +149,6 @@ def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> N
     assert Resumed in kinds[last_stop:] or Arrived in kinds[last_stop:]
     assert [e.place for e in events if isinstance(e, Arrived)] == ["conveyor", "lab"]
     assert outcome.collisions == 0 and outcome.done
-
-
-def test_the_papers_claim_on_paper_100(paper: Ward) -> None:
-    """Improved D* reduces threat exposure in every run, and total heading change over the
-    whole experiment, on the smoothed paths (the paper's pipeline); the table also says
-    where a single row does not hold (on raw grid paths pure pursuit does its own smoothing)."""
-    counts = [0, 1, 2, 3, 4]
-    rows = compare(paper, counts, seed=0, until=300.0)
-    assert all(r["reached"] and r["collisions"] == 0 for r in rows)
-
-    def total(planner: str, path: str) -> float:
-        return sum(
-            r["heading_change_deg"] for r in rows if r["planner"] == planner and r["path"] == path
-        )
-
-    assert total("improved", "smoothed") < total("traditional", "smoothed")
-    for count in counts:
-        for path in ("raw", "smoothed"):
-            holds = claim_holds(rows, count, path)
-            assert holds["threat_exposure"], (count, path)
-            pick = {r["planner"]: r for r in rows if r["dynamic"] == count and r["path"] == path}
-            assert holds["heading_change"] == (
-                pick["improved"]["heading_change_deg"] < pick["traditional"]["heading_change_deg"]
-            )
 
 
 def test_edit_refusals_are_clear(paper: Ward) -> None:

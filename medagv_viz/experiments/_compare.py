@@ -22,7 +22,7 @@ from scipy import stats
 
 from medagv_viz.paths import path_metrics
 from medagv_viz.planning import AStar, CostField, CostModel, warm_up
-from medagv_viz.simulation import Event, SimConfig, Simulation
+from medagv_viz.simulation import Discovered, SimConfig, Simulation, Stamp
 from medagv_viz.ward import Circle, PlannerDefaults, Stop, Ward, load_ward
 
 PLANNERS = ("traditional", "improved", "astar")
@@ -181,17 +181,17 @@ def simulate_run(
     placed: list[Circle] = []
     met: dict[int, tuple[float, float]] = {}
 
-    def on_event(event: Event) -> None:
-        if event.kind != "discovered":
+    def on_event(event: Stamp) -> None:
+        if not isinstance(event, Discovered):
             return
         for i, c in enumerate(placed):
-            if i not in met and (c.x, c.y) == (event.data["x"], event.data["y"]):
+            if i not in met and c == event.circle:
                 path = sim.follower.points_ahead(1e9)
                 gap = np.hypot(path[:, 0] - c.x, path[:, 1] - c.y).min() if len(path) else np.inf
                 if gap < c.radius + ward.agv.radius:
                     met[i] = (sim.agv.x, sim.agv.y)
 
-    sim.listeners.append(on_event)
+    sim.subscribe(on_event)
     while sim.time < until - 1e-9 and sim.mode != "done":
         if pending and sim.time >= pending[0][0] - 1e-9 and sim.mode == "driving":
             circle = _place_ahead(sim, pending[0][1], ahead)
@@ -353,25 +353,33 @@ def random_map_stats(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per dynamic count and metric: each planner's mean ± 95% CI over the maps, and the
     paired Wilcoxon signed-rank test of improved against traditional (same map, same count).
 
-    Maps where either drive failed to arrive are left out of the pairs (reported as `n`).
+    Pairs are the maps where both drives arrived with a finite value; a threat exposure is
+    infinite where the drive entered an obstacle's inflation (counted in `*_infinite`).
     """
     out = []
     for count in sorted({r["dynamic"] for r in rows}):
-        by = {
-            (r["map_seed"], r["planner"]): r
-            for r in rows
-            if r["dynamic"] == count and r["reached"] and math.isfinite(r["threat_exposure"])
-        }
-        seeds = sorted({s for s, p in by if p == "improved" and (s, "traditional") in by})
+        by = {(r["map_seed"], r["planner"]): r for r in rows if r["dynamic"] == count}
+        both = sorted(
+            s
+            for s, p in by
+            if p == "improved"
+            and (s, "traditional") in by
+            and by[(s, p)]["reached"]
+            and by[(s, "traditional")]["reached"]
+        )
         for metric in METRICS:
-            imp = [by[(s, "improved")][metric] for s in seeds]
-            trad = [by[(s, "traditional")][metric] for s in seeds]
-            entry: dict[str, Any] = {"dynamic": count, "metric": metric, "n": len(seeds)}
+            pairs = [(by[(s, "improved")][metric], by[(s, "traditional")][metric]) for s in both]
+            finite = [(i, t) for i, t in pairs if math.isfinite(i) and math.isfinite(t)]
+            imp = [i for i, _ in finite]
+            trad = [t for _, t in finite]
+            entry: dict[str, Any] = {"dynamic": count, "metric": metric, "n": len(finite)}
             for name, values in (("improved", imp), ("traditional", trad)):
                 mean, half = mean_ci(values) if values else (math.nan, math.nan)
                 entry[f"{name}_mean"], entry[f"{name}_ci95"] = mean, half
+            entry["improved_infinite"] = sum(not math.isfinite(i) for i, _ in pairs)
+            entry["traditional_infinite"] = sum(not math.isfinite(t) for _, t in pairs)
             diff = np.subtract(imp, trad)
-            if len(seeds) and np.any(diff != 0):
+            if len(finite) and np.any(diff != 0):
                 test = stats.wilcoxon(imp, trad)
                 entry["wilcoxon_stat"], entry["p_value"] = float(test.statistic), float(test.pvalue)
             else:
