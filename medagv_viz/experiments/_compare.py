@@ -121,9 +121,12 @@ def paper_like_ward(seed: int) -> Ward:
     )
 
 
-def evaluation_field(ward: Ward, circles: Iterable[Circle] = ()) -> CostField:
-    """The world as it really was (static, unknown and the run's dynamic obstacles), priced
-    with the decaying threat, so that all planners are judged by the same ruler."""
+def evaluation_field(ward: Ward, circles: int | Iterable[Circle] = ()) -> CostField:
+    """The world as it really was (static, unknown and the run's dynamic obstacles, or the
+    map's first `circles` dynamic obstacles where they stand in the map), priced with the
+    decaying threat, so that all planners are judged by the same ruler."""
+    if isinstance(circles, int):
+        circles = ward.dynamic_obstacles[:circles]
     model = CostModel(
         d=1.0,
         threat="decay",
