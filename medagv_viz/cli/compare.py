@@ -18,6 +18,13 @@ from medagv_viz.experiments import (
     random_map_stats,
     readings_table,
 )
+from medagv_viz.ward import (
+    COST_FORMS,
+    HEURISTICS,
+    SMOOTHING_METHODS,
+    THREAT_MODELS,
+    TURN_MODELS,
+)
 
 
 def add_compare_parser(sub: argparse._SubParsersAction) -> None:
@@ -34,29 +41,29 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--until", type=float, default=300.0, help="simulated seconds per run")
     p.add_argument(
-        "--threat", choices=("decay", "paper"), default="decay", help="eq. (1): decay or as printed"
+        "--threat", choices=THREAT_MODELS, default="decay", help="eq. (1): decay or as printed"
     )
     p.add_argument(
         "--turn",
-        choices=("angle", "deviation"),
+        choices=TURN_MODELS,
         default="angle",
         help="eq. (4): the turn angle between moves, or the deviation from the goal bearing",
     )
     p.add_argument(
         "--smoothing",
-        choices=("chord", "paper"),
+        choices=SMOOTHING_METHODS,
         default="chord",
         help="§3.3: one chord-length spline, or the paper's split y(x) splines",
     )
     p.add_argument(
         "--cost-form",
-        choices=("edge", "paper"),
+        choices=COST_FORMS,
         default="edge",
         help="eqs (5)/(9): turn and threat in the edge costs, or as printed: per-node terms of f",
     )
     p.add_argument(
         "--heuristic",
-        choices=("octile", "euclidean"),
+        choices=HEURISTICS,
         default="octile",
         help="the traditional baseline's heuristic: octile, or eq. (6)'s Euclidean distance "
         "(with sqrt 2 diagonal steps)",
