@@ -19,6 +19,9 @@ from medagv_viz.experiments import (
     BenchMap,
     CostCheck,
     build_report,
+    floor_map,
+    hospital_floor,
+    mission_legs,
     model_figures,
     random_map,
     ward_map,
@@ -146,3 +149,53 @@ def test_parser_and_size_validation() -> None:
     for bad in ("", "abc", "10,100"):
         with pytest.raises(UsageError):
             _parse_sizes(bad)
+
+
+def test_hospital_floor_is_a_connected_floor_plan() -> None:
+    frame, occupied, places = hospital_floor(20.0, 10.0, 0.05, seed=3)
+    assert frame.shape == (200, 400) and frame.resolution == 0.05
+    assert 0.03 < occupied.mean() < 0.3  # walls, furniture and speckles, mostly free floor
+    bmap = floor_map(80_000, seed=3)
+    blocked = CostField(bmap.frame, bmap.occupied, bmap.models[PLAIN]).blocked
+    assert not blocked[bmap.start] and not blocked[bmap.goal]
+    (sx, sy), (gx, gy) = (bmap.frame.cell_to_world(*c) for c in (bmap.start, bmap.goal))
+    assert gx - sx > 10.0 and gy - sy > 3.0  # opposite corners of the floor
+    again = hospital_floor(20.0, 10.0, 0.05, seed=3)[1]
+    assert (again == occupied).all()
+
+
+def test_real_map_sections_agree_with_astar_and_format() -> None:
+    hospital = load_ward("hospital_ward")
+    assert mission_legs(hospital) == [
+        ("start", "conveyor"),
+        ("conveyor", "lab"),
+        ("start", "lab"),
+    ]
+    report = build_report(
+        [random_map(40, seed=0, density=0.3)],
+        [],
+        repeat=1,
+        moves=2,
+        placements=1,
+        hospital=hospital,
+        events=2,
+        floor=floor_map(80_000),
+        memory=False,
+        scale_sizes=[60_000],
+    )
+    assert report["mismatches"] == []
+    assert [leg["events"] for leg in report["legs"]] == [2, 2, 2]
+    for leg in report["legs"]:
+        assert leg["dstar_ms_p50"] <= leg["dstar_ms_p99"]
+        assert leg["ratio_astar_dstar"] == pytest.approx(leg["astar_ms_p50"] / leg["dstar_ms_p50"])
+    assert sum(d["events"] for d in report["distance"]) == 6
+    floor = report["floor"]
+    assert floor["lattice_bytes_per_cell"] > floor["plain_bytes_per_cell"] > 0
+    assert [r["model"] for r in report["scaling"]] == [PLAIN, IMPROVED]
+    targets = {t["target"]: t for t in report["targets"]}
+    p99 = targets["lattice repair p99, hospital_ward start -> lab (improved)"]
+    assert p99["value"] == report["legs"][2]["dstar_ms_p99"]
+    assert p99["met"] == (p99["value"] <= 33.0)
+    text = format_report(report)
+    for needle in ("mission legs", "distance from the change", "floor plan", "map size"):
+        assert needle in text

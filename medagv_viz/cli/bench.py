@@ -13,6 +13,7 @@ from medagv_viz.experiments import (
     MIN_SIZE,
     PLAIN,
     QUICK_SIZES,
+    SCALE_SIZES,
     SCENARIO_TITLES,
     SCENARIOS,
     run_all,
@@ -86,6 +87,7 @@ def format_report(report: dict[str, Any]) -> str:
                     f"{_num(r['dstar_expanded_p50']):>7} {_num(r['astar_ms_p50']):>8} "
                     f"{_num(r['astar_expanded_p50']):>9} {_x(r['ratio_astar_dstar']):>8}"
                 )
+    lines += _real_map_lines(report)
     mem = report["memory"]
     lines += [
         "",
@@ -129,6 +131,74 @@ def format_report(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _real_map_lines(report: dict[str, Any]) -> list[str]:
+    """The hospital legs, the distance figure, the large floor and the growth with size."""
+    lines: list[str] = []
+    if report.get("legs"):
+        n = report["legs"][0]["events"]
+        lines += [
+            "",
+            f"hospital_ward mission legs, improved model (heading lattice): a 0.3 m obstacle "
+            f"dropped on the path, {n} events per leg",
+            "(10-90 % along it, robot at the leg's start); D* = notify_changed + replan(), A* = "
+            "from scratch",
+            f"  {'leg':<20} {'path m':>7} {'D* p50':>8} {'D* p99':>8} {'D* exp':>8} "
+            f"{'A* p50':>8} {'A*/D*':>7}",
+        ]
+        for leg in report["legs"]:
+            lines.append(
+                f"  {leg['leg']:<20} {_num(leg['path_m'], 1):>7} {_num(leg['dstar_ms_p50']):>8} "
+                f"{_num(leg['dstar_ms_p99']):>8} {_num(leg['dstar_expanded_p50']):>8} "
+                f"{_num(leg['astar_ms_p50']):>8} {_x(leg['ratio_astar_dstar']):>7}"
+            )
+        lines += [
+            "",
+            "Repair against the distance from the change to the robot (the legs' events, "
+            "equal-count groups)",
+            f"  {'distance m':<14} {'n':>3} {'D* p50 ms':>10} {'D* exp p50':>11}",
+        ]
+        for d in report["distance"]:
+            span = f"{d['distance_m_lo']:.1f}-{d['distance_m_hi']:.1f}"
+            lines.append(
+                f"  {span:<14} {d['events']:>3} {_num(d['dstar_ms_p50']):>10} "
+                f"{_num(d['expanded_p50']):>11}"
+            )
+    f = report.get("floor")
+    if f:
+        d = f["map"]
+        lines += [
+            "",
+            f"{d['name']} floor plan ({d['cols']}×{d['rows']} cells of {d['resolution_m']:g} m, "
+            f"{f['path_cells']} path cells), improved model: initial plan, median",
+            f"  D* {_num(f['dstar_ms'])} ms, {f['dstar_expanded']:,} expanded; A* "
+            f"{_num(f['astar_ms'])} ms, {f['astar_expanded']:,} expanded; D*/A* "
+            f"{_x(f['ratio_dstar_astar'])}",
+            f"  planner + field memory: {_num(f['lattice_bytes_per_cell'])} B/cell on the "
+            f"lattice, {_num(f['plain_bytes_per_cell'])} B/cell plain",
+        ]
+        p = f["process"]
+        if p:
+            lines.append(
+                f"  process peak RSS of one improved plan: {_num(p['floor_mb'], 0)} MB, "
+                f"paper_100 {_num(p['paper_100_mb'], 0)} MB: +{_num(p['delta_mb'], 0)} MB"
+            )
+    if report.get("scaling"):
+        lines += [
+            "",
+            "Growth with map size (floor plans at 0.05 m): initial plan and the median of 5 "
+            "obstacle-on-path repairs",
+            f"  {'cells':>10} {'model':<9} {'D* ms':>8} {'D* exp':>10} {'A* ms':>8} "
+            f"{'repair p50':>10}",
+        ]
+        for r in report["scaling"]:
+            lines.append(
+                f"  {r['cells']:>10,} {r['model']:<9} {_num(r['dstar_ms']):>8} "
+                f"{r['dstar_expanded']:>10,} {_num(r['astar_ms']):>8} "
+                f"{_num(r['repair_ms_p50']):>10}"
+            )
+    return lines
+
+
 def _parse_sizes(text: str) -> list[int]:
     try:
         sizes = [int(v) for v in text.split(",") if v.strip()]
@@ -164,6 +234,8 @@ def run_bench(args: argparse.Namespace) -> int:
         sizes,
         repeat=repeat,
         sim_seconds=5.0 if args.quick else 20.0,
+        events=5 if args.quick else 20,
+        scale_sizes=() if args.quick else SCALE_SIZES,
         progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
     )
     if args.json:

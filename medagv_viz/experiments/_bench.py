@@ -12,9 +12,13 @@ from __future__ import annotations
 import math
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -22,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from medagv_viz.experiments._floorplan import hospital_floor
 from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError, warm_up
 from medagv_viz.simulation import SimConfig, Simulation
 from medagv_viz.ward import Circle, GridFrame, Pedestrian, Ward, load_ward
@@ -36,6 +41,8 @@ SCENARIO_TITLES = {
 }
 DEFAULT_SIZES = (100, 500, 1000)
 QUICK_SIZES = (100, 200)
+FLOOR_CELLS = 600_000
+SCALE_SIZES = (250_000, 500_000, 1_000_000, 2_000_000, 4_000_000)
 MIN_SIZE = 64
 
 
@@ -427,6 +434,223 @@ def sim_figures(ward: Ward, label: str, seconds: float, seed: int = 0) -> dict[s
     }
 
 
+# ---------------------------------------------------------------------------------- real maps
+
+
+def _timed_repair(dstar: DStarLite, changed: NDArray[np.int64]) -> tuple[Any, float]:
+    """A D* Lite repair after `changed`: notify_changed + replan(), timed together."""
+    t0 = time.perf_counter()
+    dstar.notify_changed(changed)
+    res = dstar.replan()
+    return res, (time.perf_counter() - t0) * 1e3
+
+
+def mission_legs(ward: Ward) -> list[tuple[str, str]]:
+    """The legs a ward's mission drives (start -> first stop -> ...), plus start -> last stop."""
+    stops = ["start", *(stop.place for stop in ward.mission)] if ward.mission else ["start", "goal"]
+    legs = list(zip(stops[:-1], stops[1:], strict=True))
+    if len(stops) > 2:
+        legs.append((stops[0], stops[-1]))
+    return legs
+
+
+def leg_repair_figures(
+    ward: Ward, check: CostCheck, events: int = 20, legs: list[tuple[str, str]] | None = None
+) -> list[dict[str, Any]]:
+    """Per mission leg, under the ward's own (lattice) model: the D* Lite repair after an
+    obstacle is dropped on the path, `events` times along it, beside A* from scratch.
+
+    Each event drops a 0.3 m circle on a path cell between 10 % and 90 % of the path (the
+    robot stays at the leg's start), times `notify_changed` + `replan()` and an A* plan on
+    the same field, then takes the circle away again (untimed). Also returns every event's
+    distance from the change to the robot, for the cost-against-distance figure.
+    """
+    model = CostModel.preset("improved", ward.planner, ward.agv.radius)
+    out = []
+    for a, b in legs or mission_legs(ward):
+        space = CostField(ward.frame, ward.occupied, model, ward.static_obstacles)
+        start, goal = _nearest_free(
+            space.blocked, *(ward.frame.world_to_cell(*ward.places[p]) for p in (a, b))
+        )
+        dstar, astar = DStarLite(space, model), AStar(space, model)
+        base = dstar.plan(start, goal)
+        if not base.reachable:
+            raise PlanningError(f"{ward.name}: no path from {a} to {b}")
+        last = base.cells.shape[0] - 1
+        spots = np.round(np.linspace(0.1, 0.9, events) * last).astype(np.int64)
+        d_ms: list[float] = []
+        a_ms: list[float] = []
+        d_exp: list[int] = []
+        dist: list[float] = []
+        for i in spots:
+            x, y = ward.frame.cell_to_world(*base.cells[i])
+            handle, changed = space.add_circle(Circle(x, y, 3.0 * ward.frame.resolution))
+            d_res, ms = _timed_repair(dstar, changed)
+            a_res, a_t = _timed(lambda a=astar, s=start, g=goal: a.plan(s, g))
+            check(f"{ward.name} {a}->{b} obstacle on the path #{len(d_ms)}", d_res.cost, a_res.cost)
+            d_ms.append(ms)
+            a_ms.append(a_t)
+            d_exp.append(d_res.expanded)
+            dist.append(float(np.hypot(*(base.points[i] - base.points[0]))))
+            dstar.notify_changed(space.remove_circle(handle))
+            dstar.replan()
+        p50, a50 = _pct(d_ms, 50), _pct(a_ms, 50)
+        out.append(
+            {
+                "leg": f"{a} -> {b}",
+                "path_m": base.length_m,
+                "events": len(d_ms),
+                "dstar_ms_p50": p50,
+                "dstar_ms_p99": _pct(d_ms, 99),
+                "dstar_expanded_p50": _pct(d_exp, 50),
+                "astar_ms_p50": a50,
+                "ratio_astar_dstar": _ratio(a50, p50),
+                "samples": [
+                    {"distance_m": r, "dstar_ms": m, "expanded": e}
+                    for r, m, e in zip(dist, d_ms, d_exp, strict=True)
+                ],
+            }
+        )
+    return out
+
+
+def distance_figures(legs: list[dict[str, Any]], bins: int = 4) -> list[dict[str, Any]]:
+    """Repair time against the distance from the change to the robot: every leg's events,
+    in `bins` equal-count groups by distance, with their median time and expansions."""
+    samples = sorted((s for leg in legs for s in leg["samples"]), key=lambda s: s["distance_m"])
+    out = []
+    for group in np.array_split(np.arange(len(samples)), bins):
+        if group.size == 0:
+            continue
+        chosen = [samples[i] for i in group]
+        out.append(
+            {
+                "distance_m_lo": chosen[0]["distance_m"],
+                "distance_m_hi": chosen[-1]["distance_m"],
+                "events": len(chosen),
+                "dstar_ms_p50": _pct((s["dstar_ms"] for s in chosen), 50),
+                "expanded_p50": _pct((s["expanded"] for s in chosen), 50),
+            }
+        )
+    return out
+
+
+def floor_map(cells: int = 600_000, resolution: float = 0.05, seed: int = 0) -> BenchMap:
+    """A `hospital_floor` of about `cells` cells (2:1) under hospital_ward's improved model."""
+    height = math.sqrt(cells / 2.0) * resolution
+    frame, occupied, places = hospital_floor(2.0 * height, height, resolution, seed)
+    ward = load_ward("hospital_ward")
+    improved = CostModel.preset("improved", ward.planner, ward.agv.radius)
+    plain = replace(improved, c=0.0)
+    blocked = CostField(frame, occupied, plain).blocked
+    start, goal = _nearest_free(
+        blocked, *(frame.world_to_cell(*places[name]) for name in ("start", "goal"))
+    )
+    name = f"floor {frame.rows * frame.cols / 1e6:.2f} M"
+    return BenchMap(name, frame, occupied, (), start, goal, {PLAIN: plain, IMPROVED: improved})
+
+
+def planner_bytes_per_cell(planner: DStarLite) -> float:
+    """Planner state plus the cost field's arrays, per map cell."""
+    space = planner.field
+    arrays = [getattr(space, name) for name in ("distance", "blocked", "threat", "multiplier")]
+    arrays += [space._static, space._cover]
+    cells = space.frame.rows * space.frame.cols
+    return planner.bytes_per_cell + sum(a.nbytes for a in arrays) / cells
+
+
+_PEAK_RSS = """
+import sys
+from pathlib import Path
+from medagv_viz.experiments._bench import IMPROVED, floor_map, ward_map
+from medagv_viz.planning import DStarLite, warm_up
+from medagv_viz.ward import load_ward
+warm_up()
+which = sys.argv[1]
+bmap = ward_map(load_ward("paper_100")) if which == "paper_100" else floor_map(int(which))
+model = bmap.models[IMPROVED]
+DStarLite(bmap.field(model), model).plan(bmap.start, bmap.goal, bmap.heading)
+status = Path("/proc/self/status").read_text().splitlines()
+peak_kb = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+Path(sys.argv[2]).write_text(str(int(peak_kb) / 1024.0))
+"""
+
+
+def _peak_rss_mb(which: str) -> float:
+    """In a fresh interpreter: the peak RSS (MB) of loading a map and planning on it once.
+
+    Read from /proc (VmHWM): `getrusage` would report the parent's peak, which Linux keeps
+    across fork and exec."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "rss"
+        subprocess.run([sys.executable, "-c", _PEAK_RSS, which, str(out)], check=True)
+        return float(out.read_text())
+
+
+def process_memory_mb(cells: int) -> dict[str, float]:
+    """Peak RSS of one improved plan on the floor map and on paper_100, each in a fresh
+    process (so neither inherits this one's memory); the difference is the large map's."""
+    floor = _peak_rss_mb(str(cells))
+    paper = _peak_rss_mb("paper_100")
+    return {"floor_mb": floor, "paper_100_mb": paper, "delta_mb": floor - paper}
+
+
+def floor_figures(
+    bmap: BenchMap, repeat: int, check: CostCheck, memory: bool = True
+) -> dict[str, Any]:
+    """The improved initial plan on a large floor, beside A*, with its memory per cell."""
+    model = bmap.models[IMPROVED]
+    out = initial_plan_figures(bmap, model, repeat, check, f"{bmap.name} {IMPROVED}")
+    plain = bmap.models[PLAIN]
+    space = bmap.field(plain)
+    out["plain_bytes_per_cell"] = planner_bytes_per_cell(DStarLite(space, plain))
+    lattice = DStarLite(bmap.field(model), model)
+    out["lattice_bytes_per_cell"] = planner_bytes_per_cell(lattice)
+    out["map"] = bmap.describe()
+    out["process"] = process_memory_mb(bmap.frame.rows * bmap.frame.cols) if memory else None
+    return out
+
+
+def scaling_figures(
+    sizes: Iterable[int], check: CostCheck, lattice_max: int = 1_000_000
+) -> list[dict[str, Any]]:
+    """Initial plan and obstacle-on-path repair against map size (floor plans of `sizes`
+    cells), plain and (up to `lattice_max` cells) improved; one plan, 5 repairs each."""
+    out = []
+    for cells in sizes:
+        bmap = floor_map(cells)
+        for label in (PLAIN, IMPROVED):
+            if label == IMPROVED and cells > lattice_max:
+                continue
+            model = bmap.models[label]
+            space = bmap.field(model)
+            dstar = DStarLite(space, model)
+            base, init_ms = _timed(lambda d=dstar, b=bmap: d.plan(b.start, b.goal, b.heading))
+            astar = AStar(space, model)
+            a_res, a_ms = _timed(lambda a=astar, b=bmap: a.plan(b.start, b.goal, b.heading))
+            check(f"{bmap.name} {label} initial plan", base.cost, a_res.cost)
+            rep: list[float] = []
+            last = base.cells.shape[0] - 1
+            for i in np.round(np.linspace(0.2, 0.8, 5) * last).astype(np.int64):
+                circle = Circle(*bmap.frame.cell_to_world(*base.cells[i]), 0.3)
+                handle, changed = space.add_circle(circle)
+                _, ms = _timed_repair(dstar, changed)
+                rep.append(ms)
+                dstar.notify_changed(space.remove_circle(handle))
+                dstar.replan()
+            out.append(
+                {
+                    "cells": bmap.frame.rows * bmap.frame.cols,
+                    "model": label,
+                    "dstar_ms": init_ms,
+                    "dstar_expanded": base.expanded,
+                    "astar_ms": a_ms,
+                    "repair_ms_p50": _pct(rep, 50),
+                }
+            )
+    return out
+
+
 # ---------------------------------------------------------------------------------- report
 
 
@@ -505,7 +729,56 @@ def evaluate_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
             "ms",
         ),
         _target(f"simulation on {PAPER_SIM}", sims.get(PAPER_SIM), "≥", 2000.0, "steps/s"),
+        *_real_map_targets(report),
     ]
+
+
+def _real_map_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """The targets of the hospital legs and of the large floor (issue 14)."""
+    out = []
+    for leg in report.get("legs") or []:
+        where = f"hospital_ward {leg['leg']} (improved)"
+        out.append(_target(f"lattice repair p99, {where}", leg["dstar_ms_p99"], "≤", 33.0, "ms"))
+        out.append(
+            _target(
+                f"lattice repair p50 vs A* from scratch, {where}",
+                leg["ratio_astar_dstar"],
+                "≥",
+                5.0,
+                "×",
+            )
+        )
+    floor = report.get("floor")
+    if floor:
+        name = floor["map"]["name"]
+        out.append(
+            _target(f"improved initial plan, {name} 0.05 m", floor["dstar_ms"], "≤", 150.0, "ms")
+        )
+        out.append(
+            _target(
+                "planner + field memory, lattice",
+                floor["lattice_bytes_per_cell"],
+                "≤",
+                96.0,
+                "B/cell",
+            )
+        )
+        out.append(
+            _target(
+                "planner + field memory, plain", floor["plain_bytes_per_cell"], "≤", 24.0, "B/cell"
+            )
+        )
+        process = floor["process"]
+        out.append(
+            _target(
+                f"process peak RSS, {name} improved plan, above paper_100",
+                None if process is None else process["delta_mb"],
+                "≤",
+                80.0,
+                "MB",
+            )
+        )
+    return out
 
 
 def build_report(
@@ -516,8 +789,18 @@ def build_report(
     moves: int = 50,
     placements: int = 10,
     progress: Callable[[str], None] | None = None,
+    hospital: Ward | None = None,
+    events: int = 20,
+    floor: BenchMap | None = None,
+    memory: bool = True,
+    scale_sizes: Iterable[int] = (),
 ) -> dict[str, Any]:
-    """Every figure for the given maps and simulations, as one JSON-ready dict."""
+    """Every figure for the given maps and simulations, as one JSON-ready dict.
+
+    With `hospital`, also its mission legs' repairs (`events` each); with `floor`, the
+    initial plan and memory on that large map (`memory`: also each process's peak RSS);
+    with `scale_sizes`, the growth with map size.
+    """
     say = progress or (lambda _msg: None)
     load = os.getloadavg()[0]  # before the run: other work on the machine skews every figure
     warm_up()
@@ -529,6 +812,18 @@ def build_report(
             say(f"{bmap.name}, {label}")
             models[label] = model_figures(bmap, label, repeat, check, moves, placements)
         maps.append({"map": bmap.describe(), "models": models})
+    legs = None
+    if hospital is not None:
+        say(f"{hospital.name} mission legs, {events} obstacles each")
+        legs = leg_repair_figures(hospital, check, events)
+    floor_out = None
+    if floor is not None:
+        say(f"{floor.name}, improved initial plan and memory")
+        floor_out = floor_figures(floor, repeat, check, memory)
+    scale_sizes = list(scale_sizes)
+    if scale_sizes:
+        say(f"map sizes {', '.join(f'{n / 1e6:g} M' for n in scale_sizes)}")
+    scaling = scaling_figures(scale_sizes, check) if scale_sizes else []
     simulation = []
     for label, ward in sims:
         say(f"simulation, {label}")
@@ -555,6 +850,10 @@ def build_report(
             "lattice_bytes_per_cell": first[IMPROVED]["initial"]["bytes_per_cell"],
         },
         "simulation": simulation,
+        "legs": legs,
+        "distance": distance_figures(legs) if legs else [],
+        "floor": floor_out,
+        "scaling": scaling,
         "cost_checks": check.checked,
         "mismatches": check.mismatches,
     }
@@ -568,10 +867,23 @@ def run_all(
     sim_seconds: float = 20.0,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    events: int = 20,
+    scale_sizes: Iterable[int] = SCALE_SIZES,
 ) -> dict[str, Any]:
-    """The whole benchmark: random maps of the given sides, then the two bundled maps."""
+    """The whole benchmark: random maps of the given sides, the two bundled maps, the
+    hospital's mission legs, a ~600k-cell 0.05 m floor and the growth with map size."""
     paper = load_ward("paper_100")
     hospital = load_ward("hospital_ward")
     bmaps = [random_map(n, seed) for n in sizes] + [ward_map(paper), ward_map(hospital)]
     sims = [(PAPER_SIM, with_crossing_pedestrians(paper)), ("hospital_ward", hospital)]
-    return build_report(bmaps, sims, repeat, sim_seconds, progress=progress)
+    return build_report(
+        bmaps,
+        sims,
+        repeat,
+        sim_seconds,
+        progress=progress,
+        hospital=hospital,
+        events=events,
+        floor=floor_map(FLOOR_CELLS),
+        scale_sizes=scale_sizes,
+    )

@@ -37,8 +37,9 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
 
 # Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, and whether
-# D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile.
-IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C, IP_POT = 0, 1, 2, 3, 4, 5
+# D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile,
+# and the heading the potential's anchor state had.
+IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C, IP_POT, IP_POT_HEAD = 0, 1, 2, 3, 4, 5, 6
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
@@ -278,28 +279,38 @@ def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
 @njit(cache=True, forceinline=True)
 def _key_params(start, km, cols, ip, fp, pot, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
-    whether the potential is the heuristic, the potential, cols)."""
+    whether the potential is the heuristic, the potential, cols, the anchor's heading, the
+    least cost of a 45 degree turn)."""
     scell = start >> shift
     sr = scell // cols
+    turn45 = max(np.floor((fp[FP_TURN_W] * (math.pi / 4.0) - 1.0 / QUANTUM) * QUANTUM), 0.0)
     return (
         sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W], ip[IP_POT] != 0, pot,
-        cols,
+        cols, ip[IP_POT_HEAD], turn45 / QUANTUM,
     )  # fmt: skip
 
 
 @njit(cache=True, forceinline=True)
-def _h(r, c, key_params):
-    """The heuristic of cell (r, c): octile distance from the start, or the potential.
+def _h(r, c, head, key_params):
+    """The heuristic of the state at cell (r, c) entered with `head`: octile distance from
+    the start, or the potential.
 
-    The potential P is a consistent lower bound of the plain-grid cost from a fixed anchor
-    cell (the start when it was computed): turns only add cost, so P(s) - P(start) bounds
-    the lattice cost from the start to s below and is consistent. Its term -P(start) is the
-    same for every key, so keys store P(s) and the start's key adds P(start) instead: the
-    robot moving changes no stored key and km stays 0.
+    The potential is P(cell) + T(head): P a consistent lower bound of the plain-grid cost
+    from a fixed anchor cell (the start when it was computed), T a lower bound of the turns
+    from the anchor's heading to `head` (a path that arrives with `head` has turned at least
+    that far). Path costs split into steps and turns, so P(s) + T(s) - P(start) - T(start)
+    bounds the lattice cost from the start to s below, and is consistent. Its term
+    -P(start) - T(start) is the same for every key, so keys store P(s) + T(s) and the start's
+    key adds P(start) + T(start) instead: the robot moving changes no stored key and km
+    stays 0. T(k) is a multiple of 2^-20 one quantum below the turn's price per 45 degrees,
+    so that rounding the edge costs cannot break consistency.
     """
-    sr, sc, km, qdiag, w, use_pot, pot, cols = key_params
+    sr, sc, km, qdiag, w, use_pot, pot, cols, anchor_head, turn45 = key_params
     if use_pot:
-        return pot[r * cols + c]
+        d = abs(head - anchor_head)
+        if d > 4:
+            d = 8 - d
+        return pot[r * cols + c] + turn45 * d
     return _octile(sr, sc, r, c, qdiag, w)
 
 
@@ -315,7 +326,7 @@ def _key_at(s, r, c, g, rhs, key_params):
     g_s = g[s]
     rhs_s = rhs[s]
     m = min(g_s, rhs_s)
-    k1 = m + _h(r, c, key_params) + km
+    k1 = m + _h(r, c, s & 7, key_params) + km
     k2 = -INF if g_s < rhs_s else -m
     return k1, k2
 
@@ -384,7 +395,7 @@ def dstar_compute(
     key_params = _key_params(start, km, cols, ip, fp, pot, shift)
     scell = start >> shift
     sr = scell // cols
-    h_start = _h(sr, scell - sr * cols, key_params)
+    h_start = _h(sr, scell - sr * cols, start & ((1 << shift) - 1), key_params)
     cap = log.shape[0]
     cnt[C_EXP] = 0
     while cnt[C_HEAP] > 0:

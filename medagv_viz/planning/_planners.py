@@ -113,7 +113,7 @@ class _GridSearch:
         if self.model.c > 0:
             turn = k.TURN_ANGLE if self.model.turn == "angle" else k.TURN_DEVIATION
         self._ip = np.array(
-            [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0], dtype=np.int64
+            [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0, 0], dtype=np.int64
         )
         # The kernels count in cell lengths: a cost in metres divided by the resolution. The
         # model's c is in metres per radian turned (so c / res cell lengths), or in metres
@@ -415,6 +415,7 @@ class DStarLite(_GridSearch):
         cell = start // self.heads
         if self._pot_ready and self._pot[cell] < np.inf:
             return
+        self._ip[k.IP_POT_HEAD] = start % self.heads
         state = self._search_state(start)
         k.potential_from(
             self._mult, self._rows, self._cols, cell, self._pot, *state[:7], *state[9:11]
