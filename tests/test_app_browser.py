@@ -279,3 +279,32 @@ def test_paint_drag_adds_a_line_of_obstacles_and_clear_mine_removes_them(
     assert gaps.max() <= 2 * 0.3 + 0.05  # touching: a wall, not a dotted line
     page.get_by_role("button", name="Clear my obstacles").click()
     wait_for(lambda: len(app.simulation.user_obstacles) == 0, 10.0, "my obstacles cleared")
+
+
+def _weight_boxes(page: Page) -> list[str]:
+    """The a, b, c, d boxes as the page shows them: the four inputs after the preset's."""
+    values = page.evaluate(_INPUT_VALUES)
+    at = max(i for i, v in enumerate(values) if v in ("improved", "traditional", "astar"))
+    return values[at + 1 : at + 5]
+
+
+def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: Page) -> None:
+    open_viser(page, app.port, app.server, collapse_panel=False)
+    assert app.simulation.model.c == 5.0  # the hospital ward's turn weight
+    assert [float(v) for v in _weight_boxes(page)] == [1.0, 1.0, 5.0, 1.0]
+    values = page.evaluate(_INPUT_VALUES)
+    page.locator("input").nth(values.index("improved")).click()
+    page.get_by_role("option", name="traditional").click()
+    wait_for(lambda: app.panel.preset.value == "traditional", 10.0, "the preset choice")
+    wait_for(lambda: _weight_boxes(page)[2:] == ["0", "0"], 10.0, "c = d = 0 on the page")
+    apply = page.get_by_role("button", name="Apply changed planner settings")
+    apply.click()
+    wait_for(lambda: app.planner_panel.in_use()[0] == "traditional", 10.0, "the new preset")
+    model = app.simulation.model
+    shown = tuple(float(v) for v in _weight_boxes(page))
+    assert (model.a, model.b, model.c, model.d) == shown == (1.0, 1.0, 0.0, 0.0)
+    wait_for(
+        lambda: page.get_by_role("button", name="Apply planner settings").is_disabled(),
+        10.0,
+        "Apply to show nothing left to apply",
+    )

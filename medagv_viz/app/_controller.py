@@ -17,7 +17,6 @@ from medagv_viz.simulation import (
     MovePedestrian,
     ReleasePedestrian,
     SetGoal,
-    SetPlanner,
 )
 
 if TYPE_CHECKING:
@@ -60,12 +59,13 @@ class Controller:
 
         @panel.apply_planner.on_click
         def _(event: viser.GuiEvent) -> None:
-            weights = tuple(float(w.value) for w in panel.weights)
             try:
-                edit = SetPlanner(panel.preset.value, weights, panel.threat.value, panel.turn.value)
+                edit = app.planner_panel.edit()
             except EditRefused as exc:
                 self.notify_client(event.client, "Refused", str(exc))
                 return
+            if edit is None:
+                return  # nothing differs from the settings in use: the path stays
             self.submit(edit, event.client)
 
         for label, checkbox in panel.layers.items():

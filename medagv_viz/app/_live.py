@@ -22,6 +22,7 @@ import viser
 
 from medagv_viz.app._controller import Controller
 from medagv_viz.app._panel import Panel, build_panel
+from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
 from medagv_viz.app._sessions import SessionControl
@@ -44,6 +45,7 @@ from medagv_viz.simulation import (
     Refused,
     RemoveObstacle,
     Replanned,
+    SetPlanner,
     SimConfig,
     Simulation,
 )
@@ -101,6 +103,10 @@ class LiveApp:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.set_panel_label("medagv-viz")
         self.panel: Panel = build_panel(self.server, self.maps, ward.source, ward.planner)
+        panel = self.panel
+        self.planner_panel = PlannerPanel(
+            panel.preset, panel.weights, panel.threat, panel.turn, panel.apply_planner
+        )
         self.scene = WardScene(self.server, ward)
         self.simulation: Simulation | None = None
         self.replayer: Replayer | None = None
@@ -248,6 +254,8 @@ class LiveApp:
         else:
             self.replayer = None
             self.simulation = Simulation(self.ward, self.config, [self._inbox.append])
+        sim = self.simulation
+        self.planner_panel.show(sim.config.preset, sim.config.planner or sim.ward.planner)
         self._drain_events()
         self.panel.status.content = self.status_text()
         if self.sessions.record_on_start:
@@ -277,6 +285,8 @@ class LiveApp:
                     self._replans += 1
                     self._show_wavefront(event)
                     self._plot.append((event.time, event.ms, self._heading_change()))
+                case EditApplied(edit=SetPlanner() as edit):
+                    self.planner_panel.applied(edit)
                 case EditApplied(edit=AddObstacle() | RemoveObstacle()):
                     self._circles_changed = True
                 case Refused(reason=reason):
