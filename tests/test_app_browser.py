@@ -290,8 +290,10 @@ def _weight_boxes(page: Page) -> list[str]:
 
 def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: Page) -> None:
     open_viser(page, app.port, app.server, collapse_panel=False)
-    assert app.simulation.model.c == 5.0  # the hospital ward's turn weight
-    assert [float(v) for v in _weight_boxes(page)] == [1.0, 1.0, 5.0, 1.0]
+    own = app.ward.planner.weights
+    assert own[2] > 0 and own[3] > 0  # the ward plans with turn and threat terms
+    model = app.simulation.model
+    assert tuple(float(v) for v in _weight_boxes(page)) == (model.a, model.b, model.c, model.d)
     values = page.evaluate(_INPUT_VALUES)
     page.locator("input").nth(values.index("improved")).click()
     page.get_by_role("option", name="traditional").click()
@@ -302,7 +304,7 @@ def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: P
     wait_for(lambda: app.planner_panel.in_use()[0] == "traditional", 10.0, "the new preset")
     model = app.simulation.model
     shown = tuple(float(v) for v in _weight_boxes(page))
-    assert (model.a, model.b, model.c, model.d) == shown == (1.0, 1.0, 0.0, 0.0)
+    assert (model.a, model.b, model.c, model.d) == shown == (*own[:2], 0.0, 0.0)
     wait_for(
         lambda: page.get_by_role("button", name="Apply planner settings").is_disabled(),
         10.0,

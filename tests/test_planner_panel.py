@@ -4,6 +4,7 @@ simulation, given the panel's edit, must plan with exactly the weights the boxes
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import replace
 
 import pytest
 import viser
@@ -29,6 +30,7 @@ def _boxes(panel: PlannerPanel) -> tuple[float, ...]:
 
 def test_preset_and_map_switch_show_the_weights_in_use(server: viser.ViserServer) -> None:
     hospital, paper = load_ward(MAPS / "hospital_ward.toml"), load_ward(MAPS / "paper_100.toml")
+    paper = replace(paper, planner=replace(paper.planner, weights=(1.0, 2.0, 0.25, 3.0)))
     p = build_panel(server, [], None, hospital.planner)
     panel = PlannerPanel(p.preset, p.weights, p.threat, p.turn, p.apply_planner)
     panel.show("improved", hospital.planner)
@@ -45,7 +47,8 @@ def test_preset_and_map_switch_show_the_weights_in_use(server: viser.ViserServer
     sim.submit(edit)
     sim.apply_pending()
     model = sim.model
-    assert (model.a, model.b, model.c, model.d) == _boxes(panel) == (1.0, 1.0, 0.0, 0.0)
+    a, b = hospital.planner.weights[:2]
+    assert (model.a, model.b, model.c, model.d) == _boxes(panel) == (a, b, 0.0, 0.0)
     panel.applied(edit)
     assert panel.edit() is None
 
@@ -59,4 +62,4 @@ def test_preset_and_map_switch_show_the_weights_in_use(server: viser.ViserServer
     p.weights[2].value = 2.0
     panel._mark()
     edit = panel.edit()
-    assert edit is not None and edit.weights == (1.0, 1.0, 2.0, 1.0)
+    assert edit is not None and edit.weights == (1.0, 2.0, 2.0, 3.0)
