@@ -104,19 +104,6 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-class _EventTap:
-    """Collects the simulation's events between frames (a subscriber to its event stream)."""
-
-    def __init__(self, simulation: Simulation) -> None:
-        self._events: list[Event] = []
-        simulation.subscribe(self._events.append)
-
-    def drain(self) -> list[Event]:
-        events = list(self._events)
-        self._events.clear()
-        return events
-
-
 def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
@@ -142,39 +129,33 @@ def _wavefront(
     return Wavefront(xy, rose[order], reason)
 
 
-class SessionRun:
-    """Re-runs a session log headless and yields one `Frame` per step."""
+class FrameBuilder:
+    """Turns a simulation's state and its event stream into `Frame`s, one per call.
 
-    def __init__(self, session: Session) -> None:
-        self.session = session
-        self.replayer = Replayer(session)
-        self.simulation: Simulation = self.replayer.simulation
-        self.ward: Ward = self.simulation.ward
-        self._tap = _EventTap(self.simulation)
+    It subscribes to the simulation's events; `frame()` takes those published since the last
+    call. The first frame also carries the initial plan's wavefront (made before anyone
+    could subscribe).
+    """
+
+    def __init__(self, simulation: Simulation) -> None:
+        self.simulation = simulation
+        self.ward: Ward = simulation.ward
+        self._events: list[Event] = []
+        self._subscription = simulation.subscribe(self._events.append)
+        self._first = True
         self._result: object = None
         self._circles: tuple[tuple[Circle, ...], ...] | None = None
 
-    @property
-    def dt(self) -> float:
-        return self.session.config.dt
+    def close(self) -> None:
+        self._subscription.close()
 
-    @property
-    def total_steps(self) -> int | None:
-        return self.session.end_steps
-
-    def outcome(self) -> Outcome:
-        return self.simulation.outcome()
-
-    def frames(self, progress: Progress | None = None) -> Iterator[Frame]:
-        """The initial state, then one frame after every step until the log's end."""
+    def frame(self) -> Frame:
         sim = self.simulation
-        initial = sim.result.wavefront if sim.result is not None else None
-        yield self._frame([], initial)
-        while not self.replayer.finished and sim.time < MAX_SIM_TIME - 1e-9:
-            self.replayer.step()
-            yield self._frame(self._tap.drain(), None)
-            if progress is not None:
-                progress(sim.steps, self.total_steps)
+        events = list(self._events)
+        self._events.clear()
+        initial = sim.result.wavefront if self._first and sim.result is not None else None
+        self._first = False
+        return self._frame(events, initial)
 
     def _frame(self, events: list[Event], initial: Any) -> Frame:
         sim = self.simulation
@@ -244,6 +225,38 @@ class SessionRun:
             events=records,
             metrics=metrics,
         )
+
+
+class SessionRun:
+    """Re-runs a session log headless and yields one `Frame` per step."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.replayer = Replayer(session)
+        self.simulation: Simulation = self.replayer.simulation
+        self.ward: Ward = self.simulation.ward
+        self._builder = FrameBuilder(self.simulation)
+
+    @property
+    def dt(self) -> float:
+        return self.session.config.dt
+
+    @property
+    def total_steps(self) -> int | None:
+        return self.session.end_steps
+
+    def outcome(self) -> Outcome:
+        return self.simulation.outcome()
+
+    def frames(self, progress: Progress | None = None) -> Iterator[Frame]:
+        """The initial state, then one frame after every step until the log's end."""
+        sim = self.simulation
+        yield self._builder.frame()
+        while not self.replayer.finished and sim.time < MAX_SIM_TIME - 1e-9:
+            self.replayer.step()
+            yield self._builder.frame()
+            if progress is not None:
+                progress(sim.steps, self.total_steps)
 
 
 COLORS: dict[str, tuple[float, float, float, float]] = {

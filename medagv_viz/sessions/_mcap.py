@@ -10,6 +10,7 @@ step; `/events`, `/metrics` as JSON with a JSON Schema; `/log` Log lines for the
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -142,7 +143,7 @@ def map_grid(ward: Ward, t: float = 0.0) -> fm.Grid:
     )
 
 
-def _walls(ward: Ward) -> list[fm.SceneEntity]:
+def _walls(ward: Ward, t: float) -> list[fm.SceneEntity]:
     frame = ward.frame
     res = frame.resolution
     cubes = [
@@ -157,7 +158,7 @@ def _walls(ward: Ward) -> list[fm.SceneEntity]:
         )
         for r0, c0, nr, nc in wall_boxes(ward.occupied)
     ]
-    return [fm.SceneEntity(timestamp=_stamp(0.0), frame_id="map", id="walls", cubes=cubes)]
+    return [fm.SceneEntity(timestamp=_stamp(t), frame_id="map", id="walls", cubes=cubes)]
 
 
 def _obstacles(f: Frame) -> list[fm.SceneEntity]:
@@ -196,11 +197,11 @@ def _pedestrians(f: Frame) -> list[fm.SceneEntity]:
     ]
 
 
-def _agv(ward: Ward) -> list[fm.SceneEntity]:
+def _agv(ward: Ward, t: float) -> list[fm.SceneEntity]:
     r = ward.agv.radius
     return [
         fm.SceneEntity(
-            timestamp=_stamp(0.0),
+            timestamp=_stamp(t),
             frame_id="base_link",
             id="agv",
             frame_locked=True,
@@ -294,11 +295,22 @@ def _transforms(f: Frame) -> fm.FrameTransforms:
     )
 
 
-class _Channels:
-    """Every channel of one export, bound to a private context (never a live server's)."""
+class FoxgloveScene:
+    """Publishes frames on every topic above, on the channels of one foxglove `Context`:
+    an MCAP file's (export) or a live WebSocket server's (`serve --foxglove`).
 
-    def __init__(self, context: foxglove.Context) -> None:
+    Things that change rarely (map, walls, AGV body, obstacles, goal) are sent when they
+    change, and again with `refresh=True` so that a viewer who joins a live run late gets them.
+    `offset_s` is added to every stamp (a live run is stamped from the wall clock).
+    """
+
+    def __init__(self, context: foxglove.Context, ward: Ward, offset_s: float = 0.0) -> None:
         kw: dict[str, Any] = {"context": context}
+        self.ward = ward
+        self.offset_s = offset_s
+        self._started = False
+        self._goal: tuple[float, float] | None = None
+        self._obstacles: fm.SceneUpdate | None = None
         self.map = ch.GridChannel("/map", **kw)
         self.walls = ch.SceneUpdateChannel("/scene/walls", **kw)
         self.obstacles = ch.SceneUpdateChannel("/scene/obstacles", **kw)
@@ -318,52 +330,56 @@ class _Channels:
             "/metrics", schema=_json_schema(METRICS_SCHEMA), message_encoding="json", **kw
         )
 
+    def publish(self, f: Frame, refresh: bool = False) -> None:
+        if self.offset_s:
+            f = dataclasses.replace(f, time=f.time + self.offset_s)
+        t = _ns(f.time)
+        if not self._started or refresh:
+            self._started = True
+            self.map.log(map_grid(self.ward, f.time), log_time=t)
+            self.walls.log(fm.SceneUpdate(entities=_walls(self.ward, f.time)), log_time=t)
+            self.agv.log(fm.SceneUpdate(entities=_agv(self.ward, f.time)), log_time=t)
+        if f.obstacles_changed or self._obstacles is None:
+            self._obstacles = _replace_all(f.time, _obstacles(f))
+            self.obstacles.log(self._obstacles, log_time=t)
+        elif refresh:
+            self.obstacles.log(self._obstacles, log_time=t)
+        if f.goal != self._goal or refresh:
+            self._goal = f.goal
+            self.goal.log(_replace_all(f.time, _goal(f)), log_time=t)
+        self.pedestrians.log(_replace_all(f.time, _pedestrians(f)), log_time=t)
+        if f.plan is not None:
+            self.plan.log(_poses(f.time, f.plan.raw_xy, f.plan.raw_yaw), log_time=t)
+            self.plan_smoothed.log(_poses(f.time, f.plan.smooth_xy, f.plan.smooth_yaw), log_time=t)
+        for w in f.wavefronts:
+            self.wavefront.log(_wavefront_cloud(f.time, w.xy, w.raised), log_time=t)
+        pose = fm.PoseInFrame(
+            timestamp=_stamp(f.time), frame_id="map", pose=_pose(f.x, f.y, 0.0, f.yaw)
+        )
+        self.pose.log(pose, log_time=t)
+        self.tf.log(_transforms(f), log_time=t)
+        for e in f.events:
+            self.events.log(json.dumps(e).encode(), log_time=t)
+            level = fm.LogLevel.Warning if e["kind"] in _WARN else fm.LogLevel.Info
+            line = fm.Log(
+                timestamp=_stamp(f.time),
+                level=level,
+                message=f"{e['kind']} {json.dumps(e['data'])}",
+                name="medagv_viz",
+            )
+            self.log.log(line, log_time=t)
+        self.metrics.log(json.dumps(f.metrics).encode(), log_time=t)
+
 
 def write_mcap(run: SessionRun, path: Path, progress: Progress | None = None) -> int:
     """Write the run to `path` (overwriting it); returns the number of frames written."""
-    context = foxglove.Context()
-    c = _Channels(context)
+    context = foxglove.Context()  # a private context: a live server never sees the export
+    scene = FoxgloveScene(context, run.ward)
     frames = 0
-    goal: tuple[float, float] | None = None
     writer = foxglove.open_mcap(path, allow_overwrite=True, context=context)
     try:
         for f in run.frames(progress):
-            t = _ns(f.time)
-            if frames == 0:
-                c.map.log(map_grid(run.ward), log_time=t)
-                c.walls.log(fm.SceneUpdate(entities=_walls(run.ward)), log_time=t)
-                c.agv.log(fm.SceneUpdate(entities=_agv(run.ward)), log_time=t)
-            if f.obstacles_changed:
-                c.obstacles.log(_replace_all(f.time, _obstacles(f)), log_time=t)
-            if f.goal != goal:
-                goal = f.goal
-                c.goal.log(_replace_all(f.time, _goal(f)), log_time=t)
-            c.pedestrians.log(_replace_all(f.time, _pedestrians(f)), log_time=t)
-            if f.plan is not None:
-                c.plan.log(_poses(f.time, f.plan.raw_xy, f.plan.raw_yaw), log_time=t)
-                c.plan_smoothed.log(_poses(f.time, f.plan.smooth_xy, f.plan.smooth_yaw), log_time=t)
-            for w in f.wavefronts:
-                c.wavefront.log(_wavefront_cloud(f.time, w.xy, w.raised), log_time=t)
-            c.pose.log(
-                fm.PoseInFrame(
-                    timestamp=_stamp(f.time), frame_id="map", pose=_pose(f.x, f.y, 0.0, f.yaw)
-                ),
-                log_time=t,
-            )
-            c.tf.log(_transforms(f), log_time=t)
-            for e in f.events:
-                c.events.log(json.dumps(e).encode(), log_time=t)
-                level = fm.LogLevel.Warning if e["kind"] in _WARN else fm.LogLevel.Info
-                c.log.log(
-                    fm.Log(
-                        timestamp=_stamp(f.time),
-                        level=level,
-                        message=f"{e['kind']} {json.dumps(e['data'])}",
-                        name="medagv_viz",
-                    ),
-                    log_time=t,
-                )
-            c.metrics.log(json.dumps(f.metrics).encode(), log_time=t)
+            scene.publish(f)
             frames += 1
     finally:
         writer.close()
