@@ -8,6 +8,7 @@ from medagv_viz.sessions._exporters import (
     export_commands,
     export_format,
     export_session,
+    foxglove_server,
 )
 from medagv_viz.sessions._frames import Frame, SessionRun
 from medagv_viz.sessions._log import (
@@ -34,6 +35,7 @@ __all__ = [
     "export_commands",
     "export_format",
     "export_session",
+    "foxglove_server",
     "load_session",
     "unique_stem",
 ]

@@ -13,9 +13,13 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from medagv_viz.sessions._frames import Progress, SessionRun
 from medagv_viz.sessions._log import load_session
+
+if TYPE_CHECKING:
+    from medagv_viz.sessions._mcap import FoxgloveLive
 
 FORMATS = {".mcap": "mcap", ".db3": "rosbag", "": "rosbag", ".mp4": "video", ".gif": "video"}
 """Output suffix -> format; no suffix (or a trailing slash) is a ROS 2 bag directory."""
@@ -136,3 +140,18 @@ def export_commands(session_path: Path) -> list[str]:
     recording, so users learn the formats exist)."""
     stem = session_path.with_suffix("")
     return [f"medagv-viz export {session_path} {stem}{suffix}" for suffix in (".mcap", ".mp4", "/")]
+
+
+def foxglove_server(port: int, host: str = "127.0.0.1") -> FoxgloveLive:
+    """Start a Foxglove WebSocket server for a live run (needs the export extra); OSError
+    if the port is taken, ExportError if foxglove-sdk is missing."""
+    try:
+        from medagv_viz.sessions._mcap import FoxgloveLive
+    except ImportError as exc:
+        if (exc.name or "").startswith("medagv_viz"):
+            raise
+        raise ExportError(
+            f"--foxglove needs the export extra ({exc.name} is missing); "
+            f'run pip install "medagv-viz[export]"'
+        ) from None
+    return FoxgloveLive(port, host)

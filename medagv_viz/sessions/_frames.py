@@ -149,6 +149,11 @@ class FrameBuilder:
     def close(self) -> None:
         self._subscription.close()
 
+    @property
+    def pending(self) -> bool:
+        """Whether events arrived since the last frame."""
+        return bool(self._events)
+
     def frame(self) -> Frame:
         sim = self.simulation
         events = list(self._events)

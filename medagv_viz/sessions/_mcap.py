@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,15 @@ from foxglove import messages as fm
 from numpy.typing import NDArray
 
 from medagv_viz.paths import quaternion_from_yaw
-from medagv_viz.sessions._frames import COLORS, Frame, Progress, SessionRun, wall_boxes
+from medagv_viz.sessions._frames import (
+    COLORS,
+    Frame,
+    FrameBuilder,
+    Progress,
+    SessionRun,
+    wall_boxes,
+)
+from medagv_viz.simulation import Simulation
 from medagv_viz.ward import Circle, Ward
 
 OBSTACLE_HEIGHT = 1.0  # m, how tall circles and walls are drawn
@@ -306,11 +315,7 @@ class FoxgloveScene:
 
     def __init__(self, context: foxglove.Context, ward: Ward, offset_s: float = 0.0) -> None:
         kw: dict[str, Any] = {"context": context}
-        self.ward = ward
-        self.offset_s = offset_s
-        self._started = False
-        self._goal: tuple[float, float] | None = None
-        self._obstacles: fm.SceneUpdate | None = None
+        self.reset(ward, offset_s)
         self.map = ch.GridChannel("/map", **kw)
         self.walls = ch.SceneUpdateChannel("/scene/walls", **kw)
         self.obstacles = ch.SceneUpdateChannel("/scene/obstacles", **kw)
@@ -329,6 +334,14 @@ class FoxgloveScene:
         self.metrics = foxglove.Channel(
             "/metrics", schema=_json_schema(METRICS_SCHEMA), message_encoding="json", **kw
         )
+
+    def reset(self, ward: Ward, offset_s: float = 0.0) -> None:
+        """Start over with a new simulation (of this or another ward) on the same channels."""
+        self.ward = ward
+        self.offset_s = offset_s
+        self._started = False
+        self._goal: tuple[float, float] | None = None
+        self._obstacles: fm.SceneUpdate | None = None
 
     def publish(self, f: Frame, refresh: bool = False) -> None:
         if self.offset_s:
@@ -369,6 +382,62 @@ class FoxgloveScene:
             )
             self.log.log(line, log_time=t)
         self.metrics.log(json.dumps(f.metrics).encode(), log_time=t)
+
+
+class FoxgloveLive:
+    """A Foxglove WebSocket server showing a live simulation (`serve --foxglove PORT`).
+
+    `attach()` each new simulation, `publish()` after each step (on the stepping thread).
+    Stamps are the wall-clock time of the attach plus sim time, so they never run backwards
+    when the run is reset.
+    """
+
+    REFRESH_S = 2.0  # how often the rarely changing topics are re-sent for late viewers
+
+    def __init__(self, port: int, host: str = "127.0.0.1") -> None:
+        self.context = foxglove.Context()
+        try:
+            self.server = foxglove.start_server(
+                name="medagv-viz", host=host, port=port, context=self.context
+            )
+        except RuntimeError as exc:
+            raise OSError(f"Foxglove port {port} on {host}: {exc}") from None
+        self._builder: FrameBuilder | None = None
+        self._scene: FoxgloveScene | None = None
+        self._refreshed = 0.0
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def attach(self, simulation: Simulation) -> None:
+        if self._builder is not None:
+            self._builder.close()
+        self._builder = FrameBuilder(simulation)
+        offset = time.time() - simulation.time
+        if self._scene is None:
+            self._scene = FoxgloveScene(self.context, simulation.ward, offset)
+        else:
+            self._scene.reset(simulation.ward, offset)
+        self.publish()
+
+    def publish(self, only_if_events: bool = False) -> None:
+        """Send the current frame; with `only_if_events`, only if something happened (a
+        paused run whose user edits the world)."""
+        if self._builder is None or self._scene is None:
+            return
+        if only_if_events and not self._builder.pending:
+            return
+        now = time.monotonic()
+        refresh = now - self._refreshed >= self.REFRESH_S
+        if refresh:
+            self._refreshed = now
+        self._scene.publish(self._builder.frame(), refresh=refresh)
+
+    def stop(self) -> None:
+        if self._builder is not None:
+            self._builder.close()
+        self.server.stop()
 
 
 def write_mcap(run: SessionRun, path: Path, progress: Progress | None = None) -> int:
