@@ -30,7 +30,7 @@ from medagv_viz.app._tools import EditTools
 from medagv_viz.app._views import ClientViews
 from medagv_viz.paths import PathMetrics, path_metrics
 from medagv_viz.planning import warm_up
-from medagv_viz.sessions import Replayer, Session
+from medagv_viz.sessions import Replayer, Session, foxglove_server
 from medagv_viz.simulation import (
     AddObstacle,
     Arrived,
@@ -93,9 +93,12 @@ class LiveApp:
         replay: Session | None = None,
         autoplay: bool = True,
         record_on_start: bool | None = None,
+        foxglove_port: int | None = None,
     ) -> None:
-        """`record_dir` alone also starts a recording at once (`record_on_start` None)."""
+        """`record_dir` alone also starts a recording at once (`record_on_start` None);
+        `foxglove_port` also serves the run to Foxglove (a WebSocket server on `host`)."""
         check_port(host, port)
+        self.foxglove = foxglove_server(foxglove_port, host) if foxglove_port is not None else None
         self.ward = ward
         self.config = config or SimConfig()
         self.maps = sorted(maps_dir.glob("*.toml")) if maps_dir and maps_dir.is_dir() else []
@@ -182,6 +185,8 @@ class LiveApp:
         if self.recording is not None and self.simulation is not None:
             self.sessions.finish()
         self.server.stop()
+        if self.foxglove is not None:
+            self.foxglove.stop()
 
     def run_in_sim_thread(self, command: Callable[[], None]) -> None:
         self._commands.put(command)
@@ -231,6 +236,8 @@ class LiveApp:
                 assert self.simulation is not None
                 self.simulation.apply_pending()
                 self._drain_events()
+                if self.foxglove is not None:
+                    self.foxglove.publish(only_if_events=True)
             self._render()
             next_tick += TICK_S
             delay = next_tick - time.perf_counter()
@@ -257,6 +264,8 @@ class LiveApp:
         sim = self.simulation
         self.planner_panel.show(sim.config.preset, sim.config.planner or sim.ward.planner)
         self._drain_events()
+        if self.foxglove is not None:
+            self.foxglove.attach(self.simulation)
         self.panel.status.content = self.status_text()
         if self.sessions.record_on_start:
             self.sessions.record_on_start = False
@@ -270,6 +279,8 @@ class LiveApp:
         else:
             sim.step()
         self._drain_events()
+        if self.foxglove is not None:
+            self.foxglove.publish()
         if self.replayer is not None and self.replayer.finished:
             self.playing = False
             self.panel.play.label = "Play"

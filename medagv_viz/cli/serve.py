@@ -12,7 +12,7 @@ from medagv_viz.cli._common import (
     open_map,
     planner_defaults,
 )
-from medagv_viz.sessions import SessionFormatError, load_session
+from medagv_viz.sessions import ExportError, SessionFormatError, load_session
 from medagv_viz.simulation import SimConfig
 from medagv_viz.ward import bundled_maps_dir
 
@@ -26,6 +26,12 @@ def add_serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--record", metavar="DIR", help="record the session from the start into DIR")
     p.add_argument("--replay", metavar="SESSION", help="play a recorded session .jsonl live")
     p.add_argument("--paused", action="store_true", help="start paused")
+    p.add_argument(
+        "--foxglove",
+        type=int,
+        metavar="PORT",
+        help="also serve the live run to Foxglove on ws://HOST:PORT (needs the export extra)",
+    )
     add_model_options(p)
     p.set_defaults(run=run_serve)
 
@@ -45,8 +51,9 @@ def run_serve(args: argparse.Namespace) -> int:
         ward = open_map(args.map)
         defaults = planner_defaults(ward, args)
         config = SimConfig(seed=args.seed, preset=defaults.preset, planner=defaults)
-    if not 0 <= args.port <= 65535:
-        raise UsageError(f"--port {args.port}: expected 0..65535")
+    for option, port in (("--port", args.port), ("--foxglove", args.foxglove)):
+        if port is not None and not 0 <= port <= 65535:
+            raise UsageError(f"{option} {port}: expected 0..65535")
     try:
         app = LiveApp(
             ward,
@@ -57,12 +64,21 @@ def run_serve(args: argparse.Namespace) -> int:
             record_dir=Path(args.record) if args.record else None,
             replay=replay,
             autoplay=not args.paused,
+            foxglove_port=args.foxglove,
         )
-    except PortBusyError as exc:
+    except (PortBusyError, ExportError) as exc:
         raise UsageError(str(exc)) from None
+    except OSError as exc:  # the Foxglove server could not bind
+        raise UsageError(f"{exc}; pass --foxglove N") from None
     print(
         f"medagv-viz: serving {ward.source or ward.name} at {app.url}  (Ctrl+C to stop)", flush=True
     )
+    if app.foxglove is not None:
+        print(
+            f"medagv-viz: Foxglove WebSocket at ws://{args.host}:{app.foxglove.port} "
+            f"(Foxglove: Open connection -> Foxglove WebSocket)",
+            flush=True,
+        )
     app.start()
     app.serve_forever()
     return 0
