@@ -25,7 +25,9 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
     """Shortest path cost (m) by scipy's Dijkstra over a graph built here from the model's text.
 
     States are cells (plain grid) or (cell, arrival heading) on the lattice; an edge enters a
-    free cell, a diagonal needs both orthogonal neighbours free unless corners may be cut.
+    free cell, a diagonal needs both orthogonal neighbours free unless corners may be cut, and
+    no move may sweep the AGV's disc over an obstacle (the field's edge bits, themselves
+    checked against brute-force geometry in test_cspace.py).
     An edge costs step_m * multiplier + c * turned angle, or + c * step_m * deviation, in
     metres; the planner rounds each edge to 2^-20 of a cell length.
     """
@@ -45,6 +47,7 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
         ok = np.isfinite(m)
         if k % 2 == 1 and not model.corner_cutting:
             ok &= np.isfinite(mult[r, nc]) & np.isfinite(mult[nr, c])
+        ok &= ((field.edge_blocked[r, c] >> k) & 1) == 0  # the swept disc (test_cspace.py)
         r, c, nr, nc, m = r[ok], c[ok], nr[ok], nc[ok], m[ok]
         step_m = (model.diagonal if k % 2 else 1.0) * res
         base = step_m * m

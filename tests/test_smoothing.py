@@ -22,12 +22,19 @@ from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame
 
 METHODS = ("chord", "paper")
+MOVES = [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)]  # (dr, dc) by bit
 
 
 def grid_path(
-    passable: NDArray[np.bool_], start: tuple[int, int], goal: tuple[int, int]
+    passable: NDArray[np.bool_],
+    start: tuple[int, int],
+    goal: tuple[int, int],
+    swept: NDArray[np.uint8] | None = None,
 ) -> NDArray[np.int64] | None:
-    """Dijkstra, 8-connected, no corner cutting: the `[row, col]` cells from start to goal."""
+    """Dijkstra, 8-connected, no corner cutting: the `[row, col]` cells from start to goal.
+
+    `swept` (a field's `edge_blocked`) removes the moves whose swept disc touches an obstacle.
+    """
     rows, cols = passable.shape
     cost = {start: 0.0}
     prev: dict[tuple[int, int], tuple[int, int]] = {}
@@ -47,6 +54,8 @@ def grid_path(
                 if not passable[nr, nc]:
                     continue
                 if dr and dc and not (passable[r + dr, c] and passable[r, c + dc]):
+                    continue
+                if swept is not None and (swept[r, c] >> MOVES.index((dr, dc))) & 1:
                     continue
                 nd = d + (math.sqrt(2) if dr and dc else 1.0)
                 if nd < cost.get((nr, nc), math.inf):
@@ -70,14 +79,37 @@ def densify(xy: NDArray[np.float64], step: float) -> NDArray[np.float64]:
     return np.vstack(out)
 
 
+def brute_distance(p: NDArray[np.float64], field: CostField) -> NDArray[np.float64]:
+    """Distance from points to the walls (closed squares) and circles, by brute force."""
+    f = field.frame
+    res = f.resolution
+    best = np.full(len(p), np.inf)
+    for r, c in np.argwhere(field.static_occupied):
+        x0, y0 = f.origin[0] + c * res, f.origin[1] + r * res
+        dx = np.maximum(np.maximum(x0 - p[:, 0], 0.0), p[:, 0] - x0 - res)
+        dy = np.maximum(np.maximum(y0 - p[:, 1], 0.0), p[:, 1] - y0 - res)
+        best = np.minimum(best, np.hypot(dx, dy))
+    for circle in field.circles.values():
+        d = np.hypot(p[:, 0] - circle.x, p[:, 1] - circle.y) - circle.radius
+        best = np.minimum(best, np.maximum(d, 0.0))
+    return best
+
+
 def blocked_samples(xy: NDArray[np.float64], field: CostField) -> int:
-    """How many samples of the polyline (<= a quarter cell apart) are blocked or off the map."""
+    """How many samples of the polyline (<= a quarter cell apart) put the AGV's disc over an
+    obstacle, or lie off the map. Near its ends the disc may be as close as it is there."""
     f = field.frame
     p = densify(xy, f.resolution / 4)
+    radius = field.model.robot_radius
+    need = np.full(len(p), radius)
+    for end in (xy[0], xy[-1]):
+        gap = brute_distance(end[None, :], field)[0]
+        near = np.hypot(*(p - end).T) <= radius + f.resolution
+        need[near] = np.minimum(need[near], gap)
     cols = np.floor((p[:, 0] - f.origin[0]) / f.resolution).astype(int)
     rows = np.floor((p[:, 1] - f.origin[1]) / f.resolution).astype(int)
     inside = (rows >= 0) & (rows < f.rows) & (cols >= 0) & (cols < f.cols)
-    return int((~inside).sum() + field.blocked[rows[inside], cols[inside]].sum())
+    return int((~inside).sum() + (brute_distance(p, field) < need - 1e-9).sum())
 
 
 def random_field(rng: np.random.Generator) -> CostField:
@@ -118,7 +150,7 @@ def test_smoothing_never_collides_on_random_maps() -> None:
         free = np.argwhere(~field.blocked)
         for _ in range(3):
             start, goal = (tuple(free[i]) for i in rng.integers(len(free), size=2))
-            cells = grid_path(~field.blocked, start, goal)
+            cells = grid_path(~field.blocked, start, goal, field.edge_blocked)
             if cells is None or len(cells) < 3:
                 continue
             points = field.frame.cells_to_world(cells)
@@ -177,8 +209,8 @@ def test_fallback_returns_the_raw_polyline_rather_than_a_colliding_curve() -> No
         np.testing.assert_allclose(out.yaw[1], math.pi / 4)
 
 
-def test_the_cells_of_the_path_itself_count_as_free() -> None:
-    # The AGV starts inside an inflation zone: its own cell is blocked.
+def test_a_start_inside_the_inflation_zone_may_be_left() -> None:
+    # The AGV starts closer to the circle than its radius: its own cell is blocked.
     frame = GridFrame(30, 30, 0.2)
     field = CostField(
         frame,
@@ -194,13 +226,8 @@ def test_the_cells_of_the_path_itself_count_as_free() -> None:
     assert cells is not None
     out = smooth_path(frame.cells_to_world(cells), field)
     assert not out.fallback
-    p = densify(out.xy, frame.resolution / 4)
-    rows = np.floor(p[:, 1] / frame.resolution).astype(int)
-    cols = np.floor(p[:, 0] / frame.resolution).astype(int)
-    on_path = {tuple(c) for c in cells}
-    assert all(
-        not field.blocked[r, c] or (r, c) in on_path for r, c in zip(rows, cols, strict=True)
-    )
+    # it leaves the start no closer to the circle than it stands, then keeps the radius
+    assert blocked_samples(out.xy, field) == 0
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -1,8 +1,9 @@
 """Cubic-spline smoothing of a grid path (§3.3), checked against the configuration space.
 
 A spline through a grid path's turning points is smooth but may cut into obstacles, so every
-curve is checked against `CostField.blocked` cell by cell and refitted with more of the
-original grid points where it leaves free space; the raw polyline is the last resort.
+curve is checked against the field's exact geometry (the AGV's disc swept along each segment
+of a dense polyline that follows it, against wall squares and circles) and refitted with more
+of the original grid points where it touches one; the raw polyline is the last resort.
 
 Two fits are offered:
 
@@ -30,7 +31,6 @@ from medagv_viz.ward import SMOOTHING_METHODS, GridFrame, SmoothingMethod
 _MAX_REFITS = 64
 _MAX_KNOT_GAP_M = 8.0  # metres between knots on a straight run, at any resolution
 _CORNER_TOLERANCE = 0.75  # cells: how far a staircase may stray from a dropped corner
-_CORNER_EPS = 1e-9  # cells: a polyline through a cell corner touches all four cells
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(3)
 
 
@@ -63,9 +63,10 @@ def smooth_path(
 
     The output starts at `points[0]` and ends at `points[-1]` exactly, with steps of
     `spacing` arc length (default: the grid resolution; the last step is shorter).
-    The curve and the output polyline never enter a blocked cell or leave the map, except
-    for the cells the input points themselves lie in (an AGV may start inside an inflation
-    zone). If the clamped start heading cannot be kept collision-free it is dropped before
+    The AGV's disc swept along the curve and along the output polyline never touches an
+    obstacle or leaves the map; near the two ends, where the AGV may already stand closer
+    than its radius (after an e-stop beside a person), it may come no closer than it is.
+    If the clamped start heading cannot be kept collision-free it is dropped before
     falling back to the raw polyline. 1- and 2-point paths are returned as a straight line.
     """
     if method not in SMOOTHING_METHODS:
@@ -85,10 +86,7 @@ def smooth_path(
         xy, yaw = _polyline(pts, spacing, start_heading)
         return SmoothedPath(xy, yaw, method, 0, False, pts)
 
-    allowed = ~field.blocked
-    rows, cols = _cells(field.frame, pts)
-    inside = (rows >= 0) & (rows < field.frame.rows) & (cols >= 0) & (cols < field.frame.cols)
-    allowed[rows[inside], cols[inside]] = True
+    allowed = _Clearance(field, pts[[0, -1]])
 
     knots0 = (
         _turning_points(pts, _CORNER_TOLERANCE * res, knot_gap(res))
@@ -245,14 +243,14 @@ def _sample_and_check(
     curve: PPoly,
     knots: NDArray[np.float64],
     frame: GridFrame,
-    allowed: NDArray[np.bool_],
+    allowed: _Clearance,
     spacing: float,
 ) -> tuple[tuple[NDArray[np.float64], NDArray[np.float64]] | None, NDArray[np.int64]]:
     """Resample the curve by arc length into `(xy, yaw)`, or say which knot intervals collide.
 
     The curve is followed densely (steps <= half a cell) and both that dense polyline and
-    the output polyline are traversed cell by cell, so what is returned is free exactly, not
-    just at its samples. Returns `(None, intervals)` on a collision, `((xy, yaw), [])` else.
+    the output polyline are checked segment by segment, so what is returned is free exactly,
+    not just at its samples. Returns `(None, intervals)` on a collision, `((xy, yaw), [])` else.
     """
     h = frame.resolution / 2
     chord = np.linalg.norm(np.diff(knots, axis=0), axis=1)
@@ -265,7 +263,7 @@ def _sample_and_check(
         if (factor <= 1).all():
             break
         counts *= np.maximum(factor, 1).astype(np.int64)
-    bad = _bad_segments(dense, frame, allowed)
+    bad = allowed.bad_segments(dense)
     if bad.size:
         return None, _intervals(tau[bad], tau[bad + 1], len(chord))
 
@@ -278,7 +276,7 @@ def _sample_and_check(
         travel = np.gradient(xy, axis=0)
         tangent = np.where((speed < 1e-12)[:, None], travel, tangent)
     yaw = np.arctan2(tangent[:, 1], tangent[:, 0])
-    bad = _bad_segments(xy, frame, allowed)
+    bad = allowed.bad_segments(xy)
     if bad.size:
         return None, _intervals(tau_out[bad], tau_out[bad + 1], len(chord))
     return (xy, yaw), bad
@@ -335,44 +333,36 @@ def _add_knots(mask: NDArray[np.bool_], bad: NDArray[np.int64]) -> bool:
     return True
 
 
-def _cells(frame: GridFrame, xy: NDArray[np.float64]) -> tuple[NDArray[np.int64], ...]:
-    """`(rows, cols)` of the cells containing world points (may lie outside the map)."""
-    g = (xy - np.asarray(frame.origin)) / frame.resolution
-    return np.floor(g[:, 1]).astype(np.int64), np.floor(g[:, 0]).astype(np.int64)
+class _Clearance:
+    """What a polyline must clear: the AGV's radius from every obstacle, exactly.
 
-
-def _bad_segments(
-    xy: NDArray[np.float64], frame: GridFrame, allowed: NDArray[np.bool_]
-) -> NDArray[np.int64]:
-    """Indices of the polyline's segments that touch a cell not `allowed` or leave the map.
-
-    Exact, not sampled: a segment can only enter a cell where it crosses a grid line, so the
-    cells around its vertices and grid-line crossings, each point nudged to the four cells
-    within a hair of it, are every cell it touches (a pass through a corner touches all four).
+    Near the path's ends (within a radius plus a cell) the AGV may already stand closer
+    than its radius; there a segment may come as close as the end itself is, no closer.
     """
-    g = (xy - np.asarray(frame.origin)) / frame.resolution
-    a, b = g[:-1], g[1:]
-    n = len(a)
-    segs = [np.arange(n), np.arange(n)]
-    points = [a, b]
-    for axis in (0, 1):
-        lo, hi = np.minimum(a[:, axis], b[:, axis]), np.maximum(a[:, axis], b[:, axis])
-        first = np.floor(lo) + 1
-        count = np.maximum(np.ceil(hi) - first, 0).astype(np.int64)
-        seg = np.repeat(np.arange(n), count)
-        k = first[seg] + _ranks(count)
-        t = (k - a[seg, axis]) / (b[seg, axis] - a[seg, axis])
-        segs.append(seg)
-        points.append(a[seg] + t[:, None] * (b[seg] - a[seg]))
-    seg, p = np.concatenate(segs), np.concatenate(points)
-    bad = np.zeros(len(seg), dtype=bool)
-    for dx, dy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
-        c = np.floor(p[:, 0] + dx * _CORNER_EPS).astype(np.int64)
-        r = np.floor(p[:, 1] + dy * _CORNER_EPS).astype(np.int64)
-        inside = (r >= 0) & (r < frame.rows) & (c >= 0) & (c < frame.cols)
-        bad |= ~inside
-        bad[inside] |= ~allowed[r[inside], c[inside]]
-    return np.flatnonzero(np.bincount(seg[bad], minlength=n))
+
+    def __init__(self, field: CostField, ends: NDArray[np.float64]) -> None:
+        self.field = field
+        self.ends = ends
+        self.end_gaps = field.surface_distance(ends[:, 0], ends[:, 1])
+        self.radius = field.model.robot_radius
+        self.near = self.radius + field.frame.resolution
+
+    def bad_segments(self, xy: NDArray[np.float64]) -> NDArray[np.int64]:
+        """Indices of the polyline's segments whose swept disc touches an obstacle or that
+        leave the map (a rectangle: a segment stays on it when both ends do)."""
+        f = self.field.frame
+        ox, oy = f.origin
+        on = (xy[:, 0] >= ox) & (xy[:, 0] < ox + f.width_m)
+        on &= (xy[:, 1] >= oy) & (xy[:, 1] < oy + f.height_m)
+        d = self.field.segment_distance(xy, cap=self.near)  # exact below what is needed
+        need = np.full(len(d), self.radius)
+        for end, gap in zip(self.ends, self.end_gaps, strict=True):
+            near = (
+                np.minimum(np.hypot(*(xy[:-1] - end).T), np.hypot(*(xy[1:] - end).T)) <= self.near
+            )
+            need[near] = np.minimum(need[near], gap)
+        bad = (d < need) | ((need <= 0.0) & (d <= 0.0)) | ~(on[:-1] & on[1:])
+        return np.flatnonzero(bad)
 
 
 def _polyline(

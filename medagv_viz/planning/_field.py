@@ -1,8 +1,22 @@
-"""Occupancy -> configuration space -> threat (eq. 1) -> per-cell step multiplier.
+"""Occupancy -> exact configuration space -> threat (eq. 1) -> per-cell step multiplier.
 
-The field is kept up to date locally: adding, moving or removing a circle recomputes the
-distance transform only in a window around the change and reports the cells whose
-multiplier changed, which is exactly what an incremental planner needs to hear.
+The configuration space is exact and conservative at any resolution: a cell is blocked when
+the AGV's disc centred on the cell centre overlaps an occupied cell (a closed square) or a
+circle, and a move is an edge only if the disc stays clear along its whole segment (the
+capsule). Which moves need their own check:
+
+- an orthogonal move between two free cells is always clear of squares: along the segment
+  the distance to any grid-aligned square is least at an end;
+- a diagonal past two free side cells (the corner rule) is clear of squares as well: every
+  square outside the 2x2 block around the move is at least as far from each point of the
+  segment as from one of the four cell centres, and the block's squares would block one;
+- neither holds for circles (a small circle beside the middle of a move), nor for a diagonal
+  that cuts a corner. Those moves are marked in `edge_blocked` (bit k: move k leaves the
+  cell through an obstacle), which every kernel honours.
+
+The field is kept up to date locally: adding, moving or removing a circle recomputes a window
+around it and reports the cells whose multiplier or edge bits changed, which is exactly
+what an incremental planner needs to hear.
 """
 
 from __future__ import annotations
@@ -13,10 +27,21 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import distance_transform_edt
+from scipy.signal import fftconvolve
 
+from medagv_viz.planning._geometry import (
+    circle_clearance,
+    segment_box_distance,
+    segment_circle_distance,
+    segments_squares_distance,
+    square_distance_at_centres,
+    squares_distance,
+)
 from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame, ThreatModel
+
+# The 8 moves, counter-clockwise from east (as in the kernels): (row step, column step).
+MOVES = ((0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1))
 
 
 def threat_cost(
@@ -46,12 +71,14 @@ class CircleHandle:
 
 
 class CostField:
-    """The planner's view of the world: which cells are blocked and what entering one costs.
+    """The planner's view of the world: which cells and moves are blocked, what entering costs.
 
-    Arrays are `[row, col]`, row 0 at the bottom. `distance` is the distance (m) from a cell
-    centre to the nearest obstacle surface (occupied cell centre minus half a cell), capped
+    Arrays are `[row, col]`, row 0 at the bottom. `distance` is the exact distance (m) from a
+    cell centre to the nearest obstacle surface (occupied square or circle; 0 inside), capped
     at the reach of the threat; `clearance` subtracts the AGV radius; `blocked` is the
-    configuration-space obstacle map; `multiplier` = 1 + d * J, +inf where blocked.
+    configuration-space obstacle map (`distance < radius`, or inside); `edge_blocked` holds a
+    bit per move whose swept disc would touch an obstacle; `multiplier` = 1 + d * J, +inf
+    where blocked.
     """
 
     def __init__(
@@ -65,26 +92,34 @@ class CostField:
             raise ValueError(f"occupied has shape {occupied.shape}, frame says {frame.shape}")
         self.frame = frame
         self.model = model
+        res = frame.resolution
         self._static = np.ascontiguousarray(occupied, dtype=np.bool_)
-        self._cover = np.zeros(frame.shape, dtype=np.uint16)
+        self._static_distance = square_distance_at_centres(self._static, res)
+        self._static_edges = self._corner_cut_edges()
         self._circles: dict[int, Circle] = {}
         self._next_id = 0
-        self.reach = model.robot_radius + model.threat_margin + frame.resolution
-        self._reach_cells = math.ceil(self.reach / frame.resolution) + 1
+        self.reach = model.robot_radius + model.threat_margin + res
+        self._xs = frame.origin[0] + (np.arange(frame.cols) + 0.5) * res
+        self._ys = frame.origin[1] + (np.arange(frame.rows) + 0.5) * res
         self.distance = np.empty(frame.shape, dtype=np.float64)
         self.blocked = np.empty(frame.shape, dtype=np.bool_)
+        self.edge_blocked = np.zeros(frame.shape, dtype=np.uint8)
         self.threat = np.empty(frame.shape, dtype=np.float64)
         self.multiplier = np.empty(frame.shape, dtype=np.float64)
         for circle in circles:
-            self._stamp(circle, +1)
             self._circles[self._next_id] = circle
             self._next_id += 1
         self._recompute(0, frame.rows, 0, frame.cols)
 
     @property
     def occupied(self) -> NDArray[np.bool_]:
-        """Walls and static map cells plus every circle on the field."""
-        return self._static | (self._cover > 0)
+        """Cells whose centre lies in a wall, a static map cell or a circle on the field."""
+        return self._static | (self.distance <= 0.0)
+
+    @property
+    def static_occupied(self) -> NDArray[np.bool_]:
+        """The map's own occupied cells (walls), without the circles."""
+        return self._static
 
     @property
     def clearance(self) -> NDArray[np.float64]:
@@ -95,21 +130,57 @@ class CostField:
         return dict(self._circles)
 
     def is_free(self, x: float, y: float) -> bool:
-        """Whether the AGV's centre may stand at world point (x, y)."""
-        row, col = self.frame.world_to_cell(x, y)
-        return self.frame.contains_cell(row, col) and not self.blocked[row, col]
+        """Whether the AGV's centre may stand at world point (x, y): its disc touches nothing."""
+        if not self.frame.contains_point(x, y):
+            return False
+        d = self.surface_distance(np.array([x]), np.array([y]))[0]
+        r = self.model.robot_radius
+        return bool(d >= r and d > 0.0)
+
+    def surface_distance(
+        self, x: NDArray[np.float64], y: NDArray[np.float64], cap: float | None = None
+    ) -> NDArray[np.float64]:
+        """Exact distance (m) from world points to the nearest wall square or circle surface.
+
+        0 inside an obstacle; exact up to `cap` (default: the field's reach), `cap` beyond.
+        """
+        cap = self.reach if cap is None else cap
+        f = self.frame
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
+        walls = squares_distance(self._static, f.origin[0], f.origin[1], f.resolution, x, y, cap)
+        return np.minimum(walls, circle_clearance(x, y, self._circles.values()))
+
+    def segment_distance(
+        self, xy: NDArray[np.float64], cap: float | None = None
+    ) -> NDArray[np.float64]:
+        """Exact distance (m) from each segment of the polyline `xy` (N, 2) to the obstacles.
+
+        What a disc of radius r swept along the segment clears is this minus r. Exact up to
+        `cap` (default: the field's reach).
+        """
+        cap = self.reach if cap is None else cap
+        f = self.frame
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        ax, ay = np.ascontiguousarray(xy[:-1, 0]), np.ascontiguousarray(xy[:-1, 1])
+        bx, by = np.ascontiguousarray(xy[1:, 0]), np.ascontiguousarray(xy[1:, 1])
+        o = f.origin
+        walls = segments_squares_distance(
+            self._static, o[0], o[1], f.resolution, ax, ay, bx, by, cap
+        )
+        return np.minimum(walls, segment_circle_distance(ax, ay, bx, by, self._circles.values()))
 
     def add_circle(self, circle: Circle) -> tuple[CircleHandle, NDArray[np.int64]]:
-        """Place a circle; returns its handle and the flat ids of cells whose cost changed."""
+        """Place a circle; returns its handle and the flat ids of cells whose edges changed."""
         handle = CircleHandle(self._next_id, circle)
         self._next_id += 1
         self._circles[handle.id] = circle
-        return handle, self._apply([(circle, +1)])
+        return handle, self._apply([circle])
 
     def remove_circle(self, handle: CircleHandle | int) -> NDArray[np.int64]:
         key = handle.id if isinstance(handle, CircleHandle) else handle
         circle = self._circles.pop(key)
-        return self._apply([(circle, -1)])
+        return self._apply([circle])
 
     def move_circle(
         self, handle: CircleHandle | int, x: float, y: float, radius: float | None = None
@@ -118,64 +189,109 @@ class CostField:
         old = self._circles[key]
         new = Circle(x, y, old.radius if radius is None else radius)
         self._circles[key] = new
-        return CircleHandle(key, new), self._apply([(old, -1), (new, +1)])
+        return CircleHandle(key, new), self._apply([old, new])
 
-    def _apply(self, stamps: list[tuple[Circle, int]]) -> NDArray[np.int64]:
-        boxes = [self._stamp(circle, sign) for circle, sign in stamps]
-        boxes = [b for b in boxes if b is not None]
-        if not boxes:
-            return np.empty(0, dtype=np.int64)
-        r0 = min(b[0] for b in boxes)
-        r1 = max(b[1] for b in boxes)
-        c0 = min(b[2] for b in boxes)
-        c1 = max(b[3] for b in boxes)
-        reach = self._reach_cells
-        r0, r1 = max(r0 - reach, 0), min(r1 + reach, self.frame.rows)
-        c0, c1 = max(c0 - reach, 0), min(c1 + reach, self.frame.cols)
-        before = self.multiplier[r0:r1, c0:c1].copy()
-        self._recompute(r0, r1, c0, c1)
-        rows, cols = np.nonzero(before != self.multiplier[r0:r1, c0:c1])
-        return (rows + r0) * self.frame.cols + (cols + c0)
+    def _corner_cut_edges(self) -> NDArray[np.uint8]:
+        """Edge bits of the diagonals whose capsule touches a wall square.
 
-    def _stamp(self, circle: Circle, sign: int) -> tuple[int, int, int, int] | None:
-        """Add or remove a circle's cover count; returns its bounding box of cells."""
+        Only a model that cuts corners needs them (see the module's docstring): a stencil of
+        the squares within the radius of each diagonal's segment, correlated with the walls.
+        """
+        f, r = self.frame, self.model.robot_radius
+        edges = np.zeros(f.shape, dtype=np.uint8)
+        if not self.model.corner_cutting or r <= 0 or not self._static.any():
+            return edges
+        res = f.resolution
+        m = math.ceil(r / res) + 2
+        off = np.arange(-m, m + 1, dtype=np.float64)
+        dr, dc = np.meshgrid(off, off, indexing="ij")
+        lo = np.stack(((dc - 0.5) * res, (dr - 0.5) * res), axis=-1)
+        hi = lo + res
+        occ = self._static.astype(np.float64)
+        for k in (1, 3, 5, 7):
+            step = np.array([MOVES[k][1] * res, MOVES[k][0] * res])
+            stencil = segment_box_distance(np.zeros(2), step, lo, hi) < r
+            # correlation = convolution with the flipped stencil; 'same' centres it
+            hits = fftconvolve(occ, stencil[::-1, ::-1].astype(np.float64), mode="same") > 0.5
+            edges |= (hits.astype(np.uint8) << k).astype(np.uint8)
+        return edges
+
+    def _apply(self, changed: list[Circle]) -> NDArray[np.int64]:
         f = self.frame
         res = f.resolution
-        r0 = max(math.floor((circle.y - circle.radius - f.origin[1]) / res), 0)
-        r1 = min(math.floor((circle.y + circle.radius - f.origin[1]) / res) + 1, f.rows)
-        c0 = max(math.floor((circle.x - circle.radius - f.origin[0]) / res), 0)
-        c1 = min(math.floor((circle.x + circle.radius - f.origin[0]) / res) + 1, f.cols)
+        pad = self.reach + 1.5 * res
+        x0 = min(c.x - c.radius for c in changed) - pad
+        x1 = max(c.x + c.radius for c in changed) + pad
+        y0 = min(c.y - c.radius for c in changed) - pad
+        y1 = max(c.y + c.radius for c in changed) + pad
+        r0 = max(math.floor((y0 - f.origin[1]) / res), 0)
+        r1 = min(math.floor((y1 - f.origin[1]) / res) + 1, f.rows)
+        c0 = max(math.floor((x0 - f.origin[0]) / res), 0)
+        c1 = min(math.floor((x1 - f.origin[0]) / res) + 1, f.cols)
         if r0 >= r1 or c0 >= c1:
-            return None
-        ys = f.origin[1] + (np.arange(r0, r1) + 0.5) * res
-        xs = f.origin[0] + (np.arange(c0, c1) + 0.5) * res
-        inside = (xs[None, :] - circle.x) ** 2 + (ys[:, None] - circle.y) ** 2 <= circle.radius**2
-        row, col = f.world_to_cell(circle.x, circle.y)
-        if f.contains_cell(row, col):
-            inside[row - r0, col - c0] = True  # a circle smaller than a cell still occupies one
-        self._cover[r0:r1, c0:c1] += (sign * inside).astype(np.uint16)
-        return r0, r1, c0, c1
+            return np.empty(0, dtype=np.int64)
+        before = self.multiplier[r0:r1, c0:c1].copy()
+        edges_before = self.edge_blocked[r0:r1, c0:c1].copy()
+        self._recompute(r0, r1, c0, c1)
+        differ = (before != self.multiplier[r0:r1, c0:c1]) | (
+            edges_before != self.edge_blocked[r0:r1, c0:c1]
+        )
+        rows, cols = np.nonzero(differ)
+        return (rows + r0) * f.cols + (cols + c0)
 
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
-        """Recompute distance, blocked, threat and multiplier inside rows r0:r1, cols c0:c1."""
-        f, m, reach = self.frame, self.model, self._reach_cells
-        w0, w1 = max(r0 - reach, 0), min(r1 + reach, f.rows)
-        v0, v1 = max(c0 - reach, 0), min(c1 + reach, f.cols)
-        occ = self._static[w0:w1, v0:v1] | (self._cover[w0:w1, v0:v1] > 0)
-        inner = (slice(r0 - w0, r1 - w0), slice(c0 - v0, c1 - v0))
-        if occ.any():
-            centre = distance_transform_edt(~occ, sampling=f.resolution)[inner]
-            dist = np.where(occ[inner], 0.0, np.maximum(centre - 0.5 * f.resolution, 0.0))
-        else:
-            dist = np.full((r1 - r0, c1 - c0), np.inf)
+        """Recompute distance, blocked, edges, threat and multiplier in rows r0:r1, cols c0:c1."""
+        f, m = self.frame, self.model
+        res, radius = f.resolution, m.robot_radius
+        dist = self._static_distance[r0:r1, c0:c1].copy()
+        edges = self._static_edges[r0:r1, c0:c1].copy()
+        xs, ys = self._xs[c0:c1], self._ys[r0:r1]
+        reach = self.reach + 1.5 * res
+        for circle in self._circles.values():
+            ext = circle.radius + reach
+            if (
+                circle.x + ext < xs[0]
+                or circle.x - ext > xs[-1]
+                or circle.y + ext < ys[0]
+                or circle.y - ext > ys[-1]
+            ):
+                continue
+            self._stamp(circle, xs, ys, dist, edges)
         dist = np.minimum(dist, self.reach)
-        blocked = occ[inner] | (dist < m.robot_radius)
-        threat = threat_cost(dist - m.robot_radius, m.threat_margin, m.threat)
+        blocked = (dist < radius) | (dist <= 0.0)
+        threat = threat_cost(dist - radius, m.threat_margin, m.threat)
         threat[blocked] = np.inf
         self.distance[r0:r1, c0:c1] = dist
         self.blocked[r0:r1, c0:c1] = blocked
+        self.edge_blocked[r0:r1, c0:c1] = edges
         self.threat[r0:r1, c0:c1] = threat
         with np.errstate(invalid="ignore"):
             mult = 1.0 + m.d * threat if m.d > 0 else np.ones_like(threat)
         mult[blocked] = np.inf
         self.multiplier[r0:r1, c0:c1] = mult
+
+    def _stamp(
+        self,
+        circle: Circle,
+        xs: NDArray[np.float64],
+        ys: NDArray[np.float64],
+        dist: NDArray[np.float64],
+        edges: NDArray[np.uint8],
+    ) -> None:
+        """Fold one circle into a window's distances and edge bits (in place)."""
+        res = self.frame.resolution
+        d = np.hypot(xs[None, :] - circle.x, ys[:, None] - circle.y) - circle.radius
+        np.minimum(dist, np.maximum(d, 0.0), out=dist)
+        limit = circle.radius + self.model.robot_radius
+        near = d < self.model.robot_radius + 1.5 * res  # only these can have a move touch it
+        if not near.any():
+            return
+        rr, cc = np.nonzero(near)
+        px = xs[cc] - circle.x  # cell centres relative to the circle's centre
+        py = ys[rr] - circle.y
+        for k, (mr, mc) in enumerate(MOVES):
+            sx, sy = mc * res, mr * res
+            t = np.clip(-(px * sx + py * sy) / (sx * sx + sy * sy), 0.0, 1.0)
+            hit = np.hypot(px + t * sx, py + t * sy) < limit
+            if hit.any():
+                edges[rr[hit], cc[hit]] |= np.uint8(1 << k)

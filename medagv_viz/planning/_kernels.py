@@ -90,11 +90,13 @@ def _on_map(rows, cols, r, c):
 
 
 @njit(cache=True, forceinline=True)
-def edge_cost(mult, cols, r, c, head, k, model):
+def edge_cost(mult, emask, cols, r, c, head, k, model):
     """Cost of leaving cell (r, c), arrived with `head`, by move `k`; +inf if there is no edge.
 
-    The move must stay on the map (callers check with `_on_map`). Entering a blocked cell or
-    (without corner cutting) a diagonal past a blocked orthogonal neighbour costs +inf. A
+    The move must stay on the map (callers check with `_on_map`). Entering a blocked cell, a
+    move whose swept disc touches an obstacle (bit k of `emask` at the cell it leaves, see
+    `CostField.edge_blocked`) or (without corner cutting) a diagonal past a blocked
+    orthogonal neighbour costs +inf. A
     blocked cell can always be left, so that an AGV that a new obstacle has swallowed can
     still escape. Costs are in cell lengths (metres / resolution; the model scales `turn_w`
     to match): the step (1 or the diagonal) times the multiplier of the entered cell, plus
@@ -110,7 +112,8 @@ def edge_cost(mult, cols, r, c, head, k, model):
     # The orthogonal neighbours a diagonal passes (the two end cells of an orthogonal move).
     side_a = mult[r * cols + nc]
     side_b = mult[nr * cols + c]
-    if m == INF:
+    swept = (emask[r * cols + c] >> k) & 1
+    if m == INF or swept:
         return INF
     step = 1.0
     if k & 1:
@@ -261,7 +264,7 @@ def _predecessor(rows, cols, r, c, head, k, hmask):
 
 
 @njit(cache=True, forceinline=True)
-def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
+def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
     """min over the edges out of the state at cell (r, c) with `head` of cost + g(successor)."""
     best = INF
     for k in range(8):
@@ -270,7 +273,7 @@ def _best_rhs(mult, rows, cols, r, c, head, g, model, shift, hmask):
         if _on_map(rows, cols, nr, nc):
             g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
             if g_next < best:  # costs are >= 0: else this edge cannot win
-                v = edge_cost(mult, cols, r, c, head, k, model) + g_next
+                v = edge_cost(mult, emask, cols, r, c, head, k, model) + g_next
                 if v < best:
                     best = v
     return best
@@ -352,13 +355,14 @@ def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
 
 @njit(cache=True)
 def dstar_update_sources(
-    mult, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
+    mult, emask, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 ):
     """Re-derive rhs of every state of the `sources` cells, whose outgoing edges changed.
 
     A cell's multiplier prices the edges into it and, by the corner rule, the diagonals
-    between its neighbours: both kinds leave from the cell's 8 neighbours (and the cell),
-    which the caller gathers, once each, into `sources`.
+    between its neighbours; its edge bits price the moves out of it (and, symmetric, the
+    moves into it): all leave from the cell's 8 neighbours (and the cell), which the caller
+    gathers, once each, into `sources`.
     """
     model = _model(ip, fp)
     heads = ip[IP_HEADS]
@@ -373,13 +377,13 @@ def dstar_update_sources(
         for h in range(heads):
             s = (cell << shift) | h
             if cell != goal_cell:
-                rhs[s] = _best_rhs(mult, rows, cols, r, c, h, g, model, shift, hmask)
+                rhs[s] = _best_rhs(mult, emask, rows, cols, r, c, h, g, model, shift, hmask)
             _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
 @njit(cache=True)
 def dstar_compute(
-    mult, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
+    mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
 ):
     """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
 
@@ -437,7 +441,7 @@ def dstar_compute(
             pcell = pr * cols + pc
             if pcell == goal_cell:
                 continue
-            cost = edge_cost(mult, cols, pr, pc, ph, move, model)
+            cost = edge_cost(mult, emask, cols, pr, pc, ph, move, model)
             if cost == INF:
                 continue
             p = (pcell << shift) | ph
@@ -447,7 +451,7 @@ def dstar_compute(
                     continue
                 rhs[p] = v
             elif rhs[p] == cost + g_old:
-                rhs[p] = _best_rhs(mult, rows, cols, pr, pc, ph, g, model, shift, hmask)
+                rhs[p] = _best_rhs(mult, emask, rows, cols, pr, pc, ph, g, model, shift, hmask)
             else:
                 continue
             _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
@@ -515,7 +519,7 @@ def _lazy_pop(keys, items, n):
 
 
 @njit(cache=True, forceinline=True)
-def _spread_potential(mult, rows, cols, pot, keys, items, n, model, rekey, dstar):
+def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, rekey, dstar):
     """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can.
 
     When `rekey`, the queued D* Lite states of every lowered cell get their new keys
@@ -541,7 +545,7 @@ def _spread_potential(mult, rows, cols, pot, keys, items, n, model, rekey, dstar
             nc = c + DC[k]
             if not _on_map(rows, cols, nr, nc):
                 continue
-            cost = edge_cost(mult, cols, r, c, 0, k, model)
+            cost = edge_cost(mult, emask, cols, r, c, 0, k, model)
             v = nr * cols + nc
             nv = key + cost
             if nv < pot[v]:
@@ -551,7 +555,9 @@ def _spread_potential(mult, rows, cols, pot, keys, items, n, model, rekey, dstar
 
 
 @njit(cache=True)
-def potential_from(mult, rows, cols, anchor, pot, g, rhs, hk1, hk2, hnode, hpos, cnt, ip, fp):
+def potential_from(
+    mult, emask, rows, cols, anchor, pot, g, rhs, hk1, hk2, hnode, hpos, cnt, ip, fp
+):
     """Fill `pot` with the plain-grid cost from cell `anchor` to every cell (inf: no path)."""
     model = _plain(_model(ip, fp))
     pot[:] = INF
@@ -562,12 +568,12 @@ def potential_from(mult, rows, cols, anchor, pot, g, rhs, hk1, hk2, hnode, hpos,
     shift = _state_shift(ip)
     key_params = _key_params(anchor << shift, 0.0, cols, ip, fp, pot, shift)
     dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-    return _spread_potential(mult, rows, cols, pot, keys, items, n, model, False, dstar)
+    return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, False, dstar)
 
 
 @njit(cache=True)
 def potential_lower(
-    mult, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
+    mult, emask, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 ):
     """Keep `pot` a consistent lower bound after edges into the `targets` cells changed.
 
@@ -588,7 +594,7 @@ def potential_lower(
             pr = r - DR[k]
             pc = c - DC[k]
             if _on_map(rows, cols, pr, pc) and pot[pr * cols + pc] < best:
-                v = edge_cost(mult, cols, pr, pc, 0, k, model) + pot[pr * cols + pc]
+                v = edge_cost(mult, emask, cols, pr, pc, 0, k, model) + pot[pr * cols + pc]
                 if v < best:
                     best = v
         if best < pot[t]:
@@ -597,7 +603,7 @@ def potential_lower(
     shift = _state_shift(ip)
     key_params = _key_params(start, km, cols, ip, fp, pot, shift)
     dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-    return _spread_potential(mult, rows, cols, pot, keys, items, n, model, True, dstar)
+    return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, True, dstar)
 
 
 @njit(cache=True)
@@ -619,7 +625,7 @@ def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 
 
 @njit(cache=True, forceinline=True)
-def _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask):
+def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
     """The move the greedy descent takes from (r, c, head): least edge cost + g, orthogonal
     first on ties (strict "<" over ORDER); -1 when every move is blocked."""
     best = INF
@@ -632,7 +638,7 @@ def _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask):
             continue
         g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
         if g_next < best:  # costs are >= 0: else this move cannot win
-            v = edge_cost(mult, cols, r, c, head, k, model) + g_next
+            v = edge_cost(mult, emask, cols, r, c, head, k, model) + g_next
             if v < best:
                 best = v
                 best_k = k
@@ -640,7 +646,7 @@ def _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask):
 
 
 @njit(cache=True)
-def first_divergence(mult, rows, cols, g, states, indices, ip, fp):
+def first_divergence(mult, emask, rows, cols, g, states, indices, ip, fp):
     """The first of `indices` (ascending positions in `states`) where the greedy descent
     would now leave the cached path differently; -1 when it follows it everywhere."""
     model = _model(ip, fp)
@@ -655,7 +661,7 @@ def first_divergence(mult, rows, cols, g, states, indices, ip, fp):
         cell = s >> shift
         r = cell // cols
         c = cell - r * cols
-        k = _best_move(mult, rows, cols, g, r, c, s & hmask, model, shift, hmask)
+        k = _best_move(mult, emask, rows, cols, g, r, c, s & hmask, model, shift, hmask)
         if k < 0:
             return i
         nxt = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
@@ -665,7 +671,7 @@ def first_divergence(mult, rows, cols, g, states, indices, ip, fp):
 
 
 @njit(cache=True)
-def extract_path(mult, rows, cols, g, start, ip, fp):
+def extract_path(mult, emask, rows, cols, g, start, ip, fp):
     """Greedy descent from `start`: the state sequence of the planned path (orthogonal on ties).
 
     Returns an empty array when the start has no finite cost. The walk is bounded by the
@@ -693,7 +699,7 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
         buf[n] = s
         if cell == goal_cell:
             return buf[: n + 1].copy()
-        best_k = _best_move(mult, rows, cols, g, r, c, head, model, shift, hmask)
+        best_k = _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask)
         if best_k < 0:
             return out
         r += DR[best_k]
@@ -705,7 +711,7 @@ def extract_path(mult, rows, cols, g, start, ip, fp):
 
 
 @njit(cache=True)
-def path_cost(mult, rows, cols, states, ip, fp):
+def path_cost(mult, emask, rows, cols, states, ip, fp):
     """Sum of edge costs along a state sequence (inf if any edge is missing)."""
     model = _model(ip, fp)
     shift = _state_shift(ip)
@@ -722,7 +728,7 @@ def path_cost(mult, rows, cols, states, ip, fp):
             if not _on_map(rows, cols, nr, nc):
                 continue
             if ((nr * cols + nc) << shift) | (k & hmask) == states[i + 1]:
-                found = edge_cost(mult, cols, r, c, states[i] & hmask, k, model)
+                found = edge_cost(mult, emask, cols, r, c, states[i] & hmask, k, model)
                 break
         total += found
     return total
@@ -732,7 +738,7 @@ def path_cost(mult, rows, cols, states, ip, fp):
 
 
 @njit(cache=True)
-def astar(mult, rows, cols, start, ip, fp, log):
+def astar(mult, emask, rows, cols, start, ip, fp, log):
     """Forward A* from state `start` to any state of the goal cell.
 
     Ties on f go to the larger cost-so-far (deeper first), so on open floors the search
@@ -787,7 +793,7 @@ def astar(mult, rows, cols, start, ip, fp, log):
             nc = c + DC[k]
             if not _on_map(rows, cols, nr, nc):
                 continue
-            cost = edge_cost(mult, cols, r, c, head, k, model)
+            cost = edge_cost(mult, emask, cols, r, c, head, k, model)
             if cost == INF:
                 continue
             v = ((nr * cols + nc) << shift) | (k & hmask)

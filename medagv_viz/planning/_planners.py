@@ -124,6 +124,7 @@ class _GridSearch:
             [self.model.diagonal, turn_w, self.model.heuristic_weight], dtype=np.float64
         )
         self._mult = field.multiplier.reshape(-1)
+        self._emask = field.edge_blocked.reshape(-1)
         self._log = np.empty(LOG_CAPACITY, dtype=np.int32)
         self._geometry: tuple[NDArray[np.int64], ...] | None = None  # last descent's cells etc.
         self.start: Cell | None = None
@@ -217,7 +218,9 @@ class _GridSearch:
                 states[i] += _move_index(int(dr), int(dc))
         else:
             states = flat
-        cost = k.path_cost(self._mult, self._rows, self._cols, states, self._ip, self._fp)
+        cost = k.path_cost(
+            self._mult, self._emask, self._rows, self._cols, states, self._ip, self._fp
+        )
         return float(cost) * self._res
 
 
@@ -246,7 +249,9 @@ def warm_up() -> None:
         for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
             FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
         states = d._path[1] if d._path is not None else np.zeros(1, dtype=np.int64)
-        k.first_divergence(d._mult, 6, 6, d._g, states, np.zeros(1, np.int64), d._ip, d._fp)
+        k.first_divergence(
+            d._mult, d._emask, 6, 6, d._g, states, np.zeros(1, np.int64), d._ip, d._fp
+        )
 
 
 def _move_index(dr: int, dc: int) -> int:
@@ -333,7 +338,7 @@ class DStarLite(_GridSearch):
         self._last_start = state
 
     def notify_changed(self, cells: NDArray[np.int64]) -> None:
-        """Cells (flat `row * cols + col`) whose multiplier changed in the field."""
+        """Cells (flat `row * cols + col`) whose multiplier or edge bits changed in the field."""
         if self.goal is None:
             return
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
@@ -345,8 +350,8 @@ class DStarLite(_GridSearch):
         sources = np.unique(near[(near >= 0) & (near < self._rows * self._cols)])
         state = self._search_state(self._start_state())
         if self._pot_ready:  # the edges into `sources` changed: keep the potential a bound
-            k.potential_lower(self._mult, self._rows, self._cols, sources, *state)
-        k.dstar_update_sources(self._mult, self._rows, self._cols, sources, *state)
+            k.potential_lower(self._mult, self._emask, self._rows, self._cols, sources, *state)
+        k.dstar_update_sources(self._mult, self._emask, self._rows, self._cols, sources, *state)
 
     def _remember(self, start: int, states: NDArray[np.int64]) -> None:
         cells = states // self.heads
@@ -379,12 +384,27 @@ class DStarLite(_GridSearch):
         # a changed cell prices the edge into it: also re-decide the step before it
         indices = np.unique(np.concatenate((indices, np.maximum(indices - 1, 0))))
         i = k.first_divergence(
-            self._mult, self._rows, self._cols, self._g, states, indices, self._ip, self._fp
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._g,
+            states,
+            indices,
+            self._ip,
+            self._fp,
         )
         if i < 0:
             return states
         tail = k.extract_path(
-            self._mult, self._rows, self._cols, self._g, int(states[i]), self._ip, self._fp
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._g,
+            int(states[i]),
+            self._ip,
+            self._fp,
         )
         repaired = np.concatenate((states[:i], tail)) if len(tail) else tail
         self._remember(start, repaired)
@@ -418,7 +438,14 @@ class DStarLite(_GridSearch):
         self._ip[k.IP_POT_HEAD] = start % self.heads
         state = self._search_state(start)
         k.potential_from(
-            self._mult, self._rows, self._cols, cell, self._pot, *state[:7], *state[9:11]
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            cell,
+            self._pot,
+            *state[:7],
+            *state[9:11],
         )
         k.dstar_rekey(self._cols, *state)
         self._pot_ready = True
@@ -430,11 +457,13 @@ class DStarLite(_GridSearch):
         self._cnt[k.C_LOG] = 0
         start = self._start_state()
         self._refresh_potential(start)
-        k.dstar_compute(self._mult, self._rows, self._cols, *self._search_state(start), self._log)
+        k.dstar_compute(
+            self._mult, self._emask, self._rows, self._cols, *self._search_state(start), self._log
+        )
         states = self._cached_descent(start)
         if states is None:
             states = k.extract_path(
-                self._mult, self._rows, self._cols, self._g, start, self._ip, self._fp
+                self._mult, self._emask, self._rows, self._cols, self._g, start, self._ip, self._fp
             )
             self._remember(start, states)
         ms = (time.perf_counter() - t0) * 1e3
@@ -472,7 +501,14 @@ class AStar(_GridSearch):
             raise PlanningError("plan(start, goal) must come before replan()")
         t0 = time.perf_counter()
         states, cost, expanded, logged = k.astar(
-            self._mult, self._rows, self._cols, self._start_state(), self._ip, self._fp, self._log
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._start_state(),
+            self._ip,
+            self._fp,
+            self._log,
         )
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(states, cost, expanded, logged, ms)

@@ -1,0 +1,236 @@
+"""Exact distances between the AGV's disc and the world: occupied cells as squares, circles.
+
+Everything a safety figure or a configuration-space test rests on is computed here in closed
+form, with no tolerance: a point's distance to the nearest occupied square (0 inside), to a
+circle's surface, and a segment's distance to a square (for the swept disc, the capsule, of
+a planner's move).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+from scipy.ndimage import binary_dilation, distance_transform_edt
+
+
+def square_distance_at_centres(
+    occupied: NDArray[np.bool_], resolution: float
+) -> NDArray[np.float64]:
+    """Exact distance (m) from every cell centre to the nearest occupied cell as a closed square.
+
+    The point of a grid-aligned square nearest to a cell centre has coordinates that are
+    multiples of half a cell (a corner, or the foot on an edge), so a Euclidean distance
+    transform over the lattice of half-cell points that the squares cover is exact.
+    +inf when nothing is occupied.
+    """
+    rows, cols = occupied.shape
+    if not occupied.any():
+        return np.full((rows, cols), np.inf)
+    lattice = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=np.bool_)
+    lattice[1::2, 1::2] = occupied
+    lattice = binary_dilation(lattice, structure=np.ones((3, 3), dtype=np.bool_))
+    dist = distance_transform_edt(~lattice, sampling=0.5 * resolution)
+    return np.ascontiguousarray(dist[1::2, 1::2])
+
+
+@njit(cache=True)
+def squares_distance(occ, ox, oy, res, px, py, cap):
+    """Exact distance from each point (px[i], py[i]) to the union of occupied squares, capped.
+
+    Only squares within `cap` are looked at, so a result equal to `cap` means "at least cap".
+    Off-map space is free.
+    """
+    rows, cols = occ.shape
+    out = np.empty(px.shape[0])
+    for i in range(px.shape[0]):
+        x = px[i]
+        y = py[i]
+        best = cap
+        r0 = max(int(math.floor((y - cap - oy) / res)), 0)
+        r1 = min(int(math.floor((y + cap - oy) / res)) + 1, rows)
+        c0 = max(int(math.floor((x - cap - ox) / res)), 0)
+        c1 = min(int(math.floor((x + cap - ox) / res)) + 1, cols)
+        for r in range(r0, r1):
+            y0 = oy + r * res
+            dy = max(y0 - y, 0.0, y - (y0 + res))
+            if dy >= best:
+                continue
+            for c in range(c0, c1):
+                if occ[r, c]:
+                    x0 = ox + c * res
+                    dx = max(x0 - x, 0.0, x - (x0 + res))
+                    d = math.sqrt(dx * dx + dy * dy)
+                    if d < best:
+                        best = d
+        out[i] = best
+    return out
+
+
+def segment_box_distance(
+    p0: NDArray[np.float64],
+    p1: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Exact distance between segments p0-p1 and axis-aligned boxes [lo, hi] (broadcast, (..., 2)).
+
+    0 if they meet (Liang-Barsky clip); otherwise the closest pair of two disjoint convex
+    sets involves a vertex of one of them: a segment end to the box, or a box corner to the
+    segment.
+    """
+    p0, p1, lo, hi = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64) for a in (p0, p1, lo, hi))
+    )
+    d = p1 - p0
+    t_in = np.zeros(p0.shape[:-1])
+    t_out = np.ones(p0.shape[:-1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(2):
+            da = d[..., axis]
+            a = (lo[..., axis] - p0[..., axis]) / da
+            b = (hi[..., axis] - p0[..., axis]) / da
+            flat = da == 0
+            inside = (p0[..., axis] >= lo[..., axis]) & (p0[..., axis] <= hi[..., axis])
+            t_in = np.maximum(
+                t_in, np.where(flat, np.where(inside, -np.inf, np.inf), np.minimum(a, b))
+            )
+            t_out = np.minimum(
+                t_out, np.where(flat, np.where(inside, np.inf, -np.inf), np.maximum(a, b))
+            )
+    meets = t_in <= t_out
+
+    def point_box(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        q = np.maximum(np.maximum(lo - p, 0.0), p - hi)
+        return np.hypot(q[..., 0], q[..., 1])
+
+    best = np.minimum(point_box(p0), point_box(p1))
+    for cx, cy in ((lo, lo), (lo, hi), (hi, lo), (hi, hi)):
+        corner = np.stack((cx[..., 0], cy[..., 1]), axis=-1)
+        best = np.minimum(best, point_segment_distance(corner, p0, p1))
+    return np.where(meets, 0.0, best)
+
+
+def point_segment_distance(
+    p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Exact distance from points p to segments a-b (broadcast over leading axes, (..., 2))."""
+    ab = b - a
+    ap = p - a
+    den = (ab * ab).sum(axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(den > 0, (ap * ab).sum(axis=-1) / den, 0.0)
+    t = np.clip(t, 0.0, 1.0)[..., None]
+    q = ap - t * ab
+    return np.hypot(q[..., 0], q[..., 1])
+
+
+def circle_clearance(
+    x: NDArray[np.float64], y: NDArray[np.float64], circles
+) -> NDArray[np.float64]:
+    """Distance from points to the nearest circle's surface (0 inside; +inf with no circles)."""
+    out = np.full(np.shape(x), np.inf)
+    for circle in circles:
+        d = np.hypot(x - circle.x, y - circle.y) - circle.radius
+        out = np.minimum(out, np.maximum(d, 0.0))
+    return out
+
+
+@njit(cache=True, inline="always")
+def _point_box(x, y, x0, y0, x1, y1):
+    dx = max(x0 - x, 0.0, x - x1)
+    dy = max(y0 - y, 0.0, y - y1)
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, inline="always")
+def _point_seg(x, y, ax, ay, vx, vy, den):
+    t = 0.0
+    if den > 0.0:
+        t = min(max(((x - ax) * vx + (y - ay) * vy) / den, 0.0), 1.0)
+    qx = ax + t * vx - x
+    qy = ay + t * vy - y
+    return math.sqrt(qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def _segment_box(ax, ay, bx, by, x0, y0, x1, y1):
+    """Exact distance between segment a-b and box [x0, x1] x [y0, y1] (see segment_box_distance)."""
+    vx = bx - ax
+    vy = by - ay
+    t0 = 0.0
+    t1 = 1.0
+    meets = True
+    for i in range(4):
+        if i == 0:
+            p, q = -vx, ax - x0
+        elif i == 1:
+            p, q = vx, x1 - ax
+        elif i == 2:
+            p, q = -vy, ay - y0
+        else:
+            p, q = vy, y1 - ay
+        if p == 0.0:
+            if q < 0.0:
+                meets = False
+        elif p < 0.0:
+            t0 = max(t0, q / p)
+        else:
+            t1 = min(t1, q / p)
+    if meets and t0 <= t1:
+        return 0.0
+    den = vx * vx + vy * vy
+    best = min(_point_box(ax, ay, x0, y0, x1, y1), _point_box(bx, by, x0, y0, x1, y1))
+    best = min(best, _point_seg(x0, y0, ax, ay, vx, vy, den))
+    best = min(best, _point_seg(x0, y1, ax, ay, vx, vy, den))
+    best = min(best, _point_seg(x1, y0, ax, ay, vx, vy, den))
+    return min(best, _point_seg(x1, y1, ax, ay, vx, vy, den))
+
+
+@njit(cache=True)
+def segments_squares_distance(occ, ox, oy, res, ax, ay, bx, by, cap):
+    """Exact distance from each segment a[i]-b[i] to the union of occupied squares, capped."""
+    rows, cols = occ.shape
+    out = np.empty(ax.shape[0])
+    for i in range(ax.shape[0]):
+        best = cap
+        lo_x = min(ax[i], bx[i]) - cap
+        hi_x = max(ax[i], bx[i]) + cap
+        lo_y = min(ay[i], by[i]) - cap
+        hi_y = max(ay[i], by[i]) + cap
+        r0 = max(int(math.floor((lo_y - oy) / res)), 0)
+        r1 = min(int(math.floor((hi_y - oy) / res)) + 1, rows)
+        c0 = max(int(math.floor((lo_x - ox) / res)), 0)
+        c1 = min(int(math.floor((hi_x - ox) / res)) + 1, cols)
+        for r in range(r0, r1):
+            y0 = oy + r * res
+            for c in range(c0, c1):
+                if occ[r, c]:
+                    x0 = ox + c * res
+                    d = _segment_box(ax[i], ay[i], bx[i], by[i], x0, y0, x0 + res, y0 + res)
+                    if d < best:
+                        best = d
+        out[i] = best
+    return out
+
+
+def segment_circle_distance(
+    ax: NDArray[np.float64],
+    ay: NDArray[np.float64],
+    bx: NDArray[np.float64],
+    by: NDArray[np.float64],
+    circles,
+) -> NDArray[np.float64]:
+    """Exact distance from segments a-b to the nearest circle's surface (0 if they enter)."""
+    out = np.full(np.shape(ax), np.inf)
+    vx, vy = bx - ax, by - ay
+    den = vx * vx + vy * vy
+    for c in circles:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(den > 0, ((c.x - ax) * vx + (c.y - ay) * vy) / den, 0.0)
+        t = np.clip(t, 0.0, 1.0)
+        d = np.hypot(ax + t * vx - c.x, ay + t * vy - c.y) - c.radius
+        out = np.minimum(out, np.maximum(d, 0.0))
+    return out

@@ -1,0 +1,202 @@
+"""The exact configuration space against brute-force geometry written here.
+
+A cell is blocked when the AGV's disc at its centre overlaps an occupied square or a circle;
+a move the planners may take must keep the disc clear along its whole segment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from medagv_viz.planning import AStar, CostField, CostModel, DStarLite
+from medagv_viz.ward import Circle, GridFrame, load_ward, resolve_map
+
+DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
+DC = np.array([1, 1, 0, -1, -1, -1, 0, 1])
+TIE = 1e-9  # distances this close to the radius may go either way
+
+
+def point_to_squares(px, py, squares, res):
+    """Distance from points (any shape) to the nearest closed square (x0, y0) of side res."""
+    best = np.full(np.shape(px), np.inf)
+    for x0, y0 in squares:
+        dx = np.maximum(np.maximum(x0 - px, 0.0), px - (x0 + res))
+        dy = np.maximum(np.maximum(y0 - py, 0.0), py - (y0 + res))
+        best = np.minimum(best, np.hypot(dx, dy))
+    return best
+
+
+def point_to_circles(px, py, circles):
+    best = np.full(np.shape(px), np.inf)
+    for c in circles:
+        best = np.minimum(best, np.maximum(np.hypot(px - c.x, py - c.y) - c.radius, 0.0))
+    return best
+
+
+def segment_to_circles(ax, ay, bx, by, circles):
+    """Closed form: distance from segments a-b to circle surfaces (0 if they enter)."""
+    best = np.full(np.shape(ax), np.inf)
+    vx, vy = bx - ax, by - ay
+    for c in circles:
+        t = np.clip(((c.x - ax) * vx + (c.y - ay) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
+        d = np.hypot(ax + t * vx - c.x, ay + t * vy - c.y) - c.radius
+        best = np.minimum(best, np.maximum(d, 0.0))
+    return best
+
+
+def random_map(rng, res):
+    size = int(rng.integers(14, 26))
+    frame = GridFrame(size, size, res, (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))))
+    occ = np.zeros(frame.shape, bool)
+    occ[rng.random(frame.shape) < 0.04] = True  # specks
+    for _ in range(int(rng.integers(1, 4))):  # wall runs
+        r, c = rng.integers(0, size, 2)
+        n = int(rng.integers(2, size // 2))
+        if rng.random() < 0.5:
+            occ[r, c : c + n] = True
+        else:
+            occ[r : r + n, c] = True
+    ox, oy = frame.origin
+    circles = [
+        Circle(
+            float(ox + rng.uniform(0, size * res)),
+            float(oy + rng.uniform(0, size * res)),
+            float(rng.uniform(0.1, 2.5) * res),
+        )
+        for _ in range(int(rng.integers(0, 6)))
+    ]
+    radius = float(rng.uniform(0.3, 3.5) * res)
+    return frame, occ, circles, radius
+
+
+def check_field(field: CostField, occ, circles, radius, rng) -> int:
+    """Assert blocked cells and permitted moves against brute force; returns moves checked."""
+    frame = field.frame
+    res = frame.resolution
+    ox, oy = frame.origin
+    squares = [(ox + c * res, oy + r * res) for r, c in np.argwhere(occ)]
+    xs, ys = frame.cell_centres()
+    d = np.minimum(point_to_squares(xs, ys, squares, res), point_to_circles(xs, ys, circles))
+    truly = (d < radius) | (d <= 0.0)
+    decided = np.abs(d - radius) > TIE
+    assert np.array_equal(field.blocked[decided], truly[decided])
+    assert not (~field.blocked & (d < radius - TIE)).any()  # never optimistic
+    # exact distance, as reported, up to the reach
+    near = d < field.reach - TIE
+    np.testing.assert_allclose(field.distance[near], d[near], atol=1e-9)
+    rows, cols = frame.shape
+    checked = 0
+    t = np.linspace(0.0, 1.0, 65)
+    for k in range(8):
+        for r, c in np.argwhere(~field.blocked):
+            nr, nc = r + DR[k], c + DC[k]
+            if not (0 <= nr < rows and 0 <= nc < cols) or field.blocked[nr, nc]:
+                continue
+            cut = field.blocked[r, nc] or field.blocked[nr, c]
+            if k % 2 and not field.model.corner_cutting and cut:
+                continue
+            ax, ay = xs[r, c], ys[r, c]
+            bx, by = xs[nr, nc], ys[nr, nc]
+            px, py = ax + t * (bx - ax), ay + t * (by - ay)
+            sq = point_to_squares(px, py, squares, res).min()  # sampled: >= the true minimum
+            ci = segment_to_circles(ax, ay, bx, by, circles)
+            swept = min(sq, float(ci))
+            bit = (field.edge_blocked[r, c] >> k) & 1
+            if bit == 0:
+                # permitted: the sampled distance can only overstate, so this is necessary
+                assert swept >= radius - TIE, (k, r, c, swept, radius)
+                checked += 1
+            else:
+                # refused: some point of the segment truly comes closer than the radius
+                slack = float(np.hypot(bx - ax, by - ay)) / 64  # sampling step
+                assert swept < radius + slack + TIE, (k, r, c, swept, radius)
+    return checked
+
+
+@pytest.mark.parametrize("res", [0.05, 0.1, 0.25, 0.5, 1.0])
+@pytest.mark.parametrize("corner_cutting", [False, True])
+def test_cspace_matches_brute_force(res: float, corner_cutting: bool) -> None:
+    rng = np.random.default_rng(int(res * 1000) + corner_cutting)
+    checked = 0
+    for _ in range(6):
+        frame, occ, circles, radius = random_map(rng, res)
+        model = CostModel(robot_radius=radius, corner_cutting=corner_cutting, d=1.0)
+        field = CostField(frame, occ, model, circles)
+        checked += check_field(field, occ, circles, radius, rng)
+    assert checked > 500  # enough free moves to mean something
+
+
+def test_local_updates_equal_a_fresh_field() -> None:
+    """Add, move and remove circles: the field equals one built from scratch, and the changed
+    cells it reports cover every cell whose multiplier or edge bits differ."""
+    rng = np.random.default_rng(5)
+    for res in (0.1, 0.5):
+        frame, occ, circles, radius = random_map(rng, res)
+        for corner in (False, True):
+            model = CostModel(robot_radius=radius, corner_cutting=corner, d=1.0)
+            field = CostField(frame, occ, model, circles)
+            handles = []
+            for _ in range(25):
+                before_m, before_e = field.multiplier.copy(), field.edge_blocked.copy()
+                if handles and rng.random() < 0.4:
+                    changed = field.remove_circle(handles.pop(int(rng.integers(len(handles)))))
+                elif handles and rng.random() < 0.5:
+                    i = int(rng.integers(len(handles)))
+                    h = handles[i]
+                    handles[i], changed = field.move_circle(
+                        h, h.circle.x + rng.normal() * res, h.circle.y + rng.normal() * res
+                    )
+                else:
+                    x, y = rng.uniform(0, frame.cols * res, 2) + frame.origin
+                    h, changed = field.add_circle(Circle(x, y, rng.uniform(0.2, 2.0) * res))
+                    handles.append(h)
+                fresh = CostField(frame, occ, model, list(field.circles.values()))
+                np.testing.assert_array_equal(field.multiplier, fresh.multiplier)
+                np.testing.assert_array_equal(field.edge_blocked, fresh.edge_blocked)
+                np.testing.assert_array_equal(field.distance, fresh.distance)
+                differ = (before_m != field.multiplier) | (before_e != field.edge_blocked)
+                assert set(np.flatnonzero(differ)) <= set(changed.tolist())
+
+
+def test_paper_100_inflation_blocks_cells_near_circles() -> None:
+    """The issue's count: at 1 m cells and a 0.5 m AGV every cell whose disc overlaps a circle
+    is blocked, which the old centre-to-centre test missed (250 cells)."""
+    ward = load_ward(resolve_map("paper_100"))
+    model = CostModel(robot_radius=ward.agv.radius)
+    field = CostField(ward.frame, ward.occupied, model, ward.static_obstacles)
+    xs, ys = ward.frame.cell_centres()
+    d = point_to_circles(xs, ys, ward.static_obstacles)
+    assert np.array_equal(field.blocked & ~ward.occupied, (d < ward.agv.radius) & ~ward.occupied)
+    assert (field.blocked & ~ward.occupied).sum() > 0
+
+
+def test_planned_paths_keep_the_disc_clear() -> None:
+    """Every move of a planned path, both presets, is clear for the disc (brute force)."""
+    rng = np.random.default_rng(11)
+    for _ in range(8):
+        frame, occ, circles, radius = random_map(rng, float(rng.choice([0.05, 0.2, 1.0])))
+        for corner in (False, True):
+            field = CostField(
+                frame, occ, CostModel(robot_radius=radius, corner_cutting=corner), circles
+            )
+            free = np.argwhere(~field.blocked)
+            if len(free) < 2:
+                continue
+            a, b = (tuple(int(v) for v in free[rng.integers(len(free))]) for _ in range(2))
+            res = frame.resolution
+            squares = [
+                (frame.origin[0] + c * res, frame.origin[1] + r * res) for r, c in np.argwhere(occ)
+            ]
+            for planner in (DStarLite(field), AStar(field)):
+                result = planner.plan(a, b)
+                if not result.reachable:
+                    continue
+                p = result.points
+                t = np.linspace(0, 1, 33)[None, :]
+                px = p[:-1, :1] + t * (p[1:, :1] - p[:-1, :1])
+                py = p[:-1, 1:] + t * (p[1:, 1:] - p[:-1, 1:])
+                d = np.minimum(
+                    point_to_squares(px, py, squares, res), point_to_circles(px, py, circles)
+                )
+                assert d.min() >= radius - TIE
