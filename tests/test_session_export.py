@@ -334,3 +334,13 @@ def test_a_wavefront_lists_each_expanded_cell_once_in_first_expansion_order(reco
         seen[(x, y)] = seen.get((x, y), False) or bool(rose)
     assert [tuple(p) for p in shown.xy] == list(seen)  # dicts keep first-insertion order
     assert shown.raised.tolist() == list(seen.values())
+
+
+def test_marker_constants_are_the_message_definitions() -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from medagv_viz.sessions import _rosbag
+
+    marker = get_typestore(Stores.ROS2_JAZZY).types["visualization_msgs/msg/Marker"]
+    for name in ("CYLINDER", "CUBE_LIST", "TEXT_VIEW_FACING", "DELETEALL"):
+        assert getattr(_rosbag, name) == getattr(marker, name), name

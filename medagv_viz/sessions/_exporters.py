@@ -7,10 +7,12 @@ written beside their destination under a temporary name and renamed when complet
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -94,17 +96,20 @@ def export_session(
     if fps is not None and not fps > 0:
         raise ExportError(f"fps {fps}: expected a positive number of frames per second")
     session = load_session(session_path)
+    write: Callable[[SessionRun, Path, Progress | None], int]
     try:
         if fmt == "mcap":
-            from medagv_viz.sessions._mcap import write_mcap as write
+            from medagv_viz.sessions._mcap import write_mcap
+
+            write = write_mcap
         elif fmt == "rosbag":
-            from medagv_viz.sessions._rosbag import write_rosbag as write
+            from medagv_viz.sessions._rosbag import write_rosbag
+
+            write = write_rosbag
         else:
             from medagv_viz.sessions._video import write_video
 
-            def write(run: SessionRun, path: Path, progress: Progress | None) -> int:
-                return write_video(run, path, progress, fps=fps)
-
+            write = functools.partial(write_video, fps=fps)
     except ImportError as exc:
         if (exc.name or "").startswith("medagv_viz"):
             raise

@@ -48,6 +48,9 @@ TYPES = {
     "/tf_static": "tf2_msgs/msg/TFMessage",
     "/events": "std_msgs/msg/String",
 }
+# visualization_msgs/msg/Marker constants, from the message definition
+CYLINDER, CUBE_LIST, TEXT_VIEW_FACING = 3, 6, 9
+DELETEALL = 3
 _LATCHED = {"/map", "/tf_static"}  # transient-local, as map_server and static tf publish
 _HEIGHT = {"obstacles": 1.0, "pedestrians": 1.7}
 
@@ -187,8 +190,7 @@ class _Messages:
 
 
 def _obstacles(m: _Messages, f: Frame) -> Any:
-    marker = m.t["visualization_msgs/msg/Marker"]
-    out = [m.marker(f.time, "", 0, marker.CYLINDER, "wall", action=marker.DELETEALL)]
+    out = [m.marker(f.time, "", 0, CYLINDER, "wall", action=DELETEALL)]
     h = _HEIGHT["obstacles"]
     for kind, circles in f.obstacles.items():
         for i, c in enumerate(circles):
@@ -198,7 +200,7 @@ def _obstacles(m: _Messages, f: Frame) -> Any:
                     f.time,
                     kind,
                     i,
-                    marker.CYLINDER,
+                    CYLINDER,
                     kind,
                     pose=m.pose(c.x, c.y, h / 2),
                     scale=(d, d, h),
@@ -208,23 +210,20 @@ def _obstacles(m: _Messages, f: Frame) -> Any:
 
 
 def _pedestrians(m: _Messages, f: Frame) -> Any:
-    marker = m.t["visualization_msgs/msg/Marker"]
-    out = [m.marker(f.time, "", 0, marker.CYLINDER, "pedestrian", action=marker.DELETEALL)]
+    out = [m.marker(f.time, "", 0, CYLINDER, "pedestrian", action=DELETEALL)]
     h = _HEIGHT["pedestrians"]
     for i, p in enumerate(f.pedestrians):
         d = 2 * p.radius
         pose = m.pose(p.x, p.y, h / 2)
         out.append(
-            m.marker(
-                f.time, "pedestrians", i, marker.CYLINDER, "pedestrian", pose=pose, scale=(d, d, h)
-            )
+            m.marker(f.time, "pedestrians", i, CYLINDER, "pedestrian", pose=pose, scale=(d, d, h))
         )
         out.append(
             m.marker(
                 f.time,
                 "names",
                 i,
-                marker.TEXT_VIEW_FACING,
+                TEXT_VIEW_FACING,
                 "pedestrian",
                 pose=m.pose(p.x, p.y, h + 0.3),
                 scale=(0.0, 0.0, 0.3),
@@ -238,11 +237,10 @@ def _wavefront(
     m: _Messages, t: float, xy: NDArray[np.float64], raised: NDArray[np.bool_], res: float
 ) -> Any:
     """Two CUBE_LISTs of the expanded cells: those whose cost fell (id 0), and rose (id 1)."""
-    marker = m.t["visualization_msgs/msg/Marker"]
     return m.markers(
         [
             m.marker(
-                t, "wavefront", i, marker.CUBE_LIST, kind,
+                t, "wavefront", i, CUBE_LIST, kind,
                 scale=(res, res, 0.02),
                 points=[m.point(float(x), float(y), 0.01) for x, y in xy[mask]],
             )
