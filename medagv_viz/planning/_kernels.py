@@ -382,6 +382,40 @@ def dstar_update_sources(
 
 
 @njit(cache=True)
+def dstar_notify(
+    mult, emask, rows, cols, cells, pot_ready, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip,
+    fp, pot,
+):  # fmt: skip
+    """Everything a change of the `cells`' multipliers asks of the search, in one call.
+
+    The edges that changed leave the cells' 8 neighbours and the cells themselves: each of
+    those is gathered once, the potential is kept a bound over them (`pot_ready`), and then
+    their states' rhs are re-derived.
+    """
+    n_cells = rows * cols
+    near = np.empty(cells.shape[0] * 9, dtype=np.int64)
+    m = 0
+    for j in range(cells.shape[0]):
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                x = cells[j] + dr * cols + dc
+                if 0 <= x < n_cells:
+                    near[m] = x
+                    m += 1
+    near = np.sort(near[:m])
+    n = 0
+    for j in range(m):
+        if n == 0 or near[j] != near[n - 1]:
+            near[n] = near[j]
+            n += 1
+    sources = near[:n]
+    state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot)
+    if pot_ready:
+        potential_lower(mult, emask, rows, cols, sources, *state)
+    dstar_update_sources(mult, emask, rows, cols, sources, *state)
+
+
+@njit(cache=True)
 def dstar_compute(
     mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
 ):
@@ -668,6 +702,31 @@ def first_divergence(mult, emask, rows, cols, g, states, indices, ip, fp):
         if nxt != states[i + 1]:
             return i
     return -1
+
+
+@njit(cache=True)
+def cached_divergence(mult, emask, rows, cols, g, states, sorted_cells, order, changed, ip, fp):
+    """`first_divergence` over the path positions a change can affect: those beside a
+    changed cell (its multiplier prices the edges into it and the diagonals past it) and
+    the step before each. `sorted_cells` are the path's cells sorted, `order` their
+    positions in `states`."""
+    n = states.shape[0]
+    flag = np.zeros(n, dtype=np.bool_)
+    n_cells = rows * cols
+    for j in range(changed.shape[0]):
+        for dr in range(-1, 2):
+            for dc in range(-1, 2):
+                x = changed[j] + dr * cols + dc
+                if x < 0 or x >= n_cells:
+                    continue
+                lo = np.searchsorted(sorted_cells, x)
+                while lo < n and sorted_cells[lo] == x:
+                    i = order[lo]
+                    flag[i] = True
+                    if i > 0:
+                        flag[i - 1] = True
+                    lo += 1
+    return first_divergence(mult, emask, rows, cols, g, states, np.nonzero(flag)[0], ip, fp)
 
 
 @njit(cache=True)

@@ -45,6 +45,11 @@ class Wavefront:
         return int(self.cells.shape[0])
 
 
+_NO_WAVEFRONT = Wavefront(np.empty(0, dtype=np.int64), np.empty(0, dtype=np.bool_))
+_NO_WAVEFRONT.cells.flags.writeable = False
+_NO_WAVEFRONT.raised.flags.writeable = False
+
+
 @dataclass(frozen=True)
 class PlanResult:
     """The answer of one plan or replan. `cost` (m) is +inf and `cells` empty when unreachable."""
@@ -180,13 +185,16 @@ class _GridSearch:
     def _result(
         self, states: NDArray[np.int64], cost: float, expanded: int, logged: int, ms: float
     ) -> PlanResult:
-        log = self._log[:logged]
-        raised = log < 0
-        wavefront = Wavefront(
-            cells=np.where(raised, ~log, log).astype(np.int64),
-            raised=raised,
-            truncated=logged >= LOG_CAPACITY,
-        )
+        if logged == 0:
+            wavefront = _NO_WAVEFRONT  # a replan that expanded nothing (most pedestrian steps)
+        else:
+            log = self._log[:logged]
+            raised = log < 0
+            wavefront = Wavefront(
+                cells=np.where(raised, ~log, log).astype(np.int64),
+                raised=raised,
+                truncated=logged >= LOG_CAPACITY,
+            )
         if self._geometry is not None and self._geometry[0] is states:
             cells, points, headings = self._geometry[1:]  # the same descent as last time
         else:
@@ -249,8 +257,10 @@ def warm_up() -> None:
         for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
             FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
         states = d._path[1] if d._path is not None else np.zeros(1, dtype=np.int64)
-        k.first_divergence(
-            d._mult, d._emask, 6, 6, d._g, states, np.zeros(1, np.int64), d._ip, d._fp
+        cells = np.sort(states // d.heads)
+        order = np.argsort(states // d.heads, kind="stable")
+        k.cached_divergence(
+            d._mult, d._emask, 6, 6, d._g, states, cells, order, cells[:1], d._ip, d._fp
         )
 
 
@@ -296,8 +306,6 @@ class DStarLite(_GridSearch):
         self._path: tuple[int, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None
         self._path = None
         self._touched: list[NDArray[np.int64]] = []  # cells changed since the descent
-        c = self._cols
-        self._offsets = np.array([d + e for d in (-c, 0, c) for e in (-1, 0, 1)], dtype=np.int64)
         # On the lattice (with b = a) the heuristic is a plain-grid cost from the start, which
         # knows the walls: `_pot_ready` says it has been computed for the current goal's search.
         use_pot = self.heads == 8 and self.model.heuristic_weight == 1.0
@@ -346,12 +354,15 @@ class DStarLite(_GridSearch):
             return
         if self._path is not None:
             self._touched.append(cells)
-        near = (cells[:, None] + self._offsets[None, :]).ravel()
-        sources = np.unique(near[(near >= 0) & (near < self._rows * self._cols)])
-        state = self._search_state(self._start_state())
-        if self._pot_ready:  # the edges into `sources` changed: keep the potential a bound
-            k.potential_lower(self._mult, self._emask, self._rows, self._cols, sources, *state)
-        k.dstar_update_sources(self._mult, self._emask, self._rows, self._cols, sources, *state)
+        k.dstar_notify(
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            cells,
+            self._pot_ready,
+            *self._search_state(self._start_state()),
+        )
 
     def _remember(self, start: int, states: NDArray[np.int64]) -> None:
         cells = states // self.heads
@@ -372,25 +383,18 @@ class DStarLite(_GridSearch):
         _, states, sorted_cells, order = self._path
         if not self._touched:
             return states
-        changed = np.concatenate(self._touched)
+        changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
         self._touched = []
-        near = (changed[:, None] + self._offsets[None, :]).ravel()
-        lo = np.searchsorted(sorted_cells, near, side="left")
-        hi = np.searchsorted(sorted_cells, near, side="right")
-        hits = [order[a:b] for a, b in zip(lo[lo < hi], hi[lo < hi], strict=True)]
-        if not hits:
-            return states
-        indices = np.unique(np.concatenate(hits))
-        # a changed cell prices the edge into it: also re-decide the step before it
-        indices = np.unique(np.concatenate((indices, np.maximum(indices - 1, 0))))
-        i = k.first_divergence(
+        i = k.cached_divergence(
             self._mult,
             self._emask,
             self._rows,
             self._cols,
             self._g,
             states,
-            indices,
+            sorted_cells,
+            order,
+            changed,
             self._ip,
             self._fp,
         )
