@@ -344,3 +344,44 @@ def test_marker_constants_are_the_message_definitions() -> None:
     marker = get_typestore(Stores.ROS2_JAZZY).types["visualization_msgs/msg/Marker"]
     for name in ("CYLINDER", "CUBE_LIST", "TEXT_VIEW_FACING", "DELETEALL"):
         assert getattr(_rosbag, name) == getattr(marker, name), name
+
+
+def test_mcap_decodes_to_the_ward_grid_and_the_replayed_poses(
+    recorded: Path, oracle: dict, tmp_path: Path
+) -> None:
+    """Decoded with the protobuf schemas stored in the file itself (mcap-protobuf-support)."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    out = tmp_path / "run.mcap"
+    export_session(recorded, out)
+    replayer = Replayer(load_session(recorded))
+    replayer.run()
+    trajectory = np.array(replayer.simulation.trajectory)
+    ward = oracle["ward"]
+    poses = []
+    with open(out, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(
+            topics=["/map", "/agv/pose"]
+        ):
+            if channel.topic == "/map":
+                grid = decoded
+            else:
+                q = decoded.pose.orientation
+                poses.append(
+                    (decoded.pose.position.x, decoded.pose.position.y, 2 * np.arctan2(q.z, q.w))
+                )
+                stamp = decoded.timestamp  # google.protobuf.Timestamp
+                assert message.log_time == stamp.seconds * 1_000_000_000 + stamp.nanos
+    fields = {f.name: f.offset for f in grid.fields}
+    assert grid.column_count == ward.frame.cols and grid.cell_size.x == ward.frame.resolution
+    cells = np.frombuffer(grid.data, dtype=np.uint8).reshape(-1, grid.row_stride)
+    occupancy = cells[:, fields["occupancy"] :: grid.cell_stride]
+    # Grid data is row-major from the pose's corner: row i lies at y = i * cell_size
+    assert occupancy.shape == ward.frame.shape
+    assert np.array_equal(occupancy == 100, ward.occupied)
+    assert (grid.pose.position.x, grid.pose.position.y) == ward.frame.origin
+    yaw = np.angle(np.exp(1j * trajectory[:, 2]))
+    assert np.allclose(np.array(poses)[:, :2], trajectory[:, :2])
+    assert np.allclose(np.angle(np.exp(1j * np.array(poses)[:, 2])), yaw)
