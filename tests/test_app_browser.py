@@ -310,3 +310,30 @@ def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: P
         10.0,
         "Apply to show nothing left to apply",
     )
+
+
+def test_a_pedestrian_dragged_into_a_wall_stops_on_its_near_side(app: LiveApp, page: Page) -> None:
+    client = open_viser(page, app.port, app.server)
+    sim, frame, occupied = app.simulation, app.ward.frame, app.ward.occupied
+    for name in sim.crowd.names:  # someone with a wall straight above, within 3 m
+        px, py = sim.crowd[name].position
+        row, col = frame.world_to_cell(px, py)
+        above = np.flatnonzero(occupied[row:, col])
+        if len(above) and above[0] * frame.resolution < 3.0:
+            break
+    else:
+        pytest.fail("no pedestrian below a wall")
+    wall_row = row + int(above[0])
+    wall_y = frame.origin[1] + wall_row * frame.resolution  # the wall's lower face
+    beyond = wall_y + 1.0
+    assert not occupied[frame.world_to_cell(px, beyond)]  # the room behind the wall
+    drag_world(page, client, (px, py, 1.0), (px, beyond, 1.0), steps=6)
+
+    def settled() -> bool:
+        return not sim.crowd[name].held and abs(sim.crowd[name].position[1] - py) > 0.2
+
+    wait_for(settled, 10.0, "the drag to end")
+    x, y = sim.crowd[name].position
+    radius = sim.crowd[name].radius
+    assert y < wall_y - radius + 0.06, f"{name} at y {y:.2f}, wall from {wall_y:.2f}"
+    assert sim.truth.distance[frame.world_to_cell(x, y)] >= radius - 0.06

@@ -14,7 +14,6 @@ from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD
 from medagv_viz.simulation import (
     Edit,
     EditRefused,
-    MovePedestrian,
     ReleasePedestrian,
     SetGoal,
 )
@@ -110,13 +109,7 @@ class Controller:
 
         @app.scene.on_pedestrian_drag
         def _(index: int, x: float, y: float, phase: str) -> None:
-            sim = app.simulation
-            if sim is None or index >= len(sim.crowd.names):
-                return
-            name = sim.crowd.names[index]
-            self.submit(MovePedestrian(name, x, y), quiet=True)
-            if phase == "end":
-                self.submit(ReleasePedestrian(name), quiet=True)
+            app.tools.drag_pedestrian(index, x, y, phase)
 
         @app.scene.on_floor_drag
         def _(client: viser.ClientHandle, x: float, y: float, phase: str) -> None:

@@ -18,6 +18,8 @@ from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
     Edit,
+    MovePedestrian,
+    ReleasePedestrian,
     RemoveObstacle,
     RemovePedestrian,
     SetGoal,
@@ -49,6 +51,7 @@ class EditTools:
         self._mine: dict[int, list[Circle]] = {}  # client id -> obstacles it placed
         self._last_paint: dict[int, tuple[float, float]] = {}
         self._erased: set[Circle] = set()  # removals submitted, not to be submitted twice
+        self._held: dict[str, tuple[float, float]] = {}  # dragged person -> last free spot
 
     def forget(self) -> None:
         """A new world (Reset, map switch): nobody owns an obstacle any more."""
@@ -56,6 +59,7 @@ class EditTools:
             self._mine.clear()
             self._last_paint.clear()
             self._erased.clear()
+            self._held.clear()
 
     def owned(self, client_id: int) -> list[Circle]:
         with self._lock:
@@ -112,6 +116,27 @@ class EditTools:
         elif tool == "Erase obstacles (drag)":
             self._erase_near(client, x, y, max(radius, 0.3))
 
+    def drag_pedestrian(self, index: int, x: float, y: float, phase: str) -> None:
+        """Move a dragged person toward the cursor, but never into a wall or obstacle: the
+        body stops where it would touch one, on the near side, and is released there."""
+        sim = self._simulation()
+        if sim is None or index >= len(sim.crowd.names):
+            return
+        name = sim.crowd.names[index]
+        agent = sim.crowd[name]
+        with self._lock:
+            if phase == "start" or name not in self._held:
+                self._held[name] = tuple(agent.position)  # type: ignore[assignment]
+            x0, y0 = self._held[name]
+        x, y = _reach_free(sim, x0, y0, x, y, agent.radius)
+        if self._submit(MovePedestrian(name, x, y), None, True):
+            with self._lock:
+                self._held[name] = (x, y)
+        if phase == "end":
+            with self._lock:
+                self._held.pop(name, None)
+            self._submit(ReleasePedestrian(name), None, True)
+
     def clear_mine(self, client: viser.ClientHandle) -> None:
         """Remove the obstacles this browser placed that are still there."""
         sim = self._simulation()
@@ -151,3 +176,29 @@ class EditTools:
 
     def _submit_notice(self, client: viser.ClientHandle, title: str, body: str) -> None:
         client.add_notification(title, body, auto_close_seconds=3.0, color="orange")
+
+
+def _reach_free(
+    sim: Simulation, x0: float, y0: float, x: float, y: float, radius: float
+) -> tuple[float, float]:
+    """The point nearest (x, y) on the segment from free (x0, y0) up to where a body of
+    `radius` would first touch a wall or obstacle (in steps of a quarter cell)."""
+    truth = sim.truth
+    frame = truth.frame
+
+    def free(px: float, py: float) -> bool:
+        row, col = frame.world_to_cell(px, py)
+        return frame.contains_cell(row, col) and truth.distance[row, col] >= radius
+
+    length = math.hypot(x - x0, y - y0)
+    if free(x, y) and length < frame.resolution:
+        return x, y
+    steps = max(1, math.ceil(length / (frame.resolution / 4)))
+    best = (x0, y0)
+    for i in range(1, steps + 1):
+        t = i / steps
+        px, py = x0 + t * (x - x0), y0 + t * (y - y0)
+        if not free(px, py):
+            break
+        best = (px, py)
+    return best
