@@ -337,3 +337,18 @@ def test_a_pedestrian_dragged_into_a_wall_stops_on_its_near_side(app: LiveApp, p
     radius = sim.crowd[name].radius
     assert y < wall_y - radius + 0.06, f"{name} at y {y:.2f}, wall from {wall_y:.2f}"
     assert sim.truth.distance[frame.world_to_cell(x, y)] >= radius - 0.06
+
+
+def test_time_waits_for_the_first_browser(tmp_path: Path, page: Page) -> None:
+    live = LiveApp(
+        load_ward(MAPS / "hospital_ward.toml"), port=0, config=SimConfig(seed=0), autoplay=True
+    )
+    live.start()
+    try:
+        assert live.ready.wait(120), "the planner did not get ready"
+        time.sleep(1.0)
+        assert live.simulation.time == 0.0  # playing, but nobody is watching yet
+        open_viser(page, live.port, live.server)
+        wait_for(lambda: live.simulation.time > 0.3, 15.0, "time to run once a browser is here")
+    finally:
+        live.stop()

@@ -227,7 +227,7 @@ class LiveApp:
                     self._commands.get_nowait()()
                 except queue.Empty:
                     break
-            if self.playing:
+            if self.playing and self.server.get_clients():  # no browser yet: time waits
                 self._due += self.panel.speed.value * TICK_S / self.config.dt
                 while self._due >= 1.0 and self.playing:
                     self._due -= 1.0
@@ -352,6 +352,7 @@ class LiveApp:
                 crowd.positions(),
                 crowd.radii(),
                 np.array([tracked.get(n, 0.0) for n in crowd.names]),
+                crowd.names,
             )
             if self._circles_changed:
                 self._circles_changed = False
@@ -368,6 +369,7 @@ class LiveApp:
                 self.scene.set_paths(raw, smooth)
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
+                self.scene.set_goal(*plan.goal)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
             self.scene.tick()
@@ -398,7 +400,12 @@ class LiveApp:
     def status_text(self) -> str:
         mode = "replaying " + self.replay_session.path.name if self.replayer else "live"
         name = self.ward.source.name if self.ward.source else self.ward.name
-        return f"**{name}** ({mode}). Click the floor to use the tool; drag people and the goal."
+        hint = (
+            "Click the red path to drop an obstacle and watch the wavefront; press Play."
+            if not self.playing
+            else "Click the floor to use your tool; drag people and the goal."
+        )
+        return f"**{name}** ({mode}). {hint}"
 
     def _metrics_text(self) -> str:
         sim = self.simulation
@@ -410,7 +417,7 @@ class LiveApp:
         )
         lines = [
             f"Sim time: {sim.time:.1f} s",
-            f"AGV state: {sim.mode}",
+            f"AGV state: {sim.mode if self.playing else 'paused'}",
             f"Obstacles: {len(sim.removable_obstacles()) + len(sim.discovered)}",
             f"Pedestrians: {len(sim.crowd)}",
             f"Replans: {self._replans}",
@@ -431,6 +438,7 @@ class LiveApp:
         self.playing = not self.playing
         self.panel.play.label = "Pause" if self.playing else "Play"
         self.panel.play.icon = viser.Icon.PLAYER_PAUSE if self.playing else viser.Icon.PLAYER_PLAY
+        self.panel.status.content = self.status_text()
 
     def step_once(self) -> None:
         if self.playing:

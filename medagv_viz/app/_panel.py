@@ -14,6 +14,7 @@ import numpy as np
 import viser
 import viser.uplot
 
+from medagv_viz.app._legend import legend_html
 from medagv_viz.ward import PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
 
 LAYERS = {
@@ -26,6 +27,7 @@ LAYERS = {
     "Smoothed path": "smoothed_path",
     "Wavefront": "wavefront",
     "Places": "places",
+    "Goal": "goal",
     "Threat heat map": "threat",
 }
 
@@ -62,6 +64,8 @@ def build_panel(
     gui = server.gui
     gui.configure_theme(control_width="medium")
     status = gui.add_markdown("**Starting...**")
+    with gui.add_folder("Legend"):
+        gui.add_html(legend_html())
     with gui.add_folder("Run"):
         play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)

@@ -52,6 +52,8 @@ PLACE_RGB: RGB = (25, 145, 75)
 RAW_PATH_RGB: RGB = (127, 140, 141)
 SMOOTH_PATH_RGB: RGB = (214, 40, 90)
 _AGV_DISC_RGB: RGB = (38, 110, 190)
+AGV_RGB: RGB = (20, 70, 200)
+GOAL_RGB: RGB = (200, 20, 60)
 
 # Heights (m) of the flat layers. Three.js sorts transparent nodes by their origin's depth,
 # which for a top-down camera is their height: node origins carry the layer's height.
@@ -62,6 +64,7 @@ _Z_WAVE = 0.016
 _Z_RAW_PATH = 0.03
 _Z_SMOOTH_PATH = 0.04
 _Z_AGV_DISC = 0.02
+_Z_AGV_ARROW = 0.05
 
 CAMERA_FOV = math.radians(16.0)
 """Narrow vertical fov: viser has no orthographic camera, so look down from high above."""
@@ -237,7 +240,13 @@ def _as_circles(circles: Sequence[Circle] | NDArray[np.floating]) -> NDArray[np.
 
 
 class _Batch:
-    """A batched mesh whose instance count may change; hidden (not emptied) when it has none."""
+    """A batched mesh whose instance count may change.
+
+    A count change re-creates the node with all its instances in one message: updating the
+    instance arrays one by one let the client draw a frame with the new instance at the
+    origin (an obstacle flashing at the ward's corner), and a hidden node re-shown with stale
+    instances (a removed obstacle flashing back after Reset).
+    """
 
     def __init__(
         self,
@@ -250,13 +259,24 @@ class _Batch:
         z: float = 0.0,
         opacity: float | None = None,
     ) -> None:
-        self.handle = server.scene.add_batched_meshes_simple(
-            name,
+        self._server, self._name = server, name
+        self._mesh = (vertices, faces, rgb, opacity, z)
+        self._drag_callbacks: list[Callable[..., object]] = []
+        self.handle = self._create(np.zeros((1, 3)), np.ones((1, 3)), visible=False)
+        self._count = 0
+
+    def _create(
+        self, positions: NDArray[np.floating], scales: NDArray[np.floating], visible: bool
+    ) -> viser.BatchedMeshHandle:
+        vertices, faces, rgb, opacity, z = self._mesh
+        n = len(positions)
+        handle = self._server.scene.add_batched_meshes_simple(
+            self._name,
             vertices,
             faces,
-            batched_wxyzs=_IDENTITY_WXYZ[None, :],
-            batched_positions=np.zeros((1, 3), dtype=np.float32),
-            batched_scales=np.ones((1, 3), dtype=np.float32),
+            batched_wxyzs=np.broadcast_to(_IDENTITY_WXYZ, (n, 4)),
+            batched_positions=np.asarray(positions, dtype=np.float32),
+            batched_scales=np.asarray(scales, dtype=np.float32),
             batched_colors=rgb,
             opacity=opacity,
             flat_shading=True,  # smooth normals round a cylinder's cap into a dome
@@ -264,23 +284,34 @@ class _Batch:
             cast_shadow=False,
             receive_shadow=False,
             position=(0.0, 0.0, z),
-            visible=False,
+            visible=visible,
         )
-        self._count = 1
+        for callback in self._drag_callbacks:
+            handle.on_drag(callback)
+        return handle
+
+    def on_drag(self, callback: Callable[..., object]) -> None:
+        """Register a drag callback that survives re-creation."""
+        self._drag_callbacks.append(callback)
+        self.handle.on_drag(callback)
+
+    @property
+    def visible(self) -> bool:
+        return self._count > 0
 
     def update(self, positions: NDArray[np.floating], scales: NDArray[np.floating]) -> None:
         """Positions `(N, 3)` relative to the node, scales `(N, 3)`; N = 0 hides the node."""
         n = len(positions)
+        if n == self._count:
+            if n:
+                self.handle.batched_positions = positions
+                self.handle.batched_scales = scales
+            return
         if n == 0:
             self.handle.visible = False
-            return
-        handle = self.handle
-        if n != self._count:
-            handle.batched_wxyzs = np.broadcast_to(_IDENTITY_WXYZ, (n, 4))
-            self._count = n
-        handle.batched_positions = positions
-        handle.batched_scales = scales
-        handle.visible = True
+        else:
+            self.handle = self._create(positions, scales, visible=True)
+        self._count = n
 
 
 class WardScene:
@@ -314,6 +345,7 @@ class WardScene:
                 ("obstacles", "obstacles"),
                 ("inflation", "inflation"),
                 ("places", "places"),
+                ("goal", "goal"),
                 ("wavefront", "wavefront"),
                 ("raw_path", "paths/raw"),
                 ("smoothed_path", "paths/smoothed"),
@@ -331,6 +363,7 @@ class WardScene:
         self._add_agv()
         self._add_pedestrians()
         self._add_places()
+        self._add_goal()
         self._add_paths()
         self.wavefront = WavefrontLayer(server, self.frame, "/wavefront", _Z_WAVE)
 
@@ -490,6 +523,21 @@ class WardScene:
             receive_shadow=False,
             position=(0.0, 0.0, _Z_AGV_DISC),
         )
+        # A heading arrow sized to the ward, so the AGV reads at the default zoom.
+        size = max(2.2 * radius, max(self.frame.width_m, self.frame.height_m) / 45)
+        arrow = np.array([[size, 0.0, 0.0], [-0.6 * size, 0.6 * size, 0.0], [-0.3 * size, 0, 0]])
+        arrow = np.vstack((arrow, arrow[1:] * (1.0, -1.0, 1.0)))
+        scene.add_mesh_simple(
+            "/agv/pose/arrow",
+            arrow,
+            np.array([[0, 1, 2], [0, 4, 3]]),
+            color=AGV_RGB,
+            opacity=0.85,
+            side="double",
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, _Z_AGV_ARROW),
+        )
 
     def set_agv(self, x: float, y: float, yaw: float) -> None:
         """Place the AGV at (x, y) heading `yaw` (rad, counter-clockwise from +x)."""
@@ -521,18 +569,25 @@ class WardScene:
             opacity=0.2,
         )
         self._ped_xy = np.empty((0, 2))
+        self._ped_names: list[str] = []
+        self._ped_labels: list[viser.LabelHandle] = []
+        self._label_xy = np.empty((0, 2))
         self._ped_radii = np.empty(0)
         for batch in (self._ped_bodies, self._ped_heads):
-            batch.handle.on_drag(self._on_pedestrian_drag)
+            batch.on_drag(self._on_pedestrian_drag)
 
     def set_pedestrians(
         self,
         xy: NDArray[np.floating],
         radii: NDArray[np.floating],
         conservative_radii: NDArray[np.floating] | None = None,
+        names: Sequence[str] | None = None,
     ) -> None:
-        """Pedestrian centres `(N, 2)`, body radii `(N,)` and optional conservative discs `(N,)`."""
+        """Pedestrian centres `(N, 2)`, body radii `(N,)`, optional conservative discs `(N,)`
+        and names, shown as labels beside the heads."""
         xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        if names is not None:
+            self._label_pedestrians(xy, list(names))
         radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(xy),))
         with self._lock, self.server.atomic():
             self._ped_xy, self._ped_radii = xy.copy(), radii.copy()
@@ -547,6 +602,30 @@ class WardScene:
             else:
                 c = np.broadcast_to(np.asarray(conservative_radii, dtype=np.float64), (len(xy),))
                 self._ped_discs.update(positions, np.column_stack((c, c, ones)))
+
+    def _label_pedestrians(self, xy: NDArray[np.float64], names: list[str]) -> None:
+        """Labels follow their people; they are rebuilt only when the names change."""
+        with self._lock, self.server.atomic():
+            if names != self._ped_names:
+                for label in self._ped_labels:
+                    label.remove()
+                self._ped_labels = [
+                    self.server.scene.add_label(
+                        f"/pedestrians/labels/p{i}",
+                        name,
+                        position=(x + 0.3, y, _PEDESTRIAN_HEIGHT),
+                        anchor="center-left",
+                        font_screen_scale=0.7,
+                    )
+                    for i, (name, (x, y)) in enumerate(zip(names, xy, strict=True))
+                ]
+                self._ped_names = names
+                self._label_xy = xy.copy()
+                return
+            moved = np.abs(xy - self._label_xy).max(axis=1) > 0.02 if len(xy) else []
+            for i in np.flatnonzero(moved):
+                self._ped_labels[i].position = (xy[i, 0] + 0.3, xy[i, 1], _PEDESTRIAN_HEIGHT)
+                self._label_xy[i] = xy[i]
 
     def pick_pedestrian(self, x: float, y: float, tolerance: float = 0.15) -> int | None:
         """The pedestrian whose body, grown by `tolerance`, covers floor point (x, y)."""
@@ -598,15 +677,49 @@ class WardScene:
                 positions = np.column_stack((self._ped_xy, np.zeros(len(self._ped_xy))))
                 with self.server.atomic():
                     for batch in (self._ped_bodies, self._ped_heads, self._ped_discs):
-                        if batch.handle.visible:
+                        if batch.visible:
                             batch.handle.batched_positions = positions
         for callback in self._drag_callbacks:
             callback(index, x, y, event.phase)
 
     # -- places ------------------------------------------------------------------------
 
+    def _add_goal(self) -> None:
+        """The goal's own marker (a red pin, a ring and a label) that follows `set_goal`."""
+        scene = self.server.scene
+        self._goal = scene.add_frame("/goal", show_axes=False, visible=False)
+        pin = trimesh.creation.cone(radius=0.25, height=0.7, sections=24)
+        pin.apply_transform(trimesh.transformations.rotation_matrix(math.pi, (1.0, 0.0, 0.0)))
+        pin.apply_translation((0.0, 0.0, 0.7))
+        scene.add_mesh_simple("/goal/pin", pin.vertices, pin.faces, color=GOAL_RGB)
+        disc_v, disc_f = _unit_disc()
+        ring = max(0.5, max(self.frame.width_m, self.frame.height_m) / 70)
+        scene.add_mesh_simple(
+            "/goal/ring",
+            disc_v * (ring, ring, 1.0),
+            disc_f,
+            color=GOAL_RGB,
+            opacity=0.35,
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, _Z_RAW_PATH - 0.005),
+        )
+        scene.add_label(
+            "/goal/label",
+            "goal",
+            position=(0.0, -0.35, 0.8),
+            anchor="top-center",
+            font_screen_scale=0.9,
+        )
+
+    def set_goal(self, x: float, y: float) -> None:
+        with self._lock:
+            self._goal.position = (x, y, 0.0)
+            self._goal.visible = True
+
     def _add_places(self) -> None:
-        places = self.ward.places
+        """Named places as green pins; "goal" is drawn by its own marker, which moves."""
+        places = {k: v for k, v in self.ward.places.items() if k != "goal"}
         if not places:
             return
         xy = np.array(list(places.values()), dtype=np.float64).reshape(-1, 2)
