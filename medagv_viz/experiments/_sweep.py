@@ -593,8 +593,9 @@ def plan_sweep(
 
 
 def batch_size(pending: int, workers: int) -> int:
-    """Runs per task: about eight tasks per worker for balance, at most 40 runs (~4-20 s)."""
-    return max(1, min(40, math.ceil(pending / (8 * max(workers, 1)))))
+    """Runs per task: about sixteen tasks per worker, so that the last ones leave little
+    idle tail, and at most 25 runs (a task costs the scheduler a few ms, a run 0.05-0.5 s)."""
+    return max(1, min(25, math.ceil(pending / (16 * max(workers, 1)))))
 
 
 def run_sweep(
@@ -626,6 +627,8 @@ def run_sweep(
     from medagv_viz.experiments._sweep_worker import WarmKernels
 
     client.register_plugin(WarmKernels(), name=WarmKernels.name)
+    # The scheduler unpickles task graphs: let it import medagv-viz (~4 s) before timing.
+    client.submit(batch_size, 1, 1, pure=False).result()
     if on_start:
         on_start(skipped, len(todo))
 
