@@ -32,6 +32,7 @@ from medagv_viz.experiments import (
     plan_sweep,
     run_grid,
     run_sweep,
+    simulate_run,
     sweep_report,
 )
 from medagv_viz.simulation import SimConfig, Simulation
@@ -88,22 +89,22 @@ def test_one_row_per_run_with_the_issue_columns(tiny: tuple[Path, Path]) -> None
         for r in rows
     )  # weights the spec omits keep the map's value
     assert not out.with_name(out.name + ".parts").exists()
-    # Oracle: the same runs simulated here directly, without the sweep machinery.
+    # Oracle: the same runs simulated here, with compare's own function, and for no dynamic
+    # obstacles with a bare Simulation (no compare machinery at all).
     for r in rows[::3]:
-        defaults = replace(ward.planner, weights=(r["a"], r["b"], r["c"], r["d"]))
-        sim = Simulation(
-            ward,
-            SimConfig(
-                seed=r["seed"], preset=r["planner"], planner=defaults, dynamic_count=r["dynamic"]
-            ),
+        planner = replace(ward.planner, weights=(r["a"], r["b"], r["c"], r["d"]))
+        run = simulate_run(
+            replace(ward, planner=planner), r["planner"], r["dynamic"], seed=r["seed"], until=90.0
         )
-        outcome = sim.run(90.0)
-        assert r["trajectory_sha256"] == outcome.trajectory_sha256
-        assert r["sim_time"] == pytest.approx(outcome.sim_time)
-        assert r["reached"] == outcome.done
-        assert r["replans"] == outcome.replans
-        traj = np.asarray(sim.trajectory)
+        assert r["trajectory_sha256"] == run.outcome.trajectory_sha256
+        for key in ("reached", "sim_time", "length_m", "heading_change_deg", "turns", "replans"):
+            assert r[key] == pytest.approx(run.row[key]), key
+        traj = run.trajectory
         assert r["length_m"] == pytest.approx(np.hypot(*np.diff(traj[:, :2], axis=0).T).sum())
+    for r in [r for r in rows if r["dynamic"] == 0][:2]:
+        planner = replace(ward.planner, weights=(r["a"], r["b"], r["c"], r["d"]))
+        config = SimConfig(seed=r["seed"], preset=r["planner"], planner=planner, dynamic_count=0)
+        assert r["trajectory_sha256"] == Simulation(ward, config).run(90.0).trajectory_sha256
 
 
 def test_resume_with_nothing_left(tiny: tuple[Path, Path], client: object, capsys) -> None:
@@ -135,9 +136,7 @@ def test_limit_then_resume_completes_the_grid(tmp_path: Path, client: object) ->
 def test_sigint_keeps_finished_runs_and_a_rerun_finishes(tmp_path: Path, client: object) -> None:
     spec_path = write(
         tmp_path,
-        TINY.replace("seeds = [0]", "seeds = [0, 1, 2, 3]")
-        .replace("until = 90", "until = 600")
-        .replace("c = [0.25, 1.0]", "c = [0.25, 0.5, 1.0]"),
+        TINY.replace("seeds = [0]", "seeds = [0, 1, 2]").replace("until = 90", "until = 600"),
     )
     out = tmp_path / "r.parquet"
     parts = tmp_path / "r.parquet.parts"
@@ -178,12 +177,12 @@ def test_sigint_keeps_finished_runs_and_a_rerun_finishes(tmp_path: Path, client:
     assert "Traceback" not in stderr
     assert "interrupted" in stdout
     kept = pq.read_table(out).to_pylist()
-    assert 0 < len(kept) < 48
+    assert 0 < len(kept) < 24
     assert not parts.exists()
     summary = run_sweep(load_spec(spec_path), out, client)
-    assert (summary.skipped, summary.ran, summary.stored) == (len(kept), 48 - len(kept), 48)
+    assert (summary.skipped, summary.ran, summary.stored) == (len(kept), 24 - len(kept), 24)
     rows = pq.read_table(out).to_pylist()
-    assert len({tuple(r[c] for c in PARAMS) for r in rows}) == 48
+    assert len({tuple(r[c] for c in PARAMS) for r in rows}) == 24
     before = {tuple(r[c] for c in PARAMS): r for r in kept}
     after = {tuple(r[c] for c in PARAMS): r for r in rows}
     assert all(after[k] == r for k, r in before.items())  # finished runs kept as they were

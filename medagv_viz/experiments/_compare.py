@@ -22,7 +22,7 @@ from scipy import stats
 
 from medagv_viz.paths import path_metrics
 from medagv_viz.planning import AStar, CostField, CostModel, warm_up
-from medagv_viz.simulation import Discovered, SimConfig, Simulation, Stamp
+from medagv_viz.simulation import Discovered, Outcome, SimConfig, Simulation, Stamp
 from medagv_viz.ward import Circle, PlannerDefaults, Stop, Ward, load_ward
 
 PLANNERS = ("traditional", "improved", "astar")
@@ -77,6 +77,7 @@ class Run:
     trajectory: NDArray[np.float64]  # (N, 3): x, y, yaw
     dynamic: list[Circle] = field(default_factory=list)  # as placed
     met_at: list[tuple[float, float]] = field(default_factory=list)  # AGV position on sensing
+    outcome: Outcome | None = None  # the simulation's own account (hash, clearances)
 
 
 def paper_like_ward(seed: int) -> Ward:
@@ -165,20 +166,23 @@ def simulate_run(
     smoothing: Literal["none", "chord", "paper"] = "chord",
     readings: Readings = Readings(),
     schedule: DynamicSchedule = DynamicSchedule(),
+    config: dict[str, Any] | None = None,
 ) -> Run:
-    """Drive `planner` over `ward` with its first `count` dynamic obstacles placed on its path."""
+    """Drive `planner` over `ward` with its first `count` dynamic obstacles placed on its path;
+    `config` holds further `SimConfig` settings (a sweep's, e.g. the pedestrian model)."""
     if count > min(len(ward.dynamic_obstacles), len(schedule.times)):
         raise ValueError(
             f"{ward.name}: {count} dynamic obstacles asked, the map or schedule has fewer"
         )
-    config = SimConfig(
+    sim_config = SimConfig(
         seed=seed,
         preset=planner,  # type: ignore[arg-type]
         planner=readings.planner_defaults(ward),
         dynamic_count=0,
         smoothing=smoothing,
+        **(config or {}),
     )
-    sim = Simulation(ward, config)
+    sim = Simulation(ward, sim_config)
     ahead = schedule.ahead_m if schedule.ahead_m is not None else ward.agv.sensor_range
     pending = [(schedule.times[i], c.radius) for i, c in enumerate(ward.dynamic_obstacles[:count])]
     placed: list[Circle] = []
@@ -219,7 +223,7 @@ def simulate_run(
         "collisions": outcome.collisions,
         "dynamic_met": len(met),
     }
-    return Run(row, traj, placed, [met[i] for i in sorted(met)])
+    return Run(row, traj, placed, [met[i] for i in sorted(met)], outcome)
 
 
 def compare_row(ward: Ward, planner: str, count: int, **options: Any) -> dict[str, Any]:

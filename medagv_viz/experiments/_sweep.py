@@ -26,20 +26,24 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from medagv_viz.experiments._compare import PLANNERS, evaluation_field
-from medagv_viz.paths import path_metrics
+from medagv_viz.experiments._compare import (
+    PLANNERS,
+    DynamicSchedule,
+    Readings,
+    paper_like_ward,
+    simulate_run,
+)
 from medagv_viz.planning import warm_up
-from medagv_viz.simulation import SimConfig, Simulation
-from medagv_viz.ward import PlannerDefaults, Ward, WardFormatError, load_ward
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import PlannerDefaults, Ward, WardFormatError, literal_choices, load_ward
 
 if typing.TYPE_CHECKING:
     from distributed import Client
 
 WEIGHTS = ("a", "b", "c", "d")
 # Model settings a spec may list besides the weights, and where each one goes.
-_PLANNER_SETTINGS = ("threat", "threat_margin", "turn", "diagonal")
+_PLANNER_SETTINGS = ("threat", "threat_margin", "turn", "diagonal", "cost_form", "heuristic")
+_READINGS = ("threat", "turn", "cost_form", "heuristic")  # what compare's Readings override
 _SIM_SETTINGS = ("smoothing", "pedestrians")
 SETTINGS = _PLANNER_SETTINGS + _SIM_SETTINGS
 RESULT_COLUMNS = (
@@ -94,18 +98,10 @@ class SweepSpec:
         return ("map", "seed", "planner", "dynamic", *WEIGHTS, *self.settings)
 
 
-def _choices(cls: type, name: str) -> tuple[Any, ...] | None:
-    """The values a Literal-typed dataclass field allows (None: a number)."""
-    hint = typing.get_type_hints(cls)[name]
-    args = typing.get_args(hint)
-    if typing.get_origin(hint) is typing.Literal:
-        return args
-    return None
-
-
 def _setting_choices(name: str) -> tuple[Any, ...] | None:
+    """The values a model setting allows (None: a number)."""
     owner = PlannerDefaults if name in _PLANNER_SETTINGS else SimConfig
-    return _choices(owner, name)
+    return literal_choices(owner).get(name)
 
 
 def _has_setting(name: str) -> bool:
@@ -254,27 +250,16 @@ def load_maps(spec: SweepSpec) -> dict[str, Ward]:
         except WardFormatError as exc:
             raise SpecError(f"{spec.path}: sweep.maps[{i}] {name!r}: {exc}") from None
     for i in range(spec.random_maps):
-        try:
-            wards[f"random-{i}"] = random_ward(i)
-        except ImportError:
-            raise SpecError(
-                f"{spec.path}: sweep.random_maps: this version has no paper-like map generator"
-            ) from None
+        wards[f"random-{i}"] = paper_like_ward(i)
     most = max(spec.dynamic)
     for name, ward in wards.items():
-        if most > len(ward.dynamic_obstacles):
+        available = min(len(ward.dynamic_obstacles), len(DynamicSchedule().times))
+        if most > available:
             raise SpecError(
                 f"{spec.path}: sweep.dynamic: {most} dynamic obstacles asked for, but map "
-                f"{name!r} has {len(ward.dynamic_obstacles)}"
+                f"{name!r} has {available}"
             )
     return wards
-
-
-def random_ward(seed: int) -> Ward:
-    """A seeded paper-like map, the generator `compare --random-maps` uses."""
-    from medagv_viz.experiments import paper_like_ward  # type: ignore[attr-defined]
-
-    return paper_like_ward(seed)
 
 
 # ---------------------------------------------------------------------------------- the grid
@@ -310,37 +295,30 @@ def run_key(run: dict[str, Any], columns: tuple[str, ...]) -> tuple[Any, ...]:
 
 
 def run_one(ward: Ward, run: dict[str, Any], until: float) -> dict[str, Any]:
-    """One driven simulation as in `compare`, measured on compare's evaluation field."""
-    planner_changes = {k: run[k] for k in _PLANNER_SETTINGS if k in run}
-    defaults = replace(
+    """One driven simulation as in `compare` (dynamic obstacles placed on the planner's own
+    path, metrics on compare's evaluation field), with the run's weights and settings."""
+    planner = replace(
         ward.planner,
         weights=tuple(float(run[w]) for w in WEIGHTS),
-        **planner_changes,
+        **{k: run[k] for k in _PLANNER_SETTINGS if k in run},
     )
-    sim_changes = {k: run[k] for k in _SIM_SETTINGS if k in run}
-    config = SimConfig(
+    readings = Readings(**{k: getattr(planner, k) for k in _READINGS})
+    done = simulate_run(
+        replace(ward, planner=planner),
+        run["planner"],
+        int(run["dynamic"]),
         seed=int(run["seed"]),
-        preset=run["planner"],
-        planner=defaults,
-        dynamic_count=int(run["dynamic"]),
-        **sim_changes,
+        until=until,
+        smoothing=run.get("smoothing", SimConfig.smoothing),
+        readings=readings,
+        config={k: run[k] for k in _SIM_SETTINGS if k in run and k != "smoothing"},
     )
-    sim = Simulation(ward, config)
-    outcome = sim.run(until)
-    traj = np.asarray(sim.trajectory)
-    metrics = path_metrics(traj[:, :2], evaluation_field(ward, int(run["dynamic"])), yaw=traj[:, 2])
+    row, outcome = done.row, done.outcome
+    assert outcome is not None
     return {
         **run,
-        "reached": outcome.done,
-        "sim_time": outcome.sim_time,
-        "length_m": metrics.length_m,
-        "heading_change_deg": metrics.heading_change_deg,
-        "turns": metrics.turns,
-        "threat_exposure": metrics.threat_exposure,
+        **{k: row[k] for k in RESULT_COLUMNS if k in row},
         "min_clearance_obstacles_m": outcome.min_separation_obstacles_m,
-        "replans": outcome.replans,
-        "replan_ms_total": outcome.replan_ms_total,
-        "replan_ms_max": outcome.replan_ms_max,
         "trajectory_sha256": outcome.trajectory_sha256,
     }
 
@@ -649,7 +627,7 @@ def run_sweep(
                         run_batch, shared[name], runs[i : i + size], spec.until, pure=False
                     )
                 )
-        last_write = time.monotonic()
+        last_write = -math.inf  # the first finished batch lands at once
         for future in as_completed(futures):
             results = future.result()
             future.release()
