@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from medagv_viz.experiments._compare import mean_ci
 from medagv_viz.experiments._sweep import SpecError
 
 OBJECTIVES = ("heading_change_deg", "threat_exposure", "length_m")
@@ -60,15 +61,11 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
 
 
 def _mean_ci(values: list[float]) -> tuple[float, float]:
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=np.float64)
-    if len(x) == 0:
-        return math.nan, math.nan
-    if len(x) == 1:
-        return float(x[0]), math.nan
-    from scipy import stats  # ~1 s to import: only when a report is made
-
-    half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
-    return float(x.mean()), float(half)
+    """compare's mean and 95% half-width over the finite values; no interval from one."""
+    x = [v for v in values if v is not None and math.isfinite(v)]
+    if len(x) < 2:
+        return (float(x[0]) if x else math.nan), math.nan
+    return mean_ci(x)
 
 
 def sweep_report(path: str | os.PathLike[str]) -> SweepReport:
