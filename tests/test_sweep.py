@@ -28,6 +28,7 @@ from medagv_viz.experiments import (
     load_maps,
     load_spec,
     open_client,
+    paper_like_ward,
     pareto_front,
     plan_sweep,
     run_grid,
@@ -201,6 +202,17 @@ def test_leftover_parts_are_read_and_deduplicated(tiny: tuple[Path, Path], tmp_p
     assert again.todo == []
     assert again.store.merge() == 8
     assert pq.read_table(copy).to_pylist() == rows
+
+
+def test_random_maps_are_compares_paper_like_maps(tmp_path: Path) -> None:
+    text = TINY.replace('maps = ["paper_100"]', "maps = []\nrandom_maps = 2")
+    spec = load_spec(write(tmp_path, text))
+    wards = load_maps(spec)
+    assert list(wards) == ["random-0", "random-1"]
+    for i, name in enumerate(wards):
+        assert wards[name].static_obstacles == paper_like_ward(i).static_obstacles
+    grid = run_grid(spec, wards)
+    assert len(grid) == 2 * 8 and {r["map"] for r in grid} == {"random-0", "random-1"}
 
 
 BAD = [

@@ -101,7 +101,8 @@ class SweepSpec:
 def _setting_choices(name: str) -> tuple[Any, ...] | None:
     """The values a model setting allows (None: a number)."""
     owner = PlannerDefaults if name in _PLANNER_SETTINGS else SimConfig
-    return literal_choices(owner).get(name)
+    choices = literal_choices(owner).get(name)
+    return None if choices is None else tuple(c for c in choices if c is not None)
 
 
 def _has_setting(name: str) -> bool:
