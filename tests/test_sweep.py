@@ -72,7 +72,8 @@ def tiny(tmp_path_factory: pytest.TempPathFactory, client: object) -> tuple[Path
     spec = write(tmp, TINY)
     out = tmp / "results.parquet"
     summary = run_sweep(load_spec(spec), out, client)
-    assert (summary.total, summary.ran, summary.stored) == (8, 8, 8)
+    # traditional ignores c: its two c values share one simulation per (dynamic) pair
+    assert (summary.total, summary.ran, summary.simulated, summary.stored) == (8, 8, 6, 8)
     assert not summary.interrupted
     return spec, out
 
@@ -90,9 +91,13 @@ def test_one_row_per_run_with_the_issue_columns(tiny: tuple[Path, Path]) -> None
         for r in rows
     )  # weights the spec omits keep the map's value
     assert not out.with_name(out.name + ".parts").exists()
+    for dynamic in (0, 1):
+        trad = [r for r in rows if r["planner"] == "traditional" and r["dynamic"] == dynamic]
+        assert len({r["trajectory_sha256"] for r in trad}) == 1 and len(trad) == 2
     # Oracle: the same runs simulated here, with compare's own function, and for no dynamic
     # obstacles with a bare Simulation (no compare machinery at all).
-    for r in rows[::3]:
+    copied = [r for r in rows if r["planner"] == "traditional" and r["c"] == 1.0]
+    for r in rows[::3] + copied[:1]:
         planner = replace(ward.planner, weights=(r["a"], r["b"], r["c"], r["d"]))
         run = simulate_run(
             replace(ward, planner=planner), r["planner"], r["dynamic"], seed=r["seed"], until=90.0

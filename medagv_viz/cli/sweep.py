@@ -99,11 +99,12 @@ def _sweep(args: argparse.Namespace, spec: SweepSpec, wards: dict[str, Ward]) ->
         f"{summary.stored} of {summary.total} runs stored in {args.out} "
         f"({summary.ran} run now, {summary.skipped} skipped)"
     )
-    if summary.ran:
+    if summary.simulated:
         print(
-            f"{summary.ran} runs in {summary.wall_s:.1f} s on {summary.workers} workers, "
-            f"{summary.batch} runs per task: {summary.runs_per_s:.2f} runs/s; compute "
-            f"{summary.compute_s:.1f} s, scheduler overhead {100 * summary.overhead:.1f}%"
+            f"{summary.simulated} simulations ({summary.ran} rows) in {summary.wall_s:.1f} s "
+            f"on {summary.workers} workers, {summary.batch} per task: "
+            f"{summary.runs_per_s:.2f} simulations/s; compute {summary.compute_s:.1f} s, "
+            f"scheduler overhead {100 * summary.overhead:.1f}%"
         )
     if summary.interrupted:
         print("interrupted: every finished run is stored; rerun the same command to resume")

@@ -58,6 +58,7 @@ from medagv_viz.experiments._sweep import (
     run_key,
     run_one,
     run_sweep,
+    same_simulation,
 )
 from medagv_viz.experiments._sweep_report import (
     SweepReport,
@@ -125,5 +126,6 @@ __all__ = [
     "run_key",
     "run_one",
     "run_sweep",
+    "same_simulation",
     "sweep_report",
 ]

@@ -292,6 +292,17 @@ def run_key(run: dict[str, Any], columns: tuple[str, ...]) -> tuple[Any, ...]:
     return tuple(float(run[c]) if isinstance(run[c], float) else run[c] for c in columns)
 
 
+def same_simulation(run: dict[str, Any], columns: tuple[str, ...]) -> tuple[Any, ...]:
+    """A key shared by runs that simulate exactly the same thing: the traditional preset
+    ignores c, d and the cost form (`CostModel.preset`), so its runs that differ only there
+    are simulated once and the row is copied (the same `trajectory_sha256`)."""
+    if run["planner"] == "traditional":
+        run = {**run, "c": 0.0, "d": 0.0}
+        if "cost_form" in run:
+            run["cost_form"] = "edge"
+    return run_key(run, columns)
+
+
 # ---------------------------------------------------------------------------------- one run
 
 
@@ -519,13 +530,16 @@ def _workers_ignore_sigint() -> Iterator[None]:
 class SweepSummary:
     """What a sweep did, and how well the cluster was used.
 
-    `overhead` is 1 - (summed per-run compute time) / (wall time x worker threads): the
-    share of the cluster's time not spent simulating (scheduling, transfer, idle tails).
+    `ran` counts the rows made now, `simulated` the simulations behind them (equivalent runs
+    share one, see `same_simulation`). `overhead` is 1 - (summed per-simulation compute
+    time) / (wall time x worker threads): the share of the cluster's time not spent
+    simulating (scheduling, transfer, idle tails).
     """
 
     total: int
     skipped: int
     ran: int
+    simulated: int
     stored: int
     workers: int
     batch: int
@@ -535,7 +549,8 @@ class SweepSummary:
 
     @property
     def runs_per_s(self) -> float:
-        return self.ran / self.wall_s if self.wall_s > 0 else 0.0
+        """Simulations per second of wall time."""
+        return self.simulated / self.wall_s if self.wall_s > 0 else 0.0
 
     @property
     def overhead(self) -> float:
@@ -602,7 +617,7 @@ def run_sweep(
         todo = todo[:limit]
     wards = plan.wards
     threads = sum(w["nthreads"] for w in client.scheduler_info()["workers"].values()) or 1
-    size = batch or batch_size(len(todo), threads)
+    size = batch or batch_size(len({same_simulation(r, spec.param_columns) for r in todo}), threads)
     from medagv_viz.experiments._sweep_worker import WarmKernels
 
     client.register_plugin(WarmKernels(), name=WarmKernels.name)
@@ -613,15 +628,20 @@ def run_sweep(
 
     t0 = time.perf_counter()
     compute = 0.0
-    ran = 0
+    ran = simulated = 0
     interrupted = False
     futures = []
     pending: list[dict[str, Any]] = []
+    columns = spec.param_columns
+    copies: dict[tuple, list[dict[str, Any]]] = {}
+    for run in todo:
+        copies.setdefault(same_simulation(run, columns), []).append(run)
+    simulate = [group[0] for group in copies.values()]
     try:
-        needed = {r["map"] for r in todo}
+        needed = {r["map"] for r in simulate}
         shared = client.scatter({m: wards[m] for m in needed}, broadcast=True) if needed else {}
         for name in spec.map_names:
-            runs = [r for r in todo if r["map"] == name]
+            runs = [r for r in simulate if r["map"] == name]
             for i in range(0, len(runs), size):
                 futures.append(
                     client.submit(
@@ -632,14 +652,20 @@ def run_sweep(
         for future in as_completed(futures):
             results = future.result()
             future.release()
-            pending += [row for row, _ in results]
+            made = [
+                {**row, **{c: run[c] for c in columns}}
+                for row, _ in results
+                for run in copies[same_simulation(row, columns)]
+            ]
+            pending += made
             compute += sum(s for _, s in results)
-            ran += len(results)
+            simulated += len(results)
+            ran += len(made)
             if time.monotonic() - last_write >= 1.0:  # bound the number of part files
                 store.write_part(pending)
                 pending, last_write = [], time.monotonic()
             if on_progress:
-                on_progress(len(results))
+                on_progress(len(made))
     except KeyboardInterrupt:
         interrupted = True
         client.cancel(futures)
@@ -651,6 +677,7 @@ def run_sweep(
         total=plan.total,
         skipped=skipped,
         ran=ran,
+        simulated=simulated,
         stored=stored,
         workers=threads,
         batch=size,
