@@ -1,7 +1,7 @@
 """The AGV model: a small hospital tube carrier built with trimesh and shipped as a GLB.
 
 The geometry lives here (not only in the GLB) so that an installed package without the repo's
-`assets/agv.glb` still draws the same AGV, and so that `assets/make_agv.py` has one source.
+`assets/agv.glb` still draws the same AGV, and so that `tools/make_agv.py` has one source.
 Model frame: x forward (the heading), y left, z up, metres, origin at the floor centre.
 """
 
@@ -17,7 +17,7 @@ from trimesh.visual import TextureVisuals
 from trimesh.visual.material import PBRMaterial
 
 AGV_GLB_PATH = Path(__file__).resolve().parent / "assets" / "agv.glb"
-"""Where `assets/make_agv.py` writes the model (package data beside this module)."""
+"""Where `tools/make_agv.py` writes the model (package data beside this module)."""
 
 BODY_LENGTH = 0.6
 BODY_WIDTH = 0.5
@@ -80,6 +80,7 @@ def _linear(rgba: _RGBA) -> list[float]:
 
 def _coloured(parts: list[trimesh.Trimesh], rgba: _RGBA, name: str) -> trimesh.Trimesh:
     mesh = trimesh.util.concatenate(parts)
+    assert isinstance(mesh, trimesh.Trimesh), "concatenating meshes gives a mesh"
     mesh.visual = TextureVisuals(
         material=PBRMaterial(
             name=name,
@@ -108,7 +109,8 @@ def build_agv_scene() -> trimesh.Scene:
     tube_r, tube_h, cap_h = 0.022, 0.11, 0.025
     tube_xs = tray_x + np.linspace(-0.08, 0.08, 3)
     tube_ys = np.linspace(-0.14, 0.14, 4)
-    tubes, caps = [], [[] for _ in _CAPS]
+    tubes: list[trimesh.Trimesh] = []
+    caps: list[list[trimesh.Trimesh]] = [[] for _ in _CAPS]
     for i, x in enumerate(tube_xs):
         for j, y in enumerate(tube_ys):
             z0 = deck + tray_h

@@ -36,7 +36,9 @@ class Controller:
         self.wire_scene()
 
         @server.scene.on_click()
-        def _(event: viser.ScenePointerEvent) -> None:
+        def _(event: viser.SceneClickEvent) -> None:
+            if event.ray_origin is None or event.ray_direction is None:
+                return
             point = app.scene.floor_point(event.ray_origin, event.ray_direction)
             if point is None:
                 self.notify_client(event.client, "Outside the map", "Click on the floor.")
@@ -61,7 +63,8 @@ class Controller:
             try:
                 edit = app.planner_panel.edit()
             except EditRefused as exc:
-                self.notify_client(event.client, "Refused", str(exc))
+                if event.client is not None:
+                    self.notify_client(event.client, "Refused", str(exc))
                 return
             if edit is None:
                 return  # nothing differs from the settings in use: the path stays

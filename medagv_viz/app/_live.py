@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import queue
 import socket
-import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import viser
@@ -51,9 +51,10 @@ from medagv_viz.simulation import (
 )
 from medagv_viz.ward import Ward, load_ward
 
+NotificationColor = Literal["red", "green", "orange", "blue", "grape"]
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
 REPLAY_S = 3.0  # a wavefront's slow-motion replay (after a paused edit, or on request)
-NOTIFY: dict[type, tuple[str, str, str]] = {
+NOTIFY: dict[type, tuple[str, str, NotificationColor]] = {
     NoPath: ("No path", "The AGV waits; it retries as the world changes.", "red"),
     PathFound: ("Path found", "The AGV drives on.", "green"),
     EStop: ("E-stop", "Someone is within the stop distance: the AGV stops.", "orange"),
@@ -212,12 +213,7 @@ class LiveApp:
             "**Preparing the planner** (compiling once, ~15 s on the first start; the page "
             "stays live meanwhile)..."
         )
-        print(
-            "medagv-viz: preparing the planner (first start compiles it, ~15 s)...",
-            file=sys.stderr,
-            flush=True,
-        )
-        warm_up()
+        warm_up()  # logs the one compile notice, if numba compiles
         self.reset()
         self.ready.set()
         next_tick = time.perf_counter()
@@ -333,7 +329,7 @@ class LiveApp:
         metrics = self._path_metrics()
         return metrics.heading_change_deg if metrics is not None else 0.0
 
-    def notify(self, title: str, body: str, color: str = "blue") -> None:
+    def notify(self, title: str, body: str, color: NotificationColor = "blue") -> None:
         for client in self.server.get_clients().values():
             client.add_notification(title, body, auto_close_seconds=4.0, color=color)
 
@@ -398,7 +394,8 @@ class LiveApp:
                 self.scene.centre_camera_on(client, x, y)
 
     def status_text(self) -> str:
-        mode = "replaying " + self.replay_session.path.name if self.replayer else "live"
+        session = self.replay_session
+        mode = "replaying " + session.path.name if self.replayer and session else "live"
         name = self.ward.source.name if self.ward.source else self.ward.name
         hint = (
             "Click the red path to drop an obstacle and watch the wavefront; press Play."

@@ -70,9 +70,9 @@ class PlannerPanel:
             self._in_use = (preset, defaults)
             self._showing = True
             try:
-                self.preset.value = preset
-                self.threat.value = defaults.threat
-                self.turn.value = defaults.turn
+                self.preset.value = preset  # type: ignore[misc]
+                self.threat.value = defaults.threat  # type: ignore[misc]
+                self.turn.value = defaults.turn  # type: ignore[misc]
                 self._fill(preset, defaults)
             finally:
                 self._showing = False
@@ -114,7 +114,7 @@ class PlannerPanel:
         for box, value, lock in zip(
             self.weights, planned_weights(preset, defaults), _locked(preset), strict=True
         ):
-            box.value = float(value)
+            box.value = float(value)  # type: ignore[misc]
             box.disabled = lock
 
     def _preset_changed(self, _event: object) -> None:
@@ -145,7 +145,7 @@ def _merged(defaults: PlannerDefaults, edit: SetPlanner) -> PlannerDefaults:
     if edit.weights is not None:
         defaults = replace(defaults, weights=tuple(edit.weights))  # type: ignore[arg-type]
     if edit.threat is not None:
-        defaults = replace(defaults, threat=edit.threat)  # type: ignore[arg-type]
+        defaults = replace(defaults, threat=edit.threat)
     if edit.turn is not None:
-        defaults = replace(defaults, turn=edit.turn)  # type: ignore[arg-type]
+        defaults = replace(defaults, turn=edit.turn)
     return defaults

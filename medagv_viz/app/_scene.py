@@ -568,11 +568,11 @@ class WardScene:
             z=_Z_CONSERVATIVE,
             opacity=0.2,
         )
-        self._ped_xy = np.empty((0, 2))
+        self._ped_xy: NDArray[np.float64] = np.empty((0, 2))
         self._ped_names: list[str] = []
         self._ped_labels: list[viser.LabelHandle] = []
         self._label_xy = np.empty((0, 2))
-        self._ped_radii = np.empty(0)
+        self._ped_radii: NDArray[np.float64] = np.empty(0)
         for batch in (self._ped_bodies, self._ped_heads):
             batch.on_drag(self._on_pedestrian_drag)
 
@@ -590,7 +590,7 @@ class WardScene:
             self._label_pedestrians(xy, list(names))
         radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (len(xy),))
         with self._lock, self.server.atomic():
-            self._ped_xy, self._ped_radii = xy.copy(), radii.copy()
+            self._ped_xy, self._ped_radii = xy.copy(), np.array(radii, dtype=np.float64)
             positions = np.column_stack((xy, np.zeros(len(xy))))
             ones = np.ones(len(xy))
             self._ped_bodies.update(
@@ -674,7 +674,9 @@ class WardScene:
         with self._lock:
             if index < len(self._ped_xy):
                 self._ped_xy[index] = (x, y)
-                positions = np.column_stack((self._ped_xy, np.zeros(len(self._ped_xy))))
+                positions = np.column_stack((self._ped_xy, np.zeros(len(self._ped_xy)))).astype(
+                    np.float32
+                )
                 with self.server.atomic():
                     for batch in (self._ped_bodies, self._ped_heads, self._ped_discs):
                         if batch.visible:

@@ -4,7 +4,7 @@ thread (through `LiveApp.run_in_sim_thread`)."""
 
 from __future__ import annotations
 
-import sys
+import logging
 from typing import TYPE_CHECKING
 
 from medagv_viz.app._recording import Recording
@@ -12,6 +12,8 @@ from medagv_viz.sessions import export_commands
 
 if TYPE_CHECKING:
     from medagv_viz.app._live import LiveApp
+
+log = logging.getLogger(__name__)
 
 
 class SessionControl:
@@ -50,7 +52,7 @@ class SessionControl:
             "Export (Foxglove MCAP, video, ROS 2 bag): " + "; ".join(f"`{c}`" for c in commands)
         )
         app.notify("Recording saved", f"{names} in {paths[0].parent}. Export: {commands[0]}")
-        print(f"medagv-viz: recorded {', '.join(map(str, paths))}", file=sys.stderr)
+        log.info("recorded %s", ", ".join(map(str, paths)))
 
     def take_over(self) -> None:
         """The user edits a replay: stop feeding the log and branch a new recording."""

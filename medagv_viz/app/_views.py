@@ -70,7 +70,7 @@ class ClientViews:
 
         @reset_view.on_click
         def _(_event: object) -> None:
-            follow.value = False
+            follow.value = False  # type: ignore[misc]
             self._fit(client)
 
         @clear_mine.on_click

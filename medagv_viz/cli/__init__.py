@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 
-from medagv_viz.cli._common import run_guarded
+from medagv_viz.cli._common import StderrHandler, run_guarded
 from medagv_viz.cli.bench import add_bench_parser
 from medagv_viz.cli.compare import add_compare_parser
 from medagv_viz.cli.export import add_export_parser
@@ -15,6 +16,12 @@ from medagv_viz.cli.serve import add_serve_parser
 from medagv_viz.cli.simulate import add_simulate_parser
 from medagv_viz.cli.sweep import add_sweep_parser
 from medagv_viz.cli.sweep_report import add_sweep_report_parser
+from medagv_viz.planning import warm_up
+
+__all__ = ["PLANNING_COMMANDS", "build_parser", "main", "show_library_log"]
+
+# Commands that plan at once (serve, bench and sweep warm the kernels up themselves).
+PLANNING_COMMANDS = frozenset({"plan", "scen", "simulate", "compare", "replay", "export"})
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,7 +50,19 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # bare `medagv-viz`: serve the hospital scenario
         args = parser.parse_args(["serve"])
+    show_library_log()
+    if args.command in PLANNING_COMMANDS:
+        warm_up()  # so that a first run says it compiles instead of hanging silently
     return run_guarded(lambda: args.run(args))
+
+
+def show_library_log() -> None:
+    """The library reports progress (the one-time kernel compile, saved recordings) through
+    `logging`; the command line shows those INFO lines on stderr."""
+    logger = logging.getLogger("medagv_viz")
+    logger.setLevel(logging.INFO)
+    if not any(isinstance(h, StderrHandler) for h in logger.handlers):
+        logger.addHandler(StderrHandler())
 
 
 if __name__ == "__main__":

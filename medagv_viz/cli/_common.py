@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import sys
 from collections.abc import Callable
@@ -29,6 +30,14 @@ DEFAULT_MAP = "hospital_ward"
 
 class UsageError(ValueError):
     """Bad command-line input; printed as one line, exit code 2."""
+
+
+class StderrHandler(logging.Handler):
+    """Prints log records as `medagv-viz: message` to the current stderr (looked up at each
+    record, so that a redirected stderr is honoured)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(f"medagv-viz: {record.getMessage()}", file=sys.stderr, flush=True)
 
 
 def run_guarded(main: Callable[[], int]) -> int:
@@ -63,7 +72,7 @@ def parse_weights(text: str) -> tuple[float, float, float, float]:
         raise UsageError(f"--weights {text!r}: expected four numbers >= 0 A,B,C,D, e.g. 1,1,0.5,1")
     if values[0] <= 0:
         raise UsageError(f"--weights {text!r}: A (the cost-so-far weight) must be > 0")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def open_map(path: str) -> Ward:

@@ -60,7 +60,9 @@ def add_scen_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run_scen)
 
 
-def _endpoint(ward: Ward, text: str | None, place: str, args: argparse.Namespace, option: str):
+def _endpoint(
+    ward: Ward, text: str | None, place: str, args: argparse.Namespace, option: str
+) -> tuple[int, int]:
     if text is None:
         if place not in ward.places:
             raise UsageError(f"{ward.source}: the map has no '{place}' place; pass {option} X,Y")
@@ -164,7 +166,7 @@ def run_scen(args: argparse.Namespace) -> int:
         scenarios = scenarios[: max(args.limit, 0)]
     model = CostModel(diagonal=args.diagonal)
     wards: dict[Path, tuple[Ward, CostField]] = {}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for i, sc in enumerate(scenarios):
         map_path = _scen_map(scen_path, sc, args.map)
         if map_path not in wards:

@@ -18,6 +18,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -198,10 +199,10 @@ def initial_plan_figures(
     a_ms: list[float] = []
     for _ in range(repeat):
         dstar = DStarLite(space, model)
-        d_res, ms = _timed(lambda p=dstar: p.plan(bmap.start, bmap.goal, bmap.heading))
+        d_res, ms = _timed(partial(dstar.plan, bmap.start, bmap.goal, bmap.heading))
         d_ms.append(ms)
         astar = AStar(space, model)
-        a_res, ms = _timed(lambda p=astar: p.plan(bmap.start, bmap.goal, bmap.heading))
+        a_res, ms = _timed(partial(astar.plan, bmap.start, bmap.goal, bmap.heading))
         a_ms.append(ms)
         check(f"{where} initial plan", d_res.cost, a_res.cost)
     dstar_ms, astar_ms = _pct(d_ms, 50), _pct(a_ms, 50)
@@ -336,7 +337,7 @@ def replan_figures(
     dstar.replan()
     for step in range(1, moves + 1):
         x, y = frame.cell_to_world(*route[_bounce(step, len(route))])
-        (handle, changed), ms = _timed(lambda h=handle, x=x, y=y: space.move_circle(h, x, y))
+        (handle, changed), ms = _timed(partial(space.move_circle, handle, x, y))
         after_change("pedestrian_step", changed, ms)
     dstar.notify_changed(space.remove_circle(handle))
     dstar.replan()
@@ -345,9 +346,9 @@ def replan_figures(
     spots = np.unique(np.round(np.linspace(0.3, 0.7, placements) * last).astype(np.int64))
     for i in spots:
         circle = Circle(*frame.cell_to_world(*base.cells[i]), 3.0 * frame.resolution)
-        (handle, changed), ms = _timed(lambda c=circle: space.add_circle(c))
+        (handle, changed), ms = _timed(partial(space.add_circle, circle))
         after_change("obstacle_added", changed, ms)
-        changed, ms = _timed(lambda h=handle: space.remove_circle(h))
+        changed, ms = _timed(partial(space.remove_circle, handle))
         after_change("obstacle_removed", changed, ms)
     return {name: s.summary() for name, s in samples.items()}
 
@@ -486,7 +487,7 @@ def leg_repair_figures(
             x, y = ward.frame.cell_to_world(*base.cells[i])
             handle, changed = space.add_circle(Circle(x, y, 3.0 * ward.frame.resolution))
             d_res, ms = _timed_repair(dstar, changed)
-            a_res, a_t = _timed(lambda a=astar, s=start, g=goal: a.plan(s, g))
+            a_res, a_t = _timed(partial(astar.plan, start, goal))
             check(f"{ward.name} {a}->{b} obstacle on the path #{len(d_ms)}", d_res.cost, a_res.cost)
             d_ms.append(ms)
             a_ms.append(a_t)
@@ -553,10 +554,8 @@ def floor_map(cells: int = 600_000, resolution: float = 0.05, seed: int = 0) -> 
 def planner_bytes_per_cell(planner: DStarLite) -> float:
     """Planner state plus the cost field's arrays, per map cell."""
     space = planner.field
-    arrays = [getattr(space, name) for name in ("distance", "blocked", "threat", "multiplier")]
-    arrays += [space._static, space._cover]
     cells = space.frame.rows * space.frame.cols
-    return planner.bytes_per_cell + sum(a.nbytes for a in arrays) / cells
+    return planner.bytes_per_cell + space.array_bytes() / cells
 
 
 _PEAK_RSS = """
@@ -625,9 +624,9 @@ def scaling_figures(
             model = bmap.models[label]
             space = bmap.field(model)
             dstar = DStarLite(space, model)
-            base, init_ms = _timed(lambda d=dstar, b=bmap: d.plan(b.start, b.goal, b.heading))
+            base, init_ms = _timed(partial(dstar.plan, bmap.start, bmap.goal, bmap.heading))
             astar = AStar(space, model)
-            a_res, a_ms = _timed(lambda a=astar, b=bmap: a.plan(b.start, b.goal, b.heading))
+            a_res, a_ms = _timed(partial(astar.plan, bmap.start, bmap.goal, bmap.heading))
             check(f"{bmap.name} {label} initial plan", base.cost, a_res.cost)
             rep: list[float] = []
             last = base.cells.shape[0] - 1

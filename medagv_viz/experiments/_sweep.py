@@ -309,9 +309,10 @@ def same_simulation(run: dict[str, Any], columns: tuple[str, ...]) -> tuple[Any,
 def run_one(ward: Ward, run: dict[str, Any], until: float) -> dict[str, Any]:
     """One driven simulation as in `compare` (dynamic obstacles placed on the planner's own
     path, metrics on compare's evaluation field), with the run's weights and settings."""
+    a, b, c, d = (float(run[w]) for w in WEIGHTS)
     planner = replace(
         ward.planner,
-        weights=tuple(float(run[w]) for w in WEIGHTS),
+        weights=(a, b, c, d),
         **{k: run[k] for k in _PLANNER_SETTINGS if k in run},
     )
     readings = Readings(**{k: getattr(planner, k) for k in _READINGS})

@@ -102,7 +102,7 @@ def _best(settings: list[dict[str, Any]], points: np.ndarray, finite: np.ndarray
         if not mine:
             continue
         for j, m in enumerate(OBJECTIVES):
-            i = min(mine, key=lambda i, j=j: points[i, j])
+            i = min(mine, key=lambda k: float(points[k, j]))
             best.append({"criterion": m, "index": int(i), **settings[i]})
         own = [mine[k] for k in pareto_front(points[mine])]
         i = min(own, key=lambda i: scaled[i].sum())

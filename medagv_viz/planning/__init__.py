@@ -4,6 +4,7 @@ from medagv_viz.planning._field import CircleHandle, CostField, threat_cost
 from medagv_viz.planning._form_search import FormSearch, make_planner
 from medagv_viz.planning._model import CostModel
 from medagv_viz.planning._planners import (
+    COMPILE_NOTICE,
     AStar,
     Cell,
     DStarLite,
@@ -16,6 +17,7 @@ from medagv_viz.planning._planners import (
 )
 
 __all__ = [
+    "COMPILE_NOTICE",
     "AStar",
     "Cell",
     "CircleHandle",

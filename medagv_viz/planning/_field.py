@@ -99,8 +99,8 @@ class CostField:
         self._circles: dict[int, Circle] = {}
         self._next_id = 0
         self.reach = model.robot_radius + model.threat_margin + res
-        self._xs = frame.origin[0] + (np.arange(frame.cols) + 0.5) * res
-        self._ys = frame.origin[1] + (np.arange(frame.rows) + 0.5) * res
+        self._xs = frame.origin[0] + (np.arange(frame.cols, dtype=np.float64) + 0.5) * res
+        self._ys = frame.origin[1] + (np.arange(frame.rows, dtype=np.float64) + 0.5) * res
         self.distance = np.empty(frame.shape, dtype=np.float64)
         self.blocked = np.empty(frame.shape, dtype=np.bool_)
         self.edge_blocked = np.zeros(frame.shape, dtype=np.uint8)
@@ -115,6 +115,20 @@ class CostField:
     def occupied(self) -> NDArray[np.bool_]:
         """Cells whose centre lies in a wall, a static map cell or a circle on the field."""
         return self._static | (self.distance <= 0.0)
+
+    def array_bytes(self) -> int:
+        """Memory held by the field's per-cell arrays (the benchmark's bytes per cell)."""
+        arrays = (
+            self._static,
+            self._static_distance,
+            self._static_edges,
+            self.distance,
+            self.blocked,
+            self.edge_blocked,
+            self.threat,
+            self.multiplier,
+        )
+        return sum(int(a.nbytes) for a in arrays)
 
     @property
     def static_occupied(self) -> NDArray[np.bool_]:

@@ -335,7 +335,7 @@ def _key_at(s, r, c, g, rhs, key_params):
 
 
 @njit(cache=True)
-def _key(s, g, rhs, start, km, cols, ip, fp, pot):
+def key(s, g, rhs, start, km, cols, ip, fp, pot):
     """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
     shift = _state_shift(ip)
     cell = s >> shift

@@ -6,11 +6,11 @@ Both price moves with the same `CostModel` over the same `CostField` and return 
 
 from __future__ import annotations
 
+import logging
 import math
-import sys
+import threading
 import time
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -22,6 +22,8 @@ from medagv_viz.planning._model import CostModel
 
 Cell = tuple[int, int]
 LOG_CAPACITY = 1 << 20
+COMPILE_NOTICE = "compiling the planner's kernels once (about 15 s; cached afterwards)"
+log = logging.getLogger(__name__)
 
 
 class PlanningError(ValueError):
@@ -88,24 +90,6 @@ def heading_index(yaw: float) -> int:
     return int(round(yaw / (math.pi / 4.0))) % 8
 
 
-_announced = False
-
-
-def _announce_compile() -> None:
-    """Say once, before the first search, that numba is about to compile the kernels."""
-    global _announced
-    if _announced:
-        return
-    _announced = True
-    cache_dir = Path(k.dstar_compute._cache._cache_path)
-    if not any(cache_dir.glob("_kernels.dstar_compute-*.nbi")):
-        print(
-            "medagv-viz: compiling the planner's kernels once (about 15 s; cached afterwards)",
-            file=sys.stderr,
-            flush=True,
-        )
-
-
 class _GridSearch:
     """What both planners share: the field, the packed model parameters, result building."""
 
@@ -131,11 +115,14 @@ class _GridSearch:
         self._mult = field.multiplier.reshape(-1)
         self._emask = field.edge_blocked.reshape(-1)
         self._log = np.empty(LOG_CAPACITY, dtype=np.int32)
-        self._geometry: tuple[NDArray[np.int64], ...] | None = None  # last descent's cells etc.
+        # the last descent: its states, cells, points and headings
+        self._geometry: (
+            tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
+            | None
+        ) = None
         self.start: Cell | None = None
         self.goal: Cell | None = None
         self._start_heading = 0
-        _announce_compile()
 
     @property
     def n_states(self) -> int:
@@ -154,6 +141,15 @@ class _GridSearch:
                 f"{self.model.robot_radius} m); choose a free point"
             )
         return (row, col)
+
+    def set_goal(self, goal: Cell) -> None:
+        raise NotImplementedError
+
+    def move_start(self, start: Cell, heading: float = 0.0) -> None:
+        raise NotImplementedError
+
+    def replan(self) -> PlanResult:
+        raise NotImplementedError
 
     def plan(self, start: Cell, goal: Cell, heading: float = 0.0) -> PlanResult:
         """Plan from scratch; start and goal must be free cells of the map."""
@@ -232,36 +228,42 @@ class _GridSearch:
         return float(cost) * self._res
 
 
-def warm_up() -> None:
-    """Load (or compile, once: ~10 s) every planner kernel on a tiny grid, so that no later
-    plan, replan or benchmark pays for compilation."""
+def warm_up(notice_after: float = 2.0) -> None:
+    """Load (or compile, once: ~15 s) every planner kernel on a tiny grid, so that no later
+    plan, replan or benchmark pays for compilation.
+
+    Loading numba's cache takes about a second; when warming up takes longer than
+    `notice_after` seconds, numba is compiling, and one INFO record (`COMPILE_NOTICE`, on this
+    module's logger, which the CLI shows) says so while it runs.
+    """
     from medagv_viz.planning._form_search import FormSearch
     from medagv_viz.ward import Circle, GridFrame
 
-    frame = GridFrame(6, 6, 1.0)
-    for model in (
-        CostModel(d=1.0),
-        CostModel(c=0.5, turn="angle"),
-        CostModel(c=0.5, turn="deviation"),
-    ):
-        field = CostField(frame, np.zeros(frame.shape, dtype=np.bool_), model)
-        for planner in (DStarLite(field), AStar(field)):
-            planner.plan((0, 0), (5, 5))
-            handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
-            planner.notify_changed(changed)
-            planner.replan()
-            planner.notify_changed(field.remove_circle(handle))
-            planner.replan()
-        d = DStarLite(field)
-        d.plan((0, 0), (5, 5))
-        for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
-            FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
-        states = d._path[1] if d._path is not None else np.zeros(1, dtype=np.int64)
-        cells = np.sort(states // d.heads)
-        order = np.argsort(states // d.heads, kind="stable")
-        k.cached_divergence(
-            d._mult, d._emask, 6, 6, d._g, states, cells, order, cells[:1], d._ip, d._fp
-        )
+    timer = threading.Timer(notice_after, log.info, (COMPILE_NOTICE,))
+    timer.daemon = True
+    timer.start()
+    try:
+        frame = GridFrame(6, 6, 1.0)
+        for model in (
+            CostModel(d=1.0),
+            CostModel(c=0.5, turn="angle"),
+            CostModel(c=0.5, turn="deviation"),
+        ):
+            field = CostField(frame, np.zeros(frame.shape, dtype=np.bool_), model)
+            for planner in (DStarLite(field), AStar(field)):
+                planner.plan((0, 0), (5, 5))
+                handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
+                planner.notify_changed(changed)
+                planner.replan()
+                planner.notify_changed(field.remove_circle(handle))
+                planner.replan()
+            d = DStarLite(field)
+            d.plan((0, 0), (5, 5))
+            for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
+                FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
+            d.warm_up_repair()
+    finally:
+        timer.cancel()
 
 
 def _move_index(dr: int, dc: int) -> int:
@@ -369,6 +371,26 @@ class DStarLite(_GridSearch):
         order = np.argsort(cells, kind="stable")
         self._path = (start, states, cells[order], order)
         self._touched = []
+
+    def warm_up_repair(self) -> None:
+        """Run the descent-repair kernels once on this search (for `warm_up`: a tiny grid
+        rarely takes the path that calls them)."""
+        states = self._path[1] if self._path is not None else np.zeros(1, dtype=np.int64)
+        cells = np.sort(states // self.heads)
+        order = np.argsort(states // self.heads, kind="stable")
+        k.cached_divergence(
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._g,
+            states,
+            cells,
+            order,
+            cells[:1],
+            self._ip,
+            self._fp,
+        )
 
     def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
         """The last descent, repaired, when nothing was expanded and the robot stayed put.
@@ -482,7 +504,7 @@ class DStarLite(_GridSearch):
 
     def _queue(self, s: int) -> None:
         start = self._start_state() if self.start is not None else s
-        k1, k2 = k._key(
+        k1, k2 = k.key(
             s, self._g, self._rhs, start, self._km, self._cols, self._ip, self._fp, self._pot
         )
         k.heap_set(self._hk1, self._hk2, self._hnode, self._hpos, self._cnt, s, k1, k2)

@@ -82,7 +82,7 @@ class _Messages:
 
     def __init__(self) -> None:
         self.store = get_typestore(STORE)
-        self.t = self.store.types
+        self.t: dict[str, Any] = self.store.types  # message classes by name (rosbags' store)
 
     def stamp(self, t: float) -> Any:
         ns = int(round(t * 1e9))

@@ -63,6 +63,25 @@ class PathFollower:
     so a path that passes the same place twice is followed in order.
     """
 
+    # The path being followed: declared here, (re)set by `clear()` (from __init__) and
+    # `set_path()`, which replace the whole path state at once.
+    _arc: NDArray[np.float64]
+    _xy: NDArray[np.float64]
+    _px: NDArray[np.float64]
+    _py: NDArray[np.float64]
+    _xs: list[float]
+    _ys: list[float]
+    _cap: list[float]
+    _envelope: list[float]
+    _n: int
+    _ds: float
+    _length: float
+    _end_tangent: tuple[float, float]
+    _s: float
+    _turning: bool
+    _last_speed: float
+    _lookahead: tuple[float, float] | None
+
     def __init__(
         self,
         spec: AgvSpec,
@@ -117,12 +136,12 @@ class PathFollower:
         """Forget the path: the AGV brakes to a stop (at max_accel) and stays there."""
         self._arc = np.zeros(1)
         self._xy = np.zeros((0, 2))
-        self._px: NDArray[np.float64] = np.zeros(0)
-        self._py: NDArray[np.float64] = np.zeros(0)
-        self._xs: list[float] = []
-        self._ys: list[float] = []
-        self._cap: list[float] = []
-        self._envelope: list[float] = []
+        self._px = np.zeros(0)
+        self._py = np.zeros(0)
+        self._xs = []
+        self._ys = []
+        self._cap = []
+        self._envelope = []
         self._n = 0
         self._ds = 0.0
         self._length = 0.0
@@ -130,7 +149,7 @@ class PathFollower:
         self._s = 0.0
         self._turning = False
         self._last_speed = 0.0
-        self._lookahead: tuple[float, float] | None = None
+        self._lookahead = None
 
     def set_path(self, xy: ArrayLike) -> None:
         """Follow a new `(M, 2)` path from its start; the AGV's motion carries on as it is.

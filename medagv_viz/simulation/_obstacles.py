@@ -27,7 +27,6 @@ class _Tracked:
     """A pedestrian as the planner currently sees it (a conservative circle)."""
 
     handle: CircleHandle
-    truth_cells: bool = False
 
 
 class Obstacles:

@@ -194,8 +194,8 @@ class Simulation:
 
     def validate(self, edit: Edit) -> None:
         frame = self.ward.frame
-        placed = isinstance(edit, AddObstacle | AddPedestrian | SetGoal | MovePedestrian)
-        if placed and not frame.contains_point(edit.x, edit.y):  # type: ignore[union-attr]
+        placed = AddObstacle | AddPedestrian | SetGoal | MovePedestrian
+        if isinstance(edit, placed) and not frame.contains_point(edit.x, edit.y):
             raise EditRefused(
                 f"({edit.x:.2f}, {edit.y:.2f}) lies outside the map "
                 f"({frame.width_m:g} m x {frame.height_m:g} m)"
@@ -215,9 +215,9 @@ class Simulation:
                 raise EditRefused(f"({edit.x:.2f}, {edit.y:.2f}) is inside a wall or obstacle")
         if isinstance(edit, SetGoal) and self.field.blocked[frame.world_to_cell(edit.x, edit.y)]:
             raise EditRefused(f"goal ({edit.x:.2f}, {edit.y:.2f}) lies inside an obstacle")
-        named = isinstance(edit, MovePedestrian | ReleasePedestrian | RemovePedestrian)
-        if named and edit.name not in self.crowd:  # type: ignore[union-attr]
-            raise EditRefused(f"no pedestrian named {edit.name!r}")  # type: ignore[union-attr]
+        named = MovePedestrian | ReleasePedestrian | RemovePedestrian
+        if isinstance(edit, named) and edit.name not in self.crowd:
+            raise EditRefused(f"no pedestrian named {edit.name!r}")
 
     def _radius_of(self, name: str) -> float:
         return self.crowd[name].radius if name in self.crowd else 0.3
@@ -233,7 +233,7 @@ class Simulation:
                 name = edit.name or f"visitor {self._pedestrian_counter}"
                 route = ((edit.x, edit.y),)
                 mode = edit.mode if edit.mode in ("manual", "random") else "manual"
-                self.crowd.add(Pedestrian(name, route, edit.speed, mode, edit.radius))  # type: ignore[arg-type]
+                self.crowd.add(Pedestrian(name, route, edit.speed, mode, edit.radius))
             case MovePedestrian(name=name, x=x, y=y, held=held):
                 agent = self.crowd[name]
                 if held:
@@ -261,13 +261,13 @@ class Simulation:
     def _switch_planner(self, edit: SetPlanner) -> None:
         defaults = self._defaults
         if edit.weights is not None:
-            defaults = replace(defaults, weights=tuple(edit.weights))  # type: ignore[arg-type]
+            defaults = replace(defaults, weights=edit.weights)
         if edit.threat is not None:
-            defaults = replace(defaults, threat=edit.threat)  # type: ignore[arg-type]
+            defaults = replace(defaults, threat=edit.threat)
         if edit.turn is not None:
-            defaults = replace(defaults, turn=edit.turn)  # type: ignore[arg-type]
+            defaults = replace(defaults, turn=edit.turn)
         self._defaults = defaults
-        self._preset = edit.preset  # type: ignore[assignment]
+        self._preset = edit.preset
         self.model = CostModel.preset(self._preset, defaults, self.ward.agv.radius)
         self.obstacles.rebuild(self.model)
         self.planner = self._make_planner()
@@ -570,11 +570,6 @@ class Simulation:
         )
 
     # ------------------------------------------------------------------ views
-
-    @property
-    def pending_edits(self) -> int:
-        with self._lock:
-            return len(self._pending)
 
     @property
     def field(self) -> CostField:

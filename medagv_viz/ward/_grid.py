@@ -50,11 +50,11 @@ class GridFrame:
 
     def cells_to_world(self, cells: NDArray[np.integer]) -> NDArray[np.float64]:
         """Centres of an `(N, 2)` array of `[row, col]` cells as `(N, 2)` `[x, y]` points."""
-        cells = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
+        rc = np.asarray(cells, dtype=np.float64).reshape(-1, 2)
         return np.column_stack(
             (
-                self.origin[0] + (cells[:, 1] + 0.5) * self.resolution,
-                self.origin[1] + (cells[:, 0] + 0.5) * self.resolution,
+                self.origin[0] + (rc[:, 1] + 0.5) * self.resolution,
+                self.origin[1] + (rc[:, 0] + 0.5) * self.resolution,
             )
         )
 

@@ -113,12 +113,12 @@ def _terrain(body: list[str], first: int, width: int, file: str) -> NDArray[np.b
     states = _LOOKUP[codes].reshape(len(body), width)
     bad = np.argwhere(states < 0)
     if len(bad):
-        row, col = (int(v) for v in bad[0])
+        r, c = (int(v) for v in bad[0])
         expected = " ".join(_TERRAIN)
         _fail(
             file,
-            first + 1 + row,
-            f"column {col + 1}: unknown terrain {body[row][col]!r}; expected one of {expected}",
+            first + 1 + r,
+            f"column {c + 1}: unknown terrain {body[r][c]!r}; expected one of {expected}",
         )
     return states == 1
 

@@ -35,7 +35,7 @@ from medagv_viz.ward._options import literal_choices
 _MISSING: Any = object()
 
 # Top-level tables, and whether each is a single table or an array of tables.
-_TABLES = {
+_TABLES: dict[str, type] = {
     "map": dict,
     "wall": list,
     "obstacle": list,
@@ -162,11 +162,12 @@ class Fields:
     def points(self, key: str, at_least: int) -> tuple[Point, ...]:
         value = self._get(key, _MISSING, f"a list of at least {at_least} [x, y] points")
         points = [_as_point(v) for v in value] if isinstance(value, list) else [None]
-        if len(points) < at_least or None in points:
+        good = [p for p in points if p is not None]
+        if len(points) < at_least or len(good) < len(points):
             self.fail(
                 key, f"expected a list of at least {at_least} [x, y] points, got {show(value)}"
             )
-        return tuple(points)
+        return tuple(good)
 
     def numbers(self, key: str, count: int, default: Any = _MISSING) -> tuple[float, ...]:
         """Exactly `count` non-negative numbers."""
@@ -226,10 +227,10 @@ def _check_top_level(doc: dict[str, Any], file: str) -> None:
         if key not in _TABLES:
             kind = "table" if isinstance(value, dict | list) else "top-level key"
             raise WardFormatError(f"{file}: [{key}]: unknown {kind}; expected one of {expected}")
-        kind = _TABLES[key]
-        if kind is dict and not isinstance(value, dict):
+        table = _TABLES[key]
+        if table is dict and not isinstance(value, dict):
             raise WardFormatError(f"{file}: [{key}]: expected a table [{key}], got {show(value)}")
-        if kind is list and not (
+        if table is list and not (
             isinstance(value, list) and all(isinstance(v, dict) for v in value)
         ):
             raise WardFormatError(
@@ -323,8 +324,12 @@ def _draw_segment(
     occupied: NDArray[np.bool_], frame: GridFrame, p: Point, q: Point, half: float
 ) -> bool:
     """Mark cells whose centres are within `half` of segment pq (round ends)."""
-    box = (min(p[0], q[0]) - half, min(p[1], q[1]) - half)
-    box += (max(p[0], q[0]) + half, max(p[1], q[1]) + half)
+    box = (
+        min(p[0], q[0]) - half,
+        min(p[1], q[1]) - half,
+        max(p[0], q[0]) + half,
+        max(p[1], q[1]) + half,
+    )
     window = _window(frame, box)
     if window is None:
         return False
@@ -407,6 +412,11 @@ def _read_agv(fields: Fields) -> AgvSpec:
     return AgvSpec(**{k: fields.positive(k, getattr(defaults, k)) for k in keys})
 
 
+def _four(values: tuple[float, ...]) -> tuple[float, float, float, float]:
+    a, b, c, d = values
+    return (a, b, c, d)
+
+
 def _read_planner(fields: Fields) -> PlannerDefaults:
     d = PlannerDefaults()
     fields.check_keys(
@@ -423,7 +433,7 @@ def _read_planner(fields: Fields) -> PlannerDefaults:
     )
     return PlannerDefaults(
         preset=fields.choice("preset", _choices(PlannerDefaults, "preset"), d.preset),
-        weights=fields.numbers("weights", 4, d.weights),
+        weights=_four(fields.numbers("weights", 4, d.weights)),
         threat=fields.choice("threat", _choices(PlannerDefaults, "threat"), d.threat),
         threat_margin=fields.positive("threat_margin", d.threat_margin),
         turn=fields.choice("turn", _choices(PlannerDefaults, "turn"), d.turn),

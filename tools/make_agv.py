@@ -1,6 +1,6 @@
-"""Regenerate `agv.glb` beside this file from the trimesh model in `medagv_viz.app._assets`.
+"""Regenerate `medagv_viz/app/assets/agv.glb` from the trimesh model in `medagv_viz.app._assets`.
 
-Run from the repo root: `python medagv_viz/app/assets/make_agv.py`.
+A development tool, not shipped: run from the repo root, `python tools/make_agv.py`.
 """
 
 from __future__ import annotations

@@ -1,0 +1,127 @@
+"""The package's layering rule, checked: folders are layers (ward -> planning -> paths ->
+simulation -> sessions -> experiments -> app -> cli), each imports only earlier ones, only cli
+parses arguments or prints, nothing below app loads viser or trimesh, every `__all__` imports."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import medagv_viz
+
+ROOT = Path(medagv_viz.__file__).parent
+LAYERS = ("ward", "planning", "paths", "simulation", "sessions", "experiments", "app", "cli")
+HEADLESS = ("ward", "planning", "paths", "simulation", "sessions", "experiments")
+SOURCES = sorted(p for p in ROOT.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _layer(path: Path) -> str | None:
+    parts = path.relative_to(ROOT).parts
+    return parts[0] if len(parts) > 1 else None
+
+
+def _imports(tree: ast.AST) -> list[tuple[int, str]]:
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.append((node.lineno, node.module))
+    return found
+
+
+def test_every_source_file_lies_in_a_layer() -> None:
+    top = {p.relative_to(ROOT).parts[0] for p in SOURCES}
+    assert top == {*LAYERS, "__init__.py", "__main__.py"}, "a folder or module outside the layers"
+
+
+def test_each_folder_imports_only_earlier_folders() -> None:
+    bad = []
+    for path in SOURCES:
+        layer = _layer(path)
+        if layer is None:
+            continue
+        allowed = set(LAYERS[: LAYERS.index(layer) + 1])
+        for line, module in _imports(ast.parse(path.read_text())):
+            parts = module.split(".")
+            if parts[0] == "medagv_viz" and len(parts) > 1 and parts[1] not in allowed:
+                bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
+    assert not bad, "\n".join(bad)
+
+
+def test_only_cli_parses_arguments_or_prints() -> None:
+    bad = []
+    for path in SOURCES:
+        if _layer(path) == "cli":
+            continue
+        tree = ast.parse(path.read_text())
+        for line, module in _imports(tree):
+            if module.split(".")[0] in ("argparse", "optparse", "click"):
+                bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
+        for node in ast.walk(tree):
+            call = isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            if call and node.func.id in ("print", "input"):
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno} calls {node.func.id}()")
+    assert not bad, "\n".join(bad)
+
+
+def test_headless_layers_do_not_load_viser_or_trimesh() -> None:
+    """In a fresh interpreter: importing every layer below app leaves viser and trimesh out."""
+    code = (
+        "import importlib, json, sys\n"
+        f"for name in {HEADLESS!r}:\n"
+        "    importlib.import_module('medagv_viz.' + name)\n"
+        "print(json.dumps(sorted(m for m in ('viser', 'trimesh') if m in sys.modules)))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == []
+
+
+def test_app_does_load_viser() -> None:
+    """The check above can fail: the same probe sees viser once app is imported."""
+    code = "import sys, medagv_viz.app; print('viser' in sys.modules)"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
+    assert out.stdout.strip().splitlines()[-1] == "True"
+
+
+@pytest.mark.parametrize("layer", LAYERS)
+def test_star_import_of_every_package(layer: str) -> None:
+    module = importlib.import_module(f"medagv_viz.{layer}")
+    namespace: dict[str, object] = {}
+    exec(f"from medagv_viz.{layer} import *", namespace)
+    exported = getattr(module, "__all__", None)
+    assert exported, f"medagv_viz.{layer} has no __all__"
+    assert len(set(exported)) == len(exported), "a name listed twice"
+    assert set(exported) <= set(namespace)
+
+
+def test_the_compile_notice_is_one_log_record_the_cli_shows(caplog, capsys) -> None:
+    """The library never prints: a slow warm-up (numba compiling) is one INFO record, which
+    the command line prints as one line; a fast one (the cache loads) says nothing."""
+    import logging
+    import time
+
+    from medagv_viz.cli import show_library_log
+    from medagv_viz.planning import COMPILE_NOTICE, warm_up
+
+    warm_up()  # the kernels are loaded now: later warm-ups are fast
+    with caplog.at_level(logging.INFO, logger="medagv_viz"):
+        warm_up(notice_after=60.0)
+        assert not caplog.records
+        show_library_log()
+        warm_up(notice_after=0.0)
+        deadline = time.monotonic() + 5.0
+        while not caplog.records and time.monotonic() < deadline:
+            time.sleep(0.01)
+    assert [r.getMessage() for r in caplog.records] == [COMPILE_NOTICE]
+    assert capsys.readouterr().err.strip().splitlines() == [f"medagv-viz: {COMPILE_NOTICE}"]
