@@ -44,7 +44,7 @@ def _heuristic(r0, c0, r1, c1, qdiag, euclid):
 
 
 @njit(cache=True)
-def form_astar(mult, threat, rows, cols, start, ip, fp, nw, turn_model, log):
+def form_astar(mult, emask, threat, rows, cols, start, ip, fp, nw, turn_model, log):
     """A* from `start` with f = a·g + b·h + node terms (eq. 9); returns like `k.astar`.
 
     `mult` is 1 on free cells and inf on blocked ones; `turn_model` picks the node's turn
@@ -101,7 +101,7 @@ def form_astar(mult, threat, rows, cols, start, ip, fp, nw, turn_model, log):
             nc = c + k.DC[move]
             if not k._on_map(rows, cols, nr, nc):
                 continue
-            cost = k.edge_cost(mult, cols, r, c, head, move, model)
+            cost = k.edge_cost(mult, emask, cols, r, c, head, move, model)
             if cost == k.INF:
                 continue
             v = ((nr * cols + nc) << shift) | (move & hmask)
@@ -181,6 +181,7 @@ class FormSearch(_GridSearch):
         threat = np.where(field.blocked, 0.0, field.threat).reshape(-1)
         states, cost, expanded, logged = form_astar(
             mult,
+            self._emask,
             threat,
             self._rows,
             self._cols,
