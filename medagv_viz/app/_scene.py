@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable, Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import trimesh
@@ -261,7 +261,7 @@ class _Batch:
     ) -> None:
         self._server, self._name = server, name
         self._mesh = (vertices, faces, rgb, opacity, z)
-        self._drag_callbacks: list[Callable[..., object]] = []
+        self._drag_callbacks: list[Callable[..., Any]] = []
         self.handle = self._create(np.zeros((1, 3)), np.ones((1, 3)), visible=False)
         self._count = 0
 
@@ -290,7 +290,7 @@ class _Batch:
             handle.on_drag(callback)
         return handle
 
-    def on_drag(self, callback: Callable[..., object]) -> None:
+    def on_drag(self, callback: Callable[..., Any]) -> None:
         """Register a drag callback that survives re-creation."""
         self._drag_callbacks.append(callback)
         self.handle.on_drag(callback)
