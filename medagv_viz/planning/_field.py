@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.ndimage import label
 from scipy.signal import fftconvolve
 
 from medagv_viz.planning._geometry import (
@@ -95,6 +96,12 @@ class CostField:
         res = frame.resolution
         self._static = np.ascontiguousarray(occupied, dtype=np.bool_)
         self._static_distance = square_distance_at_centres(self._static, res)
+        unspecked = _without_specks(self._static, res, model.speck_area)
+        self._threat_distance = (
+            self._static_distance
+            if unspecked is self._static
+            else square_distance_at_centres(unspecked, res)
+        )  # specks block but radiate no threat
         self._static_edges = self._corner_cut_edges()
         self._circles: dict[int, Circle] = {}
         self._next_id = 0
@@ -258,6 +265,8 @@ class CostField:
         f, m = self.frame, self.model
         res, radius = f.resolution, m.robot_radius
         dist = self._static_distance[r0:r1, c0:c1].copy()
+        specks = self._threat_distance is not self._static_distance
+        tdist = self._threat_distance[r0:r1, c0:c1].copy() if specks else dist
         edges = self._static_edges[r0:r1, c0:c1].copy()
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
@@ -271,9 +280,11 @@ class CostField:
             ):
                 continue
             self._stamp(circle, xs, ys, dist, edges)
+            if specks:
+                np.minimum(tdist, _circle_distance(circle, xs, ys), out=tdist)
         dist = np.minimum(dist, self.reach)
         blocked = (dist < radius) | (dist <= 0.0)
-        threat = threat_cost(dist - radius, m.threat_margin, m.threat)
+        threat = threat_cost(np.minimum(tdist, self.reach) - radius, m.threat_margin, m.threat)
         threat[blocked] = np.inf
         self.distance[r0:r1, c0:c1] = dist
         self.blocked[r0:r1, c0:c1] = blocked
@@ -309,3 +320,28 @@ class CostField:
             hit = np.hypot(px + t * sx, py + t * sy) < limit
             if hit.any():
                 edges[rr[hit], cc[hit]] |= np.uint8(1 << k)
+
+
+def _circle_distance(
+    circle: Circle, xs: NDArray[np.float64], ys: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance (m, >= 0) from the cell centres of a window to a circle's surface."""
+    d = np.hypot(xs[None, :] - circle.x, ys[:, None] - circle.y) - circle.radius
+    return np.maximum(d, 0.0)
+
+
+def _without_specks(static: NDArray[np.bool_], resolution: float, area: float) -> NDArray[np.bool_]:
+    """The static map without its specks: 8-connected occupied blobs of at most `area` m².
+
+    A SLAM map sprinkles single occupied pixels over free floor. They still block the AGV,
+    but a threat margin round each made the improved route weave between them; the paper's
+    threatening obstacles are real ones. Returns `static` itself when there is none.
+    """
+    if area <= 0 or resolution * resolution > area or not static.any():
+        return static
+    labels, _ = label(static, structure=np.ones((3, 3), dtype=bool))
+    small = np.bincount(labels.ravel()) * resolution * resolution <= area
+    small[0] = False
+    if not small.any():
+        return static
+    return static & ~small[labels]

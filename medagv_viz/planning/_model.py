@@ -40,6 +40,8 @@ class CostModel:
       c * thr(X) + d * J(X) (metres) is added to each node's key f, where thr is the turn
       (or deviation) at X; a from-scratch A* searches it (see `FormSearch`).
     - `heuristic` "euclidean": eq. (6), the key's heuristic is the straight-line distance.
+    - `speck_area` (m²): occupied map blobs this small (SLAM speckle) block the AGV but
+      radiate no threat; 0 gives every occupied cell a threat margin.
     """
 
     a: float = 1.0
@@ -54,9 +56,10 @@ class CostModel:
     robot_radius: float = 0.0
     cost_form: CostForm = "edge"
     heuristic: Heuristic = "octile"
+    speck_area: float = 0.04
 
     def __post_init__(self) -> None:
-        for name in ("a", "b", "c", "d", "threat_margin", "robot_radius"):
+        for name in ("a", "b", "c", "d", "threat_margin", "robot_radius", "speck_area"):
             if getattr(self, name) < 0:
                 raise ValueError(f"CostModel.{name} must be >= 0, got {getattr(self, name)}")
         if self.a <= 0:
