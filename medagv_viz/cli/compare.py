@@ -13,6 +13,7 @@ from medagv_viz.experiments import (
     DynamicSchedule,
     Readings,
     claim_holds,
+    compare_figures,
     compare_runs,
     random_map_rows,
     random_map_stats,
@@ -130,9 +131,10 @@ def run_compare(args: argparse.Namespace) -> int:
     ]
     figures: list[str] = []
     if args.plot:
-        from medagv_viz.experiments.plots import write_figures
-
-        figures = [str(p) for p in write_figures(Path(args.plot), ward, runs)]
+        try:
+            figures = [str(p) for p in compare_figures(Path(args.plot), ward, runs)]
+        except ImportError as exc:
+            raise UsageError(f'--plot needs {exc.name}: pip install "medagv-viz[plot]"') from None
     if args.json:
         print_json(
             {

@@ -41,6 +41,7 @@ from medagv_viz.experiments._compare import (
     readings_table,
     simulate_run,
 )
+from medagv_viz.experiments._compare_plots import compare_figures
 from medagv_viz.experiments._floorplan import hospital_floor
 from medagv_viz.experiments._sweep import (
     RESULT_COLUMNS,
@@ -96,6 +97,7 @@ __all__ = [
     "build_report",
     "claim_holds",
     "compare",
+    "compare_figures",
     "compare_row",
     "compare_runs",
     "evaluation_field",
