@@ -678,7 +678,7 @@ def test_paper_map_matches_the_paper() -> None:
     assert len(ward.dynamic_obstacles) == 4
     assert all(2 <= c.radius <= 3 for c in ward.dynamic_obstacles)
     assert ward.agv == AgvSpec(radius=0.5, max_speed=2.0, sensor_range=8.0)
-    assert ward.planner.weights == (1.0, 1.0, 0.5, 1.0) and ward.planner.threat_margin == 2.0
+    assert ward.planner.weights == (1.0, 1.0, 0.5, 0.1) and ward.planner.threat_margin == 2.0
     assert ward.mission == (Stop("goal"),)
 
 
@@ -720,7 +720,7 @@ def test_hospital_ward_layout() -> None:
     assert all(0.6 <= p.speed <= 1.4 and p.radius == 0.3 for p in ward.pedestrians)
     assert {p.mode for p in ward.pedestrians} <= {"bounce", "loop"}
     assert ward.agv.radius == 0.35 and ward.agv.sensor_range == 3.0 and ward.agv.max_speed == 1.0
-    assert ward.planner.weights == (1.0, 1.0, 0.5, 1.0) and ward.planner.threat_margin == 0.6
+    assert ward.planner.weights == (1.0, 1.0, 0.5, 0.1) and ward.planner.threat_margin == 0.6
     assert ward.static_obstacles == () and ward.dynamic_obstacles == ()
 
 

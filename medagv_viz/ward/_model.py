@@ -73,7 +73,7 @@ class PlannerDefaults:
     """
 
     preset: Preset = "improved"
-    weights: tuple[float, float, float, float] = (1.0, 1.0, 0.5, 1.0)
+    weights: tuple[float, float, float, float] = (1.0, 1.0, 0.5, 0.1)
     threat: ThreatModel = "decay"
     threat_margin: float = 2.0
     turn: TurnModel = "angle"
