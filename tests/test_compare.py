@@ -51,16 +51,23 @@ def test_every_planner_meets_each_of_its_dynamic_obstacles(paper_runs) -> None:
             assert gap >= circle.radius + ward.agv.radius - 0.5 * ward.frame.resolution
 
 
-def test_threat_exposure_claim_holds_in_every_row(paper_runs) -> None:
-    """The threat half of the claim holds whatever the dynamic count; the heading half is
-    reported (it holds without dynamic obstacles, see README for the rest)."""
+def test_the_claim_on_paper_100(paper_runs) -> None:
+    """Without dynamic obstacles both halves of the claim hold, raw and smoothed; with them,
+    improved never meets more threat than traditional (both may touch an inflation zone
+    when an obstacle appears ahead: an infinite exposure) and turns less in most rows."""
     _, runs = paper_runs
     rows = [run.row for run in runs]
     assert {r["planner"] for r in rows} == set(PLANNERS)
+    for path in ("raw", "smoothed"):
+        assert claim_holds(rows, 0, path) == {"heading_change": True, "threat_exposure": True}
+    turned_less = 0
     for count in range(5):
         for path in ("raw", "smoothed"):
-            assert claim_holds(rows, count, path)["threat_exposure"], (count, path)
-    assert claim_holds(rows, 0, "smoothed")["heading_change"]
+            pick = {r["planner"]: r for r in rows if r["dynamic"] == count and r["path"] == path}
+            imp, trad = pick["improved"], pick["traditional"]
+            assert imp["threat_exposure"] <= trad["threat_exposure"], (count, path)
+            turned_less += claim_holds(rows, count, path)["heading_change"]
+    assert turned_less >= 6
 
 
 def test_paper_like_wards_are_seeded_and_sound() -> None:

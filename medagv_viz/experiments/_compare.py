@@ -22,11 +22,19 @@ from scipy import stats
 
 from medagv_viz.paths import path_metrics
 from medagv_viz.planning import AStar, CostField, CostModel, warm_up
-from medagv_viz.simulation import Discovered, Outcome, SimConfig, Simulation, Stamp
-from medagv_viz.ward import Circle, PlannerDefaults, Stop, Ward, load_ward
+from medagv_viz.simulation import (
+    Discovered,
+    Outcome,
+    SimConfig,
+    Simulation,
+    Stamp,
+    predict_stop_distance,
+)
+from medagv_viz.ward import Circle, GridFrame, PlannerDefaults, Stop, Ward, load_ward
 
 PLANNERS = ("traditional", "improved", "astar")
 METRICS = ("heading_change_deg", "threat_exposure", "length_m")
+EVAL_CELL = 0.25  # m: the finest cell the evaluation field needs
 Smoothing = Literal["chord", "paper"]
 
 
@@ -128,6 +136,12 @@ def evaluation_field(ward: Ward, circles: int | Iterable[Circle] = ()) -> CostFi
     decaying threat, so that all planners are judged by the same ruler."""
     if isinstance(circles, int):
         circles = ward.dynamic_obstacles[:circles]
+    # Measured on cells of at most EVAL_CELL: a 1 m cell's centre can lie in an obstacle's
+    # inflation while the AGV, elsewhere in the cell, keeps its distance.
+    f = ward.frame
+    k = max(1, math.ceil(f.resolution / EVAL_CELL - 1e-9))
+    frame = GridFrame(f.rows * k, f.cols * k, f.resolution / k, f.origin)
+    occupied = np.repeat(np.repeat(ward.occupied, k, axis=0), k, axis=1)
     model = CostModel(
         d=1.0,
         threat="decay",
@@ -135,25 +149,31 @@ def evaluation_field(ward: Ward, circles: int | Iterable[Circle] = ()) -> CostFi
         robot_radius=ward.agv.radius,
     )
     everything = list(ward.static_obstacles) + list(ward.unknown_obstacles) + list(circles)
-    return CostField(ward.frame, ward.occupied, model, everything)
+    return CostField(frame, occupied, model, everything)
 
 
 def _place_ahead(sim: Simulation, radius: float, ahead: float) -> Circle | None:
-    """A circle centred `ahead` metres along the AGV's current path (nearer if the path
-    ends sooner), or None if it would cover the AGV or the goal."""
+    """A circle centred `ahead` metres along the AGV's current path, or further on where the
+    path curls back so close that the AGV could not stop short of it (at full speed, plus a
+    metre); nearer if the path ends sooner. None if no such point keeps clear of the goal.
+    """
     agv = sim.ward.agv
     rest = sim.follower.points_ahead(1e9)
     if len(rest) < 2:
         return None
     remaining = float(np.linalg.norm(np.diff(rest, axis=0), axis=1).sum())
     clear = radius + agv.radius
-    s = min(ahead, remaining - clear - sim.ward.frame.resolution)
-    x, y = sim.follower.points_ahead(s)[-1]
-    if math.hypot(x - sim.agv.x, y - sim.agv.y) < clear + 0.5:
-        return None
-    if math.hypot(x - sim.goal[0], y - sim.goal[1]) < clear + sim.ward.frame.resolution:
-        return None
-    return Circle(float(x), float(y), radius)
+    res = sim.ward.frame.resolution
+    safe = clear + predict_stop_distance(agv.max_speed, agv.max_accel) + 1.0
+    last = remaining - clear - res
+    s = min(ahead, last)
+    while s <= last + 1e-9:
+        x, y = sim.follower.points_ahead(s)[-1]
+        far_from_agv = math.hypot(x - sim.agv.x, y - sim.agv.y) >= min(safe, ahead)
+        if far_from_agv and math.hypot(x - sim.goal[0], y - sim.goal[1]) >= clear + res:
+            return Circle(float(x), float(y), radius)
+        s += 0.5 * res
+    return None
 
 
 def simulate_run(
