@@ -308,7 +308,10 @@ def test_report_means_cis_and_front(tiny: tuple[Path, Path], tmp_path: Path, cap
         i for i in ok if not any((pts[j] <= pts[i]).all() and (pts[j] < pts[i]).any() for j in ok)
     ]
     assert report.front == brute
-    assert {b["planner"] for b in report.best} == {"improved", "traditional"}
+    # every planner with a finite setting has its best ones (a drive into an inflation zone
+    # has an infinite threat exposure: traditional D* cuts corners)
+    assert {b["planner"] for b in report.best} == {report.settings[i]["planner"] for i in ok}
+    assert "improved" in {b["planner"] for b in report.best}
     assert main(["sweep-report", str(out), "--plot", str(tmp_path / "fig")]) == 0
     printed = capsys.readouterr().out
     assert "Pareto front" in printed and "Best settings per planner" in printed
