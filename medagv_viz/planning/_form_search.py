@@ -47,9 +47,10 @@ def _heuristic(r0, c0, r1, c1, qdiag, euclid):
 def form_astar(mult, emask, threat, rows, cols, start, ip, fp, nw, turn_model, log):
     """A* from `start` with f = a·g + b·h + node terms (eq. 9); returns like `k.astar`.
 
-    `mult` is 1 on free cells and inf on blocked ones; `turn_model` picks the node's turn
-    term: the angle between the move into X and the move before it (lattice states) or the
-    deviation of the move into X from X's bearing to the goal.
+    `mult` is 1 on free cells and inf on blocked ones, `emask` the field's edge bits (moves
+    whose swept disc touches an obstacle, see `CostField.edge_blocked`); `turn_model` picks
+    the node's turn term: the angle between the move into X and the move before it (lattice
+    states) or the deviation of the move into X from X's bearing to the goal.
     """
     model = k._model(ip, fp)
     shift = k._state_shift(ip)
