@@ -125,3 +125,76 @@ def test_the_compile_notice_is_one_log_record_the_cli_shows(caplog, capsys) -> N
             time.sleep(0.01)
     assert [r.getMessage() for r in caplog.records] == [COMPILE_NOTICE]
     assert capsys.readouterr().err.strip().splitlines() == [f"medagv-viz: {COMPILE_NOTICE}"]
+
+
+def _assigned_self_attributes(function: ast.AST) -> list[tuple[str, int]]:
+    found = []
+    for node in ast.walk(function):
+        if isinstance(node, ast.Assign):
+            targets = node.targets
+        elif isinstance(node, ast.AnnAssign | ast.AugAssign):
+            targets = [node.target]
+        else:
+            continue
+        for target in targets:
+            for part in ast.walk(target):
+                if (
+                    isinstance(part, ast.Attribute)
+                    and isinstance(part.value, ast.Name)
+                    and part.value.id == "self"
+                ):
+                    found.append((part.attr, part.lineno))
+    return found
+
+
+def test_attributes_are_created_in_init_or_declared_on_the_class() -> None:
+    bad = []
+    for path in SOURCES:
+        for cls in (
+            n for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ClassDef)
+        ):
+            declared = {
+                n.target.id
+                for n in cls.body
+                if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)
+            }
+            declared |= {
+                t.id
+                for n in cls.body
+                if isinstance(n, ast.Assign)
+                for t in n.targets
+                if isinstance(t, ast.Name)
+            }
+            methods = [n for n in cls.body if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)]
+            declared |= {m.name for m in methods}  # properties and their setters
+            for m in methods:
+                if m.name in ("__init__", "__post_init__"):
+                    declared |= {a for a, _ in _assigned_self_attributes(m)}
+            for m in methods:
+                if m.name in ("__init__", "__post_init__"):
+                    continue
+                for attr, line in _assigned_self_attributes(m):
+                    if attr not in declared:
+                        where = f"{path.relative_to(ROOT)}:{line}"
+                        bad.append(f"{where}: {cls.name}.{attr} first set in {m.name}()")
+    assert not bad, "\n".join(bad)
+
+
+def test_no_private_attributes_of_other_objects() -> None:
+    """`x._name` only on self/cls. Allowed: argparse's `_SubParsersAction` (typeshed's only
+    name for it) and the numba kernel modules, which share the kernels' module-private
+    helpers (`k._on_map` ...) the way one module would."""
+    kernels = {"_kernels.py", "_geometry.py", "_form_search.py"}
+    bad = []
+    for path in SOURCES:
+        if path.name in kernels and _layer(path) == "planning":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not (isinstance(node, ast.Attribute) and node.attr.startswith("_")):
+                continue
+            if node.attr.startswith("__") or node.attr == "_SubParsersAction":
+                continue
+            if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+                continue
+            bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
+    assert not bad, "\n".join(bad)

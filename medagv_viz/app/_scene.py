@@ -321,6 +321,25 @@ class WardScene:
     frame's calls in `server.atomic()` so that clients apply them together.
     """
 
+    # Layers and their state, created by the `_add_*` builders that __init__ calls.
+    _floor: viser.ImageHandle
+    _threat: viser.ImageHandle
+    _circle_height: float
+    _circle_bodies: dict[CircleKind, _Batch]
+    _circle_halos: dict[CircleKind, _Batch]
+    _agv: viser.FrameHandle
+    _goal: viser.FrameHandle
+    _ped_bodies: _Batch
+    _ped_heads: _Batch
+    _ped_discs: _Batch
+    _ped_xy: NDArray[np.float64]
+    _ped_radii: NDArray[np.float64]
+    _ped_names: list[str]
+    _ped_labels: list[viser.LabelHandle]
+    _label_xy: NDArray[np.float64]
+    _raw_path: viser.LineSegmentsHandle
+    _smooth_path: viser.LineSegmentsHandle
+
     def __init__(
         self,
         server: viser.ViserServer,
@@ -475,8 +494,8 @@ class WardScene:
         cylinder = _unit_cylinder()
         disc_v, disc_f = _unit_disc()
         self._circle_height = 0.8  # lower than the walls: no z-fighting where they overlap
-        self._circle_bodies: dict[CircleKind, _Batch] = {}
-        self._circle_halos: dict[CircleKind, _Batch] = {}
+        self._circle_bodies = {}
+        self._circle_halos = {}
         for kind, rgb in CIRCLE_RGB.items():
             self._circle_bodies[kind] = _Batch(
                 self.server, f"/obstacles/{kind}", cylinder.vertices, cylinder.faces, rgb
@@ -568,11 +587,11 @@ class WardScene:
             z=_Z_CONSERVATIVE,
             opacity=0.2,
         )
-        self._ped_xy: NDArray[np.float64] = np.empty((0, 2))
-        self._ped_names: list[str] = []
-        self._ped_labels: list[viser.LabelHandle] = []
+        self._ped_xy = np.empty((0, 2))
+        self._ped_names = []
+        self._ped_labels = []
         self._label_xy = np.empty((0, 2))
-        self._ped_radii: NDArray[np.float64] = np.empty(0)
+        self._ped_radii = np.empty(0)
         for batch in (self._ped_bodies, self._ped_heads):
             batch.on_drag(self._on_pedestrian_drag)
 

@@ -313,6 +313,13 @@ class FoxgloveScene:
     `offset_s` is added to every stamp (a live run is stamped from the wall clock).
     """
 
+    # What the current run has sent, (re)set by `reset` (from __init__ and for each new run).
+    ward: Ward
+    offset_s: float
+    _started: bool
+    _goal: tuple[float, float] | None
+    _obstacles: fm.SceneUpdate | None
+
     def __init__(self, context: foxglove.Context, ward: Ward, offset_s: float = 0.0) -> None:
         kw: dict[str, Any] = {"context": context}
         self.reset(ward, offset_s)
@@ -340,8 +347,8 @@ class FoxgloveScene:
         self.ward = ward
         self.offset_s = offset_s
         self._started = False
-        self._goal: tuple[float, float] | None = None
-        self._obstacles: fm.SceneUpdate | None = None
+        self._goal = None
+        self._obstacles = None
 
     def publish(self, f: Frame, refresh: bool = False) -> None:
         if self.offset_s:

@@ -43,6 +43,14 @@ class PedestrianAgent:
     point and carries on from there.
     """
 
+    # The route as legs, (re)built by `_build_legs` (from __init__ and when the route changes).
+    _xs: list[float]
+    _ys: list[float]
+    _units: list[Point]
+    _arc: list[float]
+    _length: float
+    _period: float
+
     def __init__(
         self,
         name: str,
@@ -99,7 +107,7 @@ class PedestrianAgent:
             pts.append(pts[0])
         self._xs = [p[0] for p in pts]
         self._ys = [p[1] for p in pts]
-        self._units: list[Point] = []
+        self._units = []
         self._arc = [0.0]
         for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
             d = math.hypot(x1 - x0, y1 - y0)
