@@ -69,7 +69,9 @@ def parse_weights(text: str) -> tuple[float, float, float, float]:
     except ValueError:
         values = ()
     if len(values) != 4 or any(not math.isfinite(v) or v < 0 for v in values):
-        raise UsageError(f"--weights {text!r}: expected four numbers >= 0 A,B,C,D, e.g. 1,1,0.5,0.1")
+        raise UsageError(
+            f"--weights {text!r}: expected four numbers >= 0 A,B,C,D, e.g. 1,1,0.5,0.1"
+        )
     if values[0] <= 0:
         raise UsageError(f"--weights {text!r}: A (the cost-so-far weight) must be > 0")
     return values
