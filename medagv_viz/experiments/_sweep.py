@@ -11,6 +11,7 @@ are already in the output or its parts.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import math
@@ -349,15 +350,10 @@ def run_batch(
     return out
 
 
-_warm = False
-
-
+@functools.cache
 def warm_up_once() -> None:
     """Load the numba kernels once per process, outside any run's measured time."""
-    global _warm
-    if not _warm:
-        warm_up()
-        _warm = True
+    warm_up()
 
 
 # ---------------------------------------------------------------------------------- the store
