@@ -28,12 +28,16 @@ def add_sweep_parser(sub: argparse._SubParsersAction) -> None:
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="an existing Dask scheduler, e.g. tcp://HOST:8786 (its workers need medagv-viz "
-        "installed)",
+        help="an existing Dask scheduler, e.g. tcp://HOST:8786 (the scheduler and its workers "
+        "need medagv-viz installed)",
     )
-    where.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    p.add_argument("--batch", type=int, help="runs per Dask task (default: automatic)")
-    p.add_argument("--limit", type=int, help="start at most N runs now; resume the rest later")
+    where.add_argument(
+        "--workers", type=int, metavar="N", help="local worker processes (default: one per core)"
+    )
+    p.add_argument("--batch", type=int, metavar="N", help="runs per Dask task (default: automatic)")
+    p.add_argument(
+        "--limit", type=int, metavar="N", help="start at most N runs now; resume the rest later"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=run_sweep_command)
 

@@ -14,7 +14,7 @@ def add_sweep_report_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep-report", help="summarise a sweep's Parquet output")
     p.add_argument("results", metavar="RESULTS.parquet")
     p.add_argument("--plot", metavar="DIR", help="write pareto.png and pareto.svg into DIR")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="settings, front and best as JSON")
     p.set_defaults(run=run_sweep_report)
 
 
