@@ -45,6 +45,8 @@ TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
 # Counters (cnt): heap size, log length, expansions (this call).
 C_HEAP, C_LOG, C_EXP = 0, 1, 2
+# The potential settles cells up to POT_REACH x the goal's plain cost + POT_SLACK (cells).
+POT_REACH, POT_SLACK = 1.25, 64.0
 # hpos of a state that A* has closed (-1 is "not queued").
 CLOSED = -2
 
@@ -553,12 +555,10 @@ def _lazy_pop(keys, items, n):
 
 
 @njit(cache=True, forceinline=True)
-def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, rekey, dstar):
-    """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can.
-
-    When `rekey`, the queued D* Lite states of every lowered cell get their new keys
-    (`dstar` = g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads).
-    """
+def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar):
+    """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can; the
+    queued D* Lite states of every lowered cell get their new keys (`dstar` = g, rhs, hk1,
+    hk2, hnode, hpos, cnt, key_params, shift, heads)."""
     g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
     lowered = 0
     while n > 0:
@@ -568,12 +568,11 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, rekey
         lowered += 1
         r = u // cols
         c = u - r * cols
-        if rekey:
-            for h in range(heads):
-                s = (u << shift) | h
-                if hpos[s] >= 0:
-                    k1, k2 = _key_at(s, r, c, g, rhs, key_params)
-                    heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+        for h in range(heads):
+            s = (u << shift) | h
+            if hpos[s] >= 0:
+                k1, k2 = _key_at(s, r, c, g, rhs, key_params)
+                heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
         for k in range(8):
             nr = r + DR[k]
             nc = c + DC[k]
@@ -589,20 +588,48 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, rekey
 
 
 @njit(cache=True)
-def potential_from(
-    mult, emask, rows, cols, anchor, pot, g, rhs, hk1, hk2, hnode, hpos, cnt, ip, fp
-):
-    """Fill `pot` with the plain-grid cost from cell `anchor` to every cell (inf: no path)."""
+def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
+    """Fill `pot` with min(plain-grid cost from cell `anchor`, cap); returns the cap.
+
+    The Dijkstra stops once it has settled every cell up to POT_REACH times the goal's cost
+    plus POT_SLACK: the lattice search only looks that far when the detour it needs stays
+    below that, so a goal nearby costs little. min(P, cap) is still a consistent lower
+    bound (cells not settled cost at least the cap). The cap is +inf when the goal is not
+    reachable.
+    """
     model = _plain(_model(ip, fp))
+    goal = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
     pot[:] = INF
     pot[anchor] = 0.0
     keys = np.empty(1024, dtype=np.float64)
     items = np.empty(1024, dtype=np.int64)
     keys, items, n = _lazy_push(keys, items, 0, 0.0, anchor)
-    shift = _state_shift(ip)
-    key_params = _key_params(anchor << shift, 0.0, cols, ip, fp, pot, shift)
-    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-    return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, False, dstar)
+    limit = INF
+    while n > 0:
+        key, u, n = _lazy_pop(keys, items, n)
+        if key > pot[u]:
+            continue
+        if key > limit:
+            break
+        if u == goal:
+            limit = key * POT_REACH + POT_SLACK
+        r = u // cols
+        c = u - r * cols
+        for k in range(8):
+            nr = r + DR[k]
+            nc = c + DC[k]
+            if not _on_map(rows, cols, nr, nc):
+                continue
+            nv = key + edge_cost(mult, emask, cols, r, c, 0, k, model)
+            v = nr * cols + nc
+            if nv < pot[v]:
+                pot[v] = nv
+                keys, items, n = _lazy_push(keys, items, n, nv, v)
+    if limit < INF:
+        for i in range(pot.shape[0]):
+            if pot[i] > limit:
+                pot[i] = limit
+    return limit
 
 
 @njit(cache=True)
@@ -637,7 +664,7 @@ def potential_lower(
     shift = _state_shift(ip)
     key_params = _key_params(start, km, cols, ip, fp, pot, shift)
     dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-    return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, True, dstar)
+    return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar)
 
 
 @njit(cache=True)

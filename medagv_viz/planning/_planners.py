@@ -462,18 +462,10 @@ class DStarLite(_GridSearch):
         if self._pot_ready and self._pot[cell] < np.inf:
             return
         self._ip[k.IP_POT_HEAD] = start % self.heads
-        state = self._search_state(start)
         k.potential_from(
-            self._mult,
-            self._emask,
-            self._rows,
-            self._cols,
-            cell,
-            self._pot,
-            *state[:7],
-            *state[9:11],
+            self._mult, self._emask, self._rows, self._cols, cell, self._pot, self._ip, self._fp
         )
-        k.dstar_rekey(self._cols, *state)
+        k.dstar_rekey(self._cols, *self._search_state(start))
         self._pot_ready = True
 
     def replan(self) -> PlanResult:
