@@ -252,6 +252,9 @@ def test_two_browsers_keep_their_own_tools(app: LiveApp, browser: Browser) -> No
     bx, by = (float(v) for v in path[len(path) // 3])
     click_world(pages[1], clients[1], bx, by)  # B: an obstacle
     wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "B's obstacle")
+    readout = views[1].readout.content.split()
+    assert readout[0] == "x" and abs(float(readout[1]) - bx) < 0.2  # B's readout, not A's
+    assert not views[0].readout.content.startswith("x ")
     gx, gy = app.ward.places["lab"]
     click_world(pages[0], clients[0], gx, gy)  # A: the goal
     wait_for(lambda: np.hypot(*np.subtract(app.simulation.goal, (gx, gy))) < 0.2, 10.0, "goal")
@@ -352,3 +355,30 @@ def test_time_waits_for_the_first_browser(tmp_path: Path, page: Page) -> None:
         wait_for(lambda: live.simulation.time > 0.3, 15.0, "time to run once a browser is here")
     finally:
         live.stop()
+
+
+def test_map_switch_refits_the_view_and_shows_the_maps_planner(
+    app: LiveApp, browser: Browser
+) -> None:
+    page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    app.panel.map_picker.value = "paper_100.toml"  # as choosing it in the Session folder does
+
+    def switched() -> bool:
+        return app.ward.source.name == "paper_100.toml" and app.simulation.ward is app.ward
+
+    wait_for(switched, 60.0, "the switch")
+    wait_for(lambda: app.planner_panel.in_use()[1] == app.ward.planner, 10.0, "its planner")
+    assert tuple(float(w.value) for w in app.panel.weights) == app.ward.planner.weights
+    panel = page.evaluate(_PANEL_BOX)
+    frame = app.ward.frame
+
+    def fitted() -> bool:
+        us = [
+            world_to_canvas(client, page, x, frame.origin[1] + frame.height_m / 2)[0]
+            for x in (frame.origin[0], frame.origin[0] + frame.width_m)
+        ]
+        return min(us) > 0 and max(us) < panel["x"]
+
+    wait_for(fitted, 15.0, "the new map to fill the canvas left of the panel")
+    page.context.close()

@@ -208,3 +208,22 @@ def test_pedestrian_count_changes_and_picking(scene: WardScene) -> None:
     assert scene.pick_pedestrian(3.5, 3.5) is None
     scene.set_pedestrians(np.empty((0, 2)), np.empty(0))
     assert scene.pick_pedestrian(5.0, 5.0) is None
+
+
+@pytest.mark.parametrize("size", [(1600, 950), (1000, 700), (600, 900), (2400, 700)])
+def test_fitted_camera_puts_the_whole_map_left_of_the_panel(size: tuple[int, int]) -> None:
+    """Project the map's corners through a pinhole camera at the fitted pose: all of them land
+    inside the canvas and, when the canvas can spare the panel's width, left of the panel."""
+    from medagv_viz.app._scene import CAMERA_FOV, PANEL_PX, fitted_camera
+
+    width, height = size
+    frame = small_ward().frame
+    position, look_at = fitted_camera(frame, width, height)
+    assert np.allclose(position[:2], look_at[:2], atol=1e-2)  # straight down
+    focal = height / 2 / np.tan(CAMERA_FOV / 2)
+    free = width - PANEL_PX if width >= 2 * PANEL_PX else width
+    for x in (frame.origin[0], frame.origin[0] + frame.width_m):
+        for y in (frame.origin[1], frame.origin[1] + frame.height_m):
+            u = width / 2 + focal * (x - position[0]) / position[2]
+            v = height / 2 - focal * (y - position[1]) / position[2]
+            assert 0 < u < free and 0 < v < height, (x, y, u, v)

@@ -81,6 +81,10 @@ class Controller:
         def _(_event: object) -> None:
             app.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
 
+        @panel.wavefront_opacity.on_update
+        def _(_event: object) -> None:
+            app.scene.wavefront.set_opacity(float(panel.wavefront_opacity.value))
+
         @panel.map_picker.on_update
         def _(_event: object) -> None:
             app.run_in_sim_thread(app.switch_map)

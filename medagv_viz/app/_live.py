@@ -21,7 +21,7 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
-from medagv_viz.app._panel import Panel, build_panel
+from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
@@ -461,6 +461,8 @@ class LiveApp:
         self.replay_session = None
         self.server.scene.reset()
         self.scene = WardScene(self.server, ward)
+        self.scene.wavefront.hold = WAVEFRONT_HOLD[self.panel.wavefront_hold.value]
+        self.scene.wavefront.opacity = float(self.panel.wavefront_opacity.value)
         self.controller.wire_scene()
         self.views.fit_all()
         self.reset()

@@ -51,6 +51,7 @@ class Panel:
     layers: dict[str, viser.GuiCheckboxHandle]
     replay_wavefront: viser.GuiButtonHandle
     wavefront_hold: viser.GuiDropdownHandle
+    wavefront_opacity: viser.GuiSliderHandle
     metrics: viser.GuiMarkdownHandle
     plot: viser.GuiUplotHandle
     map_picker: viser.GuiDropdownHandle
@@ -94,6 +95,9 @@ def build_panel(
             label: gui.add_checkbox(label, initial_value=label != "Threat heat map")
             for label in LAYERS
         }
+        wavefront_opacity = gui.add_slider(
+            "Wavefront opacity", min=0.1, max=1.0, step=0.05, initial_value=0.8
+        )
     with gui.add_folder("Metrics"):
         metrics = gui.add_markdown("")
         plot = gui.add_uplot(
@@ -137,6 +141,7 @@ def build_panel(
         layers=layers,
         replay_wavefront=replay_wavefront,
         wavefront_hold=wavefront_hold,
+        wavefront_opacity=wavefront_opacity,
         metrics=metrics,
         plot=plot,
         map_picker=map_picker,

@@ -67,6 +67,9 @@ class EditTools:
 
     def click(self, client: viser.ClientHandle, x: float, y: float) -> None:
         tool = self.views.tool(client.client_id)
+        sim = self._simulation()
+        if sim is not None:
+            self.views.show_readout(client.client_id, cell_readout(sim, x, y))
         scene = self._scene()
         person = scene.pick_pedestrian(x, y, tolerance=0.3)
         if tool == "Remove pedestrian":
@@ -202,3 +205,19 @@ def _reach_free(
             break
         best = (px, py)
     return best
+
+
+def cell_readout(sim: Simulation, x: float, y: float) -> str:
+    """World x, y and what the planner thinks of that cell: threat J, the step-cost factor
+    1 + d * J, and the clearance to the nearest obstacle (or that the AGV cannot stand there)."""
+    field = sim.field
+    row, col = field.frame.world_to_cell(x, y)
+    if not field.frame.contains_cell(row, col):
+        return f"x {x:.2f} m, y {y:.2f} m: off the map"
+    where = f"x {x:.2f} m, y {y:.2f} m (cell {row}, {col})"
+    if field.blocked[row, col]:
+        return f"{where}: blocked for the AGV"
+    return (
+        f"{where}: threat J {field.threat[row, col]:.2f}, step cost x"
+        f"{field.multiplier[row, col]:.2f}, clearance {field.clearance[row, col]:.2f} m"
+    )

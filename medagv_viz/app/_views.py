@@ -34,6 +34,7 @@ class ClientView:
     follow: viser.GuiCheckboxHandle
     reset_view: viser.GuiButtonHandle
     clear_mine: viser.GuiButtonHandle
+    readout: viser.GuiMarkdownHandle
 
 
 class ClientViews:
@@ -66,7 +67,8 @@ class ClientViews:
             clear_mine = gui.add_button("Clear my obstacles", icon=viser.Icon.ERASER)
             reset_view = gui.add_button("Reset view", icon=viser.Icon.ZOOM_RESET)
             follow = gui.add_checkbox("Follow AGV", initial_value=False)
-        view = ClientView(client, tool, follow, reset_view, clear_mine)
+            readout = gui.add_markdown("*Click the floor: its x, y, cost and threat show here.*")
+        view = ClientView(client, tool, follow, reset_view, clear_mine, readout)
 
         @reset_view.on_click
         def _(_event: object) -> None:
@@ -95,6 +97,12 @@ class ClientViews:
         with self._lock:
             view = self._views.get(client_id)
         return str(view.tool.value) if view is not None else DEFAULT_TOOL
+
+    def show_readout(self, client_id: int, text: str) -> None:
+        """What this browser's last click landed on."""
+        view = self.view(client_id)
+        if view is not None:
+            view.readout.content = text
 
     def followers(self) -> list[viser.ClientHandle]:
         """The browsers whose camera follows the AGV."""

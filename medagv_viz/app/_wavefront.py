@@ -208,6 +208,13 @@ class WavefrontLayer:
                 self._set_visible(g, False)
         self.tick(self._t0)
 
+    def set_opacity(self, opacity: float) -> None:
+        """The layer's opacity while shown (a fade scales it down)."""
+        with self._lock, self.server.atomic():
+            self.opacity = float(opacity)
+            if self._t0 is not None:
+                self._set_opacity(self.opacity)
+
     def clear(self) -> None:
         with self._lock, self.server.atomic():
             for g, nodes in enumerate(self._nodes):
