@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -151,3 +152,15 @@ def test_readings_change_the_planners() -> None:
     literal = simulate_run(ward, "improved", 0, until=120.0, readings=Readings(cost_form="paper"))
     assert default.row["reached"] and literal.row["reached"]
     assert not np.array_equal(default.trajectory, literal.trajectory)
+
+
+def test_compare_cli_random_maps_and_bad_counts(capsys) -> None:
+    from medagv_viz.cli import main
+
+    assert main(["compare", "--random-maps", "2", "--dynamic", "0", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert len(data["rows"]) == 4 and {r["map_seed"] for r in data["rows"]} == {0, 1}
+    metrics = {s["metric"] for s in data["stats"]}
+    assert metrics == {"heading_change_deg", "threat_exposure", "length_m"}
+    assert main(["compare", "--random-maps", "0"]) == 2
+    assert "--random-maps 0" in capsys.readouterr().err
