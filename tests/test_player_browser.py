@@ -18,7 +18,9 @@ from medagv_viz.ward import bundled_maps_dir, load_ward
 MAPS = bundled_maps_dir()
 
 
-def _record(tmp_path: Path, seconds: float) -> Path:
+def _record(tmp_path: Path, seconds: float, page: Page) -> Path:
+    """A live run of `seconds` recorded from the start (sim time waits for a browser: one
+    page watches it)."""
     app = LiveApp(
         load_ward(MAPS / "paper_100.toml"),
         port=0,
@@ -28,6 +30,7 @@ def _record(tmp_path: Path, seconds: float) -> Path:
     )
     app.start()
     assert app.ready.wait(120)
+    open_viser(page, app.port, app.server)
     wait_for(lambda: app.simulation.time >= seconds, 60.0, "the recorded run")
     app.stop()  # stopping finishes the recording
     (log,) = tmp_path.glob("*.jsonl")
@@ -35,7 +38,7 @@ def _record(tmp_path: Path, seconds: float) -> Path:
 
 
 def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
-    log = _record(tmp_path, 6.0)
+    log = _record(tmp_path, 6.0, page)
     html = log.with_suffix(".html")
     print(
         f"{html.name}: {html.stat().st_size / 1e6:.2f} MB, "
@@ -61,7 +64,7 @@ def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
 
 
 def test_serve_replay_plays_the_session_live(tmp_path: Path, page: Page) -> None:
-    log = _record(tmp_path / "rec", 3.0)
+    log = _record(tmp_path / "rec", 3.0, page)
     session = load_session(log)
     app = LiveApp(session.load_ward(), port=0, config=session.config, replay=session)
     app.start()
