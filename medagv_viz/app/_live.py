@@ -223,7 +223,9 @@ class LiveApp:
                     self._commands.get_nowait()()
                 except queue.Empty:
                     break
-            if self.playing and self.server.get_clients():  # no browser yet: time waits
+            # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
+            watched = bool(self.server.get_clients()) or self.foxglove is not None
+            if self.playing and watched:
                 self._due += self.panel.speed.value * TICK_S / self.config.dt
                 while self._due >= 1.0 and self.playing:
                     self._due -= 1.0
