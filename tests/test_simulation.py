@@ -51,14 +51,25 @@ def _trajectory_clearance(sim: Simulation, circle: Circle) -> float:
     return float(np.hypot(*(traj - (circle.x, circle.y)).T).min() - circle.radius)
 
 
-@pytest.mark.parametrize("seed", range(20))
-def test_hospital_scenario_completes_without_collisions(hospital: Ward, seed: int) -> None:
-    sim = Simulation(hospital, SimConfig(seed=seed))
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("crowd", ["oblivious", "social"])
+def test_hospital_missions_never_touch_anything_while_moving(
+    hospital: Ward, crowd: str, seed: int
+) -> None:
+    """The issue's target over seeded hospital runs, both crowd models (the 100 + 100 runs
+    are `medagv-viz safety`): no contact while the AGV moves, exact clearance >= 0."""
+    sim = Simulation(hospital, SimConfig(seed=seed, pedestrians=crowd))  # type: ignore[arg-type]
     outcome = sim.run(600.0)
-    assert outcome.collisions == 0
-    assert outcome.done, f"seed {seed}: stuck in mode {sim.mode} at {sim.agv}"
+    assert outcome.contacts_agv_moving == 0
+    assert outcome.contacts_obstacles == 0
+    assert outcome.min_clearance_obstacles_m >= 0.0
+    # measured independently: the recorded trajectory against the true walls and circles
+    traj = np.asarray(sim.trajectory)[:, :2]
+    truth = sim.obstacles.truth
+    gaps = truth.surface_distance(traj[:, 0], traj[:, 1]) - hospital.agv.radius
+    assert gaps.min() >= 0.0
+    assert outcome.done, f"{crowd} seed {seed}: stuck in mode {sim.mode} at {sim.agv}"
     assert [r["place"] for r in outcome.reached] == ["conveyor", "lab"]
-    assert outcome.min_separation_pedestrians_m >= 0.0
 
 
 def test_construction_obstacle_is_discovered_and_avoided(hospital: Ward) -> None:
@@ -148,7 +159,7 @@ def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> N
     last_stop = len(kinds) - 1 - kinds[::-1].index(EStop)
     assert Resumed in kinds[last_stop:] or Arrived in kinds[last_stop:]
     assert [e.place for e in events if isinstance(e, Arrived)] == ["conveyor", "lab"]
-    assert outcome.collisions == 0 and outcome.done
+    assert outcome.contacts_agv_moving == 0 and outcome.contacts_obstacles == 0 and outcome.done
 
 
 def test_edit_refusals_are_clear(paper: Ward) -> None:
@@ -214,5 +225,5 @@ def test_edit_fuzz_keeps_the_invariants(paper: Ward) -> None:
                 current = sim.planner.replan()
                 assert current.cost == pytest.approx(fresh.cost, abs=1e-6)
                 checks += 1
-    assert sim.collisions == 0
+    assert sim.safety.contacts_agv_moving == 0 and sim.safety.contacts_obstacles == 0
     assert checks >= 3

@@ -58,6 +58,10 @@ class Controller:
         def _(_event: object) -> None:
             app.run_in_sim_thread(app.reset)
 
+        @panel.pedestrians.on_update
+        def _(_event: object) -> None:
+            app.run_in_sim_thread(lambda: app.set_crowd(panel.pedestrians.value))
+
         @panel.apply_planner.on_click
         def _(event: viser.GuiEvent) -> None:
             try:

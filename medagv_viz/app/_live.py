@@ -106,7 +106,9 @@ class LiveApp:
         self.record_dir = record_dir or Path("recordings")
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.set_panel_label("medagv-viz")
-        self.panel: Panel = build_panel(self.server, self.maps, ward.source, ward.planner)
+        self.panel: Panel = build_panel(
+            self.server, self.maps, ward.source, ward.planner, self.config.pedestrians or ward.crowd
+        )
         panel = self.panel
         self.planner_panel = PlannerPanel(
             panel.preset, panel.weights, panel.threat, panel.turn, panel.apply_planner
@@ -243,6 +245,13 @@ class LiveApp:
                 time.sleep(delay)
             else:
                 next_tick = time.perf_counter()
+
+    def set_crowd(self, model: str) -> None:
+        """Restart the run with another crowd model (oblivious or social)."""
+        if model == self.simulation.crowd_model:
+            return
+        self.config = replace(self.config, pedestrians=model)  # type: ignore[arg-type]
+        self.reset()
 
     def reset(self) -> None:
         if self.recording is not None:

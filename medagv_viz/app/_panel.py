@@ -15,7 +15,7 @@ import viser
 import viser.uplot
 
 from medagv_viz.app._legend import legend_html
-from medagv_viz.ward import PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
+from medagv_viz.ward import CROWD_MODELS, PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
 
 LAYERS = {
     "Walls": "walls",
@@ -42,6 +42,7 @@ class Panel:
     step: viser.GuiButtonHandle
     reset: viser.GuiButtonHandle
     speed: viser.GuiSliderHandle
+    pedestrians: viser.GuiDropdownHandle
     radius: viser.GuiSliderHandle
     preset: viser.GuiDropdownHandle
     weights: tuple[viser.GuiNumberHandle, ...]
@@ -60,7 +61,11 @@ class Panel:
 
 
 def build_panel(
-    server: viser.ViserServer, maps: list[Path], current: Path | None, defaults: PlannerDefaults
+    server: viser.ViserServer,
+    maps: list[Path],
+    current: Path | None,
+    defaults: PlannerDefaults,
+    crowd: str = CROWD_MODELS[0],
 ) -> Panel:
     gui = server.gui
     gui.configure_theme(control_width="medium")
@@ -72,6 +77,9 @@ def build_panel(
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
         reset = gui.add_button("Reset", icon=viser.Icon.REFRESH)
         speed = gui.add_slider("Speed (x)", min=0.25, max=8.0, step=0.25, initial_value=1.0)
+        # the crowd model of the run: a change restarts it (oblivious: never yield; social:
+        # social force)
+        pedestrians = gui.add_dropdown("Pedestrians", CROWD_MODELS, initial_value=crowd)
         replay_wavefront = gui.add_button("Slow-motion wavefront", icon=viser.Icon.WAVE_SINE)
         wavefront_hold = gui.add_dropdown(
             "Wavefront stays", tuple(WAVEFRONT_HOLD), initial_value=next(iter(WAVEFRONT_HOLD))
@@ -132,6 +140,7 @@ def build_panel(
         step=step,
         reset=reset,
         speed=speed,
+        pedestrians=pedestrians,
         radius=radius,
         preset=preset,
         weights=weights,

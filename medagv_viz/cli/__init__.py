@@ -12,6 +12,7 @@ from medagv_viz.cli.compare import add_compare_parser
 from medagv_viz.cli.export import add_export_parser
 from medagv_viz.cli.plan import add_plan_parser, add_scen_parser
 from medagv_viz.cli.replay import add_replay_parser
+from medagv_viz.cli.safety import add_safety_parser
 from medagv_viz.cli.serve import add_serve_parser
 from medagv_viz.cli.simulate import add_simulate_parser
 from medagv_viz.cli.sweep import add_sweep_parser
@@ -36,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_scen_parser(sub)
     add_simulate_parser(sub)
     add_compare_parser(sub)
+    add_safety_parser(sub)
     add_replay_parser(sub)
     add_export_parser(sub)
     add_bench_parser(sub)

@@ -21,6 +21,7 @@ from medagv_viz.experiments import (
 )
 from medagv_viz.ward import (
     COST_FORMS,
+    CROWD_MODELS,
     HEURISTICS,
     SMOOTHING_METHODS,
     THREAT_MODELS,
@@ -40,6 +41,11 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--map", default="paper_100", help="a map file or a bundled map name")
     p.add_argument("--dynamic", default="0..4", help="counts: N or A..B (default 0..4)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--pedestrians",
+        choices=CROWD_MODELS,
+        help="crowd model: oblivious (never yield) or social (social force); default: the map's",
+    )
     p.add_argument("--until", type=float, default=300.0, help="simulated seconds per run")
     p.add_argument(
         "--threat", choices=THREAT_MODELS, default="decay", help="eq. (1): decay or as printed"
@@ -122,7 +128,7 @@ def run_compare(args: argparse.Namespace) -> int:
     counts = _counts(args.dynamic, available)
     if args.readings_table:
         return _table(args, ward, counts)
-    runs = compare_runs(ward, counts, args.seed, args.until, readings)
+    runs = compare_runs(ward, counts, args.seed, args.until, readings, args.pedestrians)
     rows = [run.row for run in runs]
     claims = [
         {"dynamic": c, "path": p, **claim_holds(rows, c, p)}

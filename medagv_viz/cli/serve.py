@@ -14,7 +14,7 @@ from medagv_viz.cli._common import (
 )
 from medagv_viz.sessions import ExportError, SessionFormatError, load_session
 from medagv_viz.simulation import SimConfig
-from medagv_viz.ward import bundled_maps_dir
+from medagv_viz.ward import CROWD_MODELS, bundled_maps_dir
 
 
 def add_serve_parser(sub: argparse._SubParsersAction) -> None:
@@ -23,6 +23,11 @@ def add_serve_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--host", default="127.0.0.1", help="default 127.0.0.1 (this machine only)")
     p.add_argument("--port", type=int, default=8080)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--pedestrians",
+        choices=CROWD_MODELS,
+        help="crowd model: oblivious (never yield) or social (social force); default: the map's",
+    )
     p.add_argument("--record", metavar="DIR", help="record the session from the start into DIR")
     p.add_argument("--replay", metavar="SESSION", help="play a recorded session .jsonl live")
     p.add_argument("--paused", action="store_true", help="start paused")
@@ -50,7 +55,12 @@ def run_serve(args: argparse.Namespace) -> int:
     else:
         ward = open_map(args.map)
         defaults = planner_defaults(ward, args)
-        config = SimConfig(seed=args.seed, preset=defaults.preset, planner=defaults)
+        config = SimConfig(
+            seed=args.seed,
+            preset=defaults.preset,
+            planner=defaults,
+            pedestrians=args.pedestrians,
+        )
     for option, port in (("--port", args.port), ("--foxglove", args.foxglove)):
         if port is not None and not 0 <= port <= 65535:
             raise UsageError(f"{option} {port}: expected 0..65535")

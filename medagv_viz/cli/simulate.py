@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 from typing import Any
 
 from medagv_viz.cli._common import (
@@ -13,9 +15,9 @@ from medagv_viz.cli._common import (
     planner_defaults,
     print_json,
 )
-from medagv_viz.sessions import SessionRecorder
+from medagv_viz.sessions import SessionRecorder, TrajectoryTable
 from medagv_viz.simulation import Outcome, SimConfig, Simulation
-from medagv_viz.ward import SMOOTHINGS, Ward
+from medagv_viz.ward import CROWD_MODELS, SMOOTHINGS, Ward
 
 
 def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +28,16 @@ def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=0.05, help="time step in seconds")
     p.add_argument("--smoothing", choices=SMOOTHINGS, default="chord")
     p.add_argument("--record", metavar="DIR", help="write a session log into DIR")
+    p.add_argument(
+        "--pedestrians",
+        choices=CROWD_MODELS,
+        help="crowd model: oblivious (never yield) or social (social force); default: the map's",
+    )
+    p.add_argument(
+        "--trajectory",
+        metavar="FILE.csv",
+        help="write t,x,y,yaw,v and NAME_x,NAME_y per pedestrian, one row per step",
+    )
     add_model_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run_simulate)
@@ -41,7 +53,23 @@ def sim_config(ward: Ward, args: argparse.Namespace) -> SimConfig:
         preset=defaults.preset,
         planner=defaults,
         smoothing=args.smoothing,
+        pedestrians=args.pedestrians,
     )
+
+
+def _trajectory_target(value: str) -> Path:
+    """The --trajectory file, checked before the run: a .csv in an existing folder."""
+    path = Path(value)
+    if path.suffix.lower() != ".csv":
+        raise UsageError(f"--trajectory {value}: expected a FILE.csv")
+    if path.is_dir():
+        raise UsageError(f"--trajectory {value}: is a folder; give a FILE.csv")
+    folder = path.parent
+    if not folder.is_dir():
+        raise UsageError(f"--trajectory {value}: folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK):
+        raise UsageError(f"--trajectory {value}: folder {folder} is not writable")
+    return path
 
 
 def outcome_dict(sim: Simulation, outcome: Outcome) -> dict[str, Any]:
@@ -55,18 +83,25 @@ def outcome_dict(sim: Simulation, outcome: Outcome) -> dict[str, Any]:
 def run_simulate(args: argparse.Namespace) -> int:
     ward = open_map(args.map)
     config = sim_config(ward, args)
-    if args.record:
-        recorder = SessionRecorder.create(args.record, ward, config)
-        sim = recorder.simulation
-        outcome = recorder.run(args.until)
-        print(f"recorded {recorder.close(outcome)}", file=sys.stderr)
+    target = _trajectory_target(args.trajectory) if args.trajectory else None
+    recorder = SessionRecorder.create(args.record, ward, config) if args.record else None
+    sim = recorder.simulation if recorder is not None else Simulation(ward, config)
+    if target is not None:
+        table = TrajectoryTable(sim)
+        outcome = table.run(args.until)
+        try:
+            table.write(target)
+        except OSError as exc:
+            raise UsageError(f"--trajectory {target}: cannot write it ({exc.strerror})") from None
     else:
-        sim = Simulation(ward, config)
         outcome = sim.run(args.until)
+    if recorder is not None:
+        print(f"recorded {recorder.close(outcome)}", file=sys.stderr)
     out = outcome_dict(sim, outcome)
     if args.json:
         print_json(out)
     else:
         for key, value in out.items():
             print(f"{key}: {value}")
-    return 0 if outcome.collisions == 0 else 1
+    # the AGV's own contacts fail the run; people walking into it while it stands do not
+    return 0 if outcome.contacts_agv_moving == 0 and outcome.contacts_obstacles == 0 else 1

@@ -43,6 +43,7 @@ from medagv_viz.experiments._compare import (
 )
 from medagv_viz.experiments._compare_plots import compare_figures
 from medagv_viz.experiments._floorplan import hospital_floor
+from medagv_viz.experiments._safety import safety_run, safety_runs, safety_summary
 from medagv_viz.experiments._sweep import (
     RESULT_COLUMNS,
     ResultStore,
@@ -70,6 +71,9 @@ from medagv_viz.experiments._sweep_report import (
 )
 
 __all__ = [
+    "safety_run",
+    "safety_runs",
+    "safety_summary",
     "DEFAULT_SIZES",
     "IMPROVED",
     "METRICS",

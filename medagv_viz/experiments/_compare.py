@@ -30,7 +30,7 @@ from medagv_viz.simulation import (
     Stamp,
     predict_stop_distance,
 )
-from medagv_viz.ward import Circle, GridFrame, PlannerDefaults, Stop, Ward, load_ward
+from medagv_viz.ward import Circle, CrowdModel, GridFrame, PlannerDefaults, Stop, Ward, load_ward
 
 PLANNERS = ("traditional", "improved", "astar")
 METRICS = ("heading_change_deg", "threat_exposure", "length_m")
@@ -241,6 +241,10 @@ def simulate_run(
         "replan_ms_total": outcome.replan_ms_total,
         "replan_ms_max": outcome.replan_ms_max,
         "collisions": outcome.collisions,
+        "contacts_agv_moving": outcome.contacts_agv_moving,
+        "contacts_person_into_stopped_agv": outcome.contacts_person_into_stopped_agv,
+        "min_clearance_obstacles_m": outcome.min_clearance_obstacles_m,
+        "min_separation_people_m": outcome.min_separation_people_m,
         "dynamic_met": len(met),
     }
     return Run(row, traj, placed, [met[i] for i in sorted(met)], outcome)
@@ -257,13 +261,21 @@ def compare_runs(
     seed: int = 0,
     until: float = 300.0,
     readings: Readings = Readings(),
+    pedestrians: CrowdModel | None = None,
 ) -> list[Run]:
     """Every planner, raw and smoothed, for every dynamic count; the kernels warmed first,
     so that no replan time includes loading them."""
     warm_up()
     return [
         simulate_run(
-            ward, planner, count, seed=seed, until=until, smoothing=smoothing, readings=readings
+            ward,
+            planner,
+            count,
+            seed=seed,
+            until=until,
+            smoothing=smoothing,
+            readings=readings,
+            config=None if pedestrians is None else {"pedestrians": pedestrians},
         )
         for count in counts
         for planner in PLANNERS
@@ -277,9 +289,10 @@ def compare(
     seed: int = 0,
     until: float = 300.0,
     readings: Readings = Readings(),
+    pedestrians: CrowdModel | None = None,
 ) -> list[dict[str, Any]]:
     """The rows of `compare_runs`."""
-    return [run.row for run in compare_runs(ward, counts, seed, until, readings)]
+    return [run.row for run in compare_runs(ward, counts, seed, until, readings, pedestrians)]
 
 
 def claim_holds(rows: list[dict[str, Any]], count: int, path: str) -> dict[str, bool]:

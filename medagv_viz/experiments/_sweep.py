@@ -332,7 +332,7 @@ def run_one(ward: Ward, run: dict[str, Any], until: float) -> dict[str, Any]:
     return {
         **run,
         **{k: row[k] for k in RESULT_COLUMNS if k in row},
-        "min_clearance_obstacles_m": outcome.min_separation_obstacles_m,
+        "min_clearance_obstacles_m": outcome.min_clearance_obstacles_m,
         "trajectory_sha256": outcome.trajectory_sha256,
     }
 

@@ -37,6 +37,7 @@ from medagv_viz.planning._geometry import (
     segments_squares_distance,
     square_distance_at_centres,
     squares_distance,
+    squares_nearest,
 )
 from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame, ThreatModel
@@ -171,6 +172,26 @@ class CostField:
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
         walls = squares_distance(self._static, f.origin[0], f.origin[1], f.resolution, x, y, cap)
         return np.minimum(walls, circle_clearance(x, y, self._circles.values()))
+
+    def nearest_surface(
+        self, x: NDArray[np.float64], y: NDArray[np.float64], cap: float
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Exact distance (m) from points to the nearest wall square or circle, and that
+        nearest surface point `(N, 2)` (NaN beyond `cap`, where the distance reads `cap`)."""
+        f = self.frame
+        x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
+        d, qx, qy = squares_nearest(self._static, f.origin[0], f.origin[1], f.resolution, x, y, cap)
+        for circle in self._circles.values():
+            gap = np.hypot(x - circle.x, y - circle.y)
+            dc = np.maximum(gap - circle.radius, 0.0)
+            closer = dc < d
+            if closer.any():
+                scale = circle.radius / np.maximum(gap[closer], 1e-12)
+                qx[closer] = circle.x + (x[closer] - circle.x) * scale
+                qy[closer] = circle.y + (y[closer] - circle.y) * scale
+                d[closer] = dc[closer]
+        return d, np.column_stack((qx, qy))
 
     def segment_distance(
         self, xy: NDArray[np.float64], cap: float | None = None

@@ -234,3 +234,38 @@ def segment_circle_distance(
         d = np.hypot(ax + t * vx - c.x, ay + t * vy - c.y) - c.radius
         out = np.minimum(out, np.maximum(d, 0.0))
     return out
+
+
+@njit(cache=True)
+def squares_nearest(occ, ox, oy, res, px, py, cap):
+    """Like `squares_distance`, plus the nearest point (qx, qy) of the occupied squares
+    (NaN where none lies within `cap`)."""
+    rows, cols = occ.shape
+    n = px.shape[0]
+    out = np.empty(n)
+    qx = np.full(n, np.nan)
+    qy = np.full(n, np.nan)
+    for i in range(n):
+        x = px[i]
+        y = py[i]
+        best = cap
+        r0 = max(int(math.floor((y - cap - oy) / res)), 0)
+        r1 = min(int(math.floor((y + cap - oy) / res)) + 1, rows)
+        c0 = max(int(math.floor((x - cap - ox) / res)), 0)
+        c1 = min(int(math.floor((x + cap - ox) / res)) + 1, cols)
+        for r in range(r0, r1):
+            y0 = oy + r * res
+            ny = min(max(y, y0), y0 + res)
+            if abs(ny - y) >= best:
+                continue
+            for c in range(c0, c1):
+                if occ[r, c]:
+                    x0 = ox + c * res
+                    nx = min(max(x, x0), x0 + res)
+                    d = math.sqrt((nx - x) ** 2 + (ny - y) ** 2)
+                    if d < best:
+                        best = d
+                        qx[i] = nx
+                        qy[i] = ny
+        out[i] = best
+    return out, qx, qy

@@ -20,8 +20,10 @@ from medagv_viz.sessions._log import (
     load_session,
     unique_stem,
 )
+from medagv_viz.sessions._trajectory import TrajectoryTable
 
 __all__ = [
+    "TrajectoryTable",
     "FORMATS",
     "ExportError",
     "ExportResult",

@@ -81,7 +81,10 @@ def _config_from_dict(data: dict[str, Any], where: str) -> SimConfig:
         _check_choices(PlannerDefaults, planner, f"{where} config.planner")
         planner["weights"] = tuple(planner["weights"])
         data["planner"] = PlannerDefaults(**planner)
-    return SimConfig(**data)
+    # settings that later versions dropped (e.g. "patience": people no longer yield) are
+    # ignored, so that older logs still replay
+    known = {f.name for f in dataclasses.fields(SimConfig)}
+    return SimConfig(**{k: v for k, v in data.items() if k in known})
 
 
 class SessionLog:

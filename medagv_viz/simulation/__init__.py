@@ -35,7 +35,7 @@ from medagv_viz.simulation._events import (
     Subscription,
     event_record,
 )
-from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
+from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd, WallGuard
 from medagv_viz.simulation._world import Outcome, SimConfig, Simulation
 
 __all__ = [
@@ -66,6 +66,7 @@ __all__ = [
     "PathFollower",
     "PedestrianAgent",
     "PedestrianCrowd",
+    "WallGuard",
     "ReleasePedestrian",
     "RemoveObstacle",
     "RemovePedestrian",

@@ -1,4 +1,13 @@
-"""Pedestrians who walk their routes and do not avoid the AGV (the paper's corridor, §4).
+"""Pedestrians: people who walk their routes, by one of two crowd models chosen per run.
+
+- "oblivious" (the paper's corridor, §4): people keep to their routes at their speed and
+  never yield to the AGV.
+- "social": the social force model (Helbing & Molnár 1995, `_social.py`): people head for
+  their next route point and avoid each other, the walls and the AGV.
+
+In both, no person ever crosses a wall: every move goes through a `WallGuard`, which keeps
+the body no deeper in a wall or obstacle than it already is (exact geometry), so a person
+walks up to a wall and stops or slides, whether walking, dragged or released.
 
 World metres and seconds (REP-103). Pure numerics: every random choice is drawn from the
 `numpy.random.Generator` passed in, so a seeded crowd replays exactly.
@@ -14,7 +23,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from medagv_viz.ward import Pedestrian, Point
+from medagv_viz.planning import CostField
+from medagv_viz.simulation._social import SocialForceParams, social_acceleration
+from medagv_viz.ward import CrowdModel, Pedestrian, Point
 
 FreeTest = Callable[[float, float], bool]
 """Whether a world point (x, y) is free for a person to stand on."""
@@ -28,6 +39,45 @@ _HEADING_TRIES = 8
 
 def _always_free(x: float, y: float) -> bool:
     return True
+
+
+class WallGuard:
+    """Keeps people's bodies out of walls and obstacles, in exact geometry (`field`: the true
+    world, occupied squares and circles).
+
+    A move from `old` to `new` is cut short where the body would come closer to an obstacle
+    than min(radius, how close it is at `old`): nobody walks into a wall, and whoever stands
+    too close already (a route drawn along a wall) may only move away or along it.
+    """
+
+    def __init__(self, field: CostField) -> None:
+        self.field = field
+
+    def gap(self, x: float, y: float) -> float:
+        return float(self.field.surface_distance(np.array([x]), np.array([y]))[0])
+
+    def _clears(self, a: Point, b: Point, need: float) -> bool:
+        d = float(self.field.segment_distance(np.array([a, b]), cap=need + 1e-3)[0])
+        return d >= need and d > 0.0
+
+    def clamp(self, old: Point, new: Point, radius: float) -> Point:
+        """The furthest point of the segment old -> new the body may reach (see the class)."""
+        if old == new:
+            return new
+        if not self.field.frame.contains_point(*new):
+            return old
+        need = min(radius, self.gap(*old))
+        if self._clears(old, new, need):
+            return new
+        lo, hi = 0.0, 1.0  # the prefix [0, t] clears for t <= lo, fails for t >= hi
+        dx, dy = new[0] - old[0], new[1] - old[1]
+        for _ in range(20):
+            mid = 0.5 * (lo + hi)
+            if self._clears(old, (old[0] + mid * dx, old[1] + mid * dy), need):
+                lo = mid
+            else:
+                hi = mid
+        return (old[0] + lo * dx, old[1] + lo * dy)
 
 
 class PedestrianAgent:
@@ -89,6 +139,8 @@ class PedestrianAgent:
         self._build_legs()
         self._u = 0.0
         self._sense = 1.0  # +1 walks a loop forwards, -1 backwards
+        self._target: int | None = None  # the route point steered for (social model)
+        self._step_sign = 1
         if self._period > 0:
             self._place()
 
@@ -160,6 +212,66 @@ class PedestrianAgent:
         elif self._mode == "random":
             self._heading = (-self._heading[0], -self._heading[1])
 
+    def place_at(self, x: float, y: float, vx: float, vy: float) -> None:
+        """Set position and velocity as a crowd model computed them (no route bookkeeping)."""
+        self.position = (float(x), float(y))
+        self.velocity = (float(vx), float(vy))
+
+    def walk_target(self, arrive: float) -> Point | None:
+        """The point a person steering by themself heads for: the next point of the walk
+        ("loop" cycles, "bounce" turns at the ends; a random walker's heading a step ahead),
+        None when standing. Passed within `arrive` (m), it moves on to the next."""
+        if self._held or self._mode == "manual" or self._period == 0 and self._mode != "random":
+            return None
+        x, y = self.position
+        if self._mode == "random":
+            return (x + self._heading[0], y + self._heading[1])
+        if self._detour is not None:
+            tx, ty, u = self._detour
+            if math.hypot(tx - x, ty - y) > arrive:
+                return (tx, ty)
+            self._detour = None
+            self._u = u
+            self._target = None
+        n = len(self._xs)
+        if self._target is None:
+            self._target = self._next_index()
+        tx, ty = self._xs[self._target], self._ys[self._target]
+        if math.hypot(tx - x, ty - y) <= arrive:
+            self._target, self._step_sign = self._advance_index(self._target, self._step_sign, n)
+            tx, ty = self._xs[self._target], self._ys[self._target]
+        return (tx, ty)
+
+    def _next_index(self) -> int:
+        """The route point ahead of the current phase (the end of the leg being walked)."""
+        u = self._u
+        forward = u <= self._length
+        a = u if forward else self._period - u
+        i = min(bisect_right(self._arc, a) - 1, len(self._units) - 1)
+        if self._mode == "loop":
+            self._step_sign = 1 if self._sense > 0 else -1
+            return (i + 1) % (len(self._xs) - 1) if self._sense > 0 else i
+        self._step_sign = 1 if forward else -1
+        return i + 1 if forward else i
+
+    def _advance_index(self, i: int, sign: int, n: int) -> tuple[int, int]:
+        if self._mode == "loop":  # the last point repeats the first
+            return (i + sign) % (n - 1), sign
+        if not 0 <= i + sign < n:
+            sign = -sign
+        return i + sign, sign
+
+    def bumped(self) -> None:
+        """The guard cut this step short at a wall: a random walker turns away next step."""
+        if self._mode == "random":
+            self._turn_in = 0.0
+
+    def wander_heading(self, dt: float, rng: np.random.Generator) -> None:
+        """Advance a random walker's heading clock (draws a new heading when due)."""
+        self._turn_in -= dt
+        if self._turn_in <= 0.0:
+            self._new_heading(rng)
+
     # -- user interaction -----------------------------------------------------------------
 
     def move(self, x: float, y: float) -> None:
@@ -168,6 +280,7 @@ class PedestrianAgent:
         self._anchor = self.position
         self.velocity = (0.0, 0.0)
         self._detour = self._rejoin() if self._period > 0 and not self._held else None
+        self._target = None
 
     def hold(self) -> None:
         """Pick the person up: they stop walking and follow `set_position` until `release`."""
@@ -293,12 +406,24 @@ class PedestrianCrowd:
 
     One `rng` drives every random walker, so a crowd built from the same specs and seed
     replays the same walk. `is_free` (public, replace it when the map changes) keeps random
-    walkers in free space.
+    walkers in free space; `guard` (if given) keeps every body out of the walls; `model`
+    is the crowd model ("oblivious" or "social").
     """
 
-    def __init__(self, rng: np.random.Generator, is_free: FreeTest | None = None) -> None:
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        is_free: FreeTest | None = None,
+        *,
+        model: CrowdModel = "oblivious",
+        guard: WallGuard | None = None,
+        social: SocialForceParams | None = None,
+    ) -> None:
         self._rng = rng
         self.is_free: FreeTest = is_free or _always_free
+        self.model: CrowdModel = model
+        self.guard = guard
+        self.social = social or SocialForceParams()
         self._agents: dict[str, PedestrianAgent] = {}
 
     @classmethod
@@ -307,8 +432,11 @@ class PedestrianCrowd:
         specs: Iterable[Pedestrian],
         rng: np.random.Generator,
         is_free: FreeTest | None = None,
+        *,
+        model: CrowdModel = "oblivious",
+        guard: WallGuard | None = None,
     ) -> PedestrianCrowd:
-        crowd = cls(rng, is_free)
+        crowd = cls(rng, is_free, model=model, guard=guard)
         for spec in specs:
             crowd.add(spec)
         return crowd
@@ -325,21 +453,111 @@ class PedestrianCrowd:
         del self._agents[self[name].name]
 
     def move(self, name: str, x: float, y: float) -> None:
-        self[name].move(x, y)
+        """Teleport (an edit): the guard stops the person at a wall on the straight way."""
+        agent = self[name]
+        x, y = self._guarded(agent, (x, y))
+        agent.move(x, y)
 
     def hold(self, name: str) -> None:
         self[name].hold()
 
     def set_position(self, name: str, x: float, y: float) -> None:
-        self[name].set_position(x, y)
+        """A drag: the person follows it through free space only (stops at a wall)."""
+        agent = self[name]
+        x, y = self._guarded(agent, (x, y))
+        agent.set_position(x, y)
 
     def release(self, name: str) -> None:
         self[name].release()
 
-    def step(self, dt: float) -> None:
+    def _guarded(self, agent: PedestrianAgent, target: Point) -> Point:
+        if self.guard is None:
+            return target
+        return self.guard.clamp(agent.position, target, agent.radius)
+
+    def step(self, dt: float, agv: tuple[float, float, float, float, float] | None = None) -> None:
+        """Advance everyone by `dt`; `agv` = (x, y, vx, vy, radius) for the social model."""
         rng, is_free = self._rng, self.is_free
-        for agent in self._agents.values():
-            agent.step(dt, rng, is_free)
+        agents = list(self._agents.values())
+        before = [a.position for a in agents]
+        if self.model == "social":
+            self._social_step(agents, dt, agv)
+        else:
+            for agent in agents:
+                agent.step(dt, rng, is_free)
+        if self.guard is None:
+            return
+        for agent, old in zip(agents, before, strict=True):
+            if agent.position != old:
+                x, y = self.guard.clamp(old, agent.position, agent.radius)
+                if (x, y) != agent.position:
+                    vx, vy = (x - old[0]) / dt, (y - old[1]) / dt
+                    if agent.held:
+                        agent.set_position(x, y)
+                    else:
+                        agent.place_at(x, y, vx, vy)
+                        agent.bumped()
+
+    def _social_step(
+        self,
+        agents: list[PedestrianAgent],
+        dt: float,
+        agv: tuple[float, float, float, float, float] | None,
+    ) -> None:
+        """One explicit Euler step of the social force model for everyone not held."""
+        p = self.social
+        free = [a for a in agents if not a.held]
+        for agent in agents:
+            if agent.held:
+                agent.step(dt, self._rng, self.is_free)  # the drag velocity
+        if not free:
+            return
+        pos = np.array([a.position for a in free], dtype=np.float64)
+        vel = np.array([a.velocity for a in free], dtype=np.float64)
+        desired = np.zeros_like(pos)
+        v0 = np.array([a.speed for a in free])
+        for i, agent in enumerate(free):
+            if agent.mode == "random":
+                agent.wander_heading(dt, self._rng)
+            target = agent.walk_target(arrive=max(0.5, agent.radius))
+            if target is None:
+                continue
+            d = np.subtract(target, pos[i])
+            norm = float(np.hypot(*d))
+            if norm > 1e-9:
+                desired[i] = v0[i] * d / norm
+        held = [a for a in agents if a.held]
+        others_pos = [pos] + [np.array([a.position for a in held]).reshape(-1, 2)]
+        others_vel = [vel] + [np.array([a.velocity for a in held]).reshape(-1, 2)]
+        shift = [np.zeros(len(free)), np.zeros(len(held))]
+        if agv is not None:
+            ax, ay, avx, avy, radius = agv
+            others_pos.append(np.array([[ax, ay]]))
+            others_vel.append(np.array([[avx, avy]]))
+            shift.append(np.array([max(radius - p.body, 0.0)]))
+        if self.guard is not None:
+            gap, point = self.guard.field.nearest_surface(pos[:, 0], pos[:, 1], cap=1.0)
+        else:
+            gap, point = np.full(len(free), np.inf), np.full((len(free), 2), np.nan)
+        acc = social_acceleration(
+            pos,
+            vel,
+            desired,
+            np.vstack(others_pos),
+            np.vstack(others_vel),
+            np.concatenate(shift),
+            gap,
+            point,
+            p,
+        )
+        vel = vel + acc * dt
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        cap = p.max_speed_factor * v0
+        over = speed > cap
+        vel[over] *= (cap[over] / speed[over])[:, None]
+        pos = pos + vel * dt
+        for i, agent in enumerate(free):
+            agent.place_at(pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1])
 
     @property
     def names(self) -> tuple[str, ...]:

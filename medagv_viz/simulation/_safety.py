@@ -1,11 +1,20 @@
-"""Safety of the AGV's body: the hazard ahead (e-stop), the pose check every move must pass,
-and the separations and collisions a run reports."""
+"""Safety of the AGV's body, in exact geometry: a protective field sized by speed and braking
+(as in ISO 3691-4), the pose check every move must pass, and the contacts, clearances and
+separations a run reports.
+
+Contacts are counted without tolerance: the AGV's disc against the true walls (occupied
+cells as squares), circles and people's discs. A contact while the AGV moves (it had speed
+or moved during the step) is the AGV's fault and must never happen; a person walking into
+an AGV that stands still is counted apart, and reported, not hidden.
+"""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from medagv_viz.planning import CostField
 from medagv_viz.simulation._agv import AgvState, PathFollower, predict_stop_distance
@@ -14,75 +23,161 @@ from medagv_viz.ward import AgvSpec, GridFrame
 
 
 class Safety:
-    """Judges the AGV against people and the true obstacles, and keeps the run's figures."""
+    """Judges the AGV against people and the true obstacles, and keeps the run's figures.
+
+    The protective field: every step, the motion the follower intends is accepted only if
+    braking at `max_accel` right after it keeps the AGV's disc at least `stop_margin` (plus
+    `uncertainty` times each person's speed times the time ahead, for turns the
+    constant-velocity prediction misses) from every sensed person's predicted disc, until the
+    AGV stands. Otherwise it brakes. So the AGV is always able to stop before it touches a
+    person who keeps their course.
+    """
 
     def __init__(
-        self, frame: GridFrame, spec: AgvSpec, truth: CostField, stop_margin: float
+        self,
+        frame: GridFrame,
+        spec: AgvSpec,
+        truth: CostField,
+        stop_margin: float,
+        uncertainty: float = 0.25,
     ) -> None:
         self.frame = frame
         self.spec = spec
         self.truth = truth
         self.stop_margin = stop_margin
-        self.collisions = 0
+        self.uncertainty = uncertainty
+        self.contacts_agv_moving = 0
+        self.contacts_person_into_stopped_agv = 0
+        self.contacts_obstacles = 0
         self.min_sep_people = math.inf
         self.min_sep_obstacles = math.inf
 
-    def hazard_ahead(self, agv: AgvState, follower: PathFollower, crowd: PedestrianCrowd) -> bool:
-        """Whether the path within the stop distance runs into a pedestrian.
+    @property
+    def collisions(self) -> int:
+        """Steps with any contact of the AGV's disc (people or obstacles, exact)."""
+        return (
+            self.contacts_agv_moving
+            + self.contacts_person_into_stopped_agv
+            + self.contacts_obstacles
+        )
 
-        Only path points that come closer to a person than the AGV is now count, so the AGV
-        may always drive away from someone standing beside it.
-        """
-        spec = self.spec
+    def clearance(self, x: float, y: float) -> float:
+        """Exact distance (m) from the AGV's disc at (x, y) to the nearest true obstacle
+        surface (negative: overlap), exact up to the truth field's reach."""
+        d = self.truth.surface_distance(np.array([x]), np.array([y]))[0]
+        return float(d) - self.spec.radius
+
+    def protective_field(self, speed: float) -> float:
+        """Length (m) of the protective field ahead at `speed`: stop distance plus margin."""
+        return predict_stop_distance(speed, self.spec.max_accel) + self.stop_margin
+
+    def _people_near(self, agv: AgvState, crowd: PedestrianCrowd):
         if len(crowd) == 0:
-            return False
-        reach = predict_stop_distance(agv.speed, spec.max_accel) + self.stop_margin
-        ahead = follower.points_ahead(reach + spec.radius)
-        if ahead.size == 0:
-            return False
-        people = crowd.positions()
-        limit = crowd.radii() + spec.radius + self.stop_margin
-        here = np.hypot(*(people - (agv.x, agv.y)).T)
-        d = np.linalg.norm(ahead[:, None, :] - people[None, :, :], axis=2)
-        return bool(((d < limit[None, :]) & (d < here[None, :] - 1e-6)).any())
+            return None
+        pos = crowd.positions()
+        radii = crowd.radii()
+        gap = np.hypot(*(pos - (agv.x, agv.y)).T) - radii
+        seen = gap <= self.spec.sensor_range
+        if not seen.any():
+            return None
+        return pos[seen], crowd.velocities()[seen], radii[seen]
+
+    def braking_is_safe(
+        self,
+        agv: AgvState,
+        candidate: AgvState,
+        follower: PathFollower,
+        crowd: PedestrianCrowd,
+        dt: float,
+    ) -> bool:
+        """Whether driving from `agv` to `candidate` this step, then braking along the path
+        (the `follower` after the step), stays clear of every sensed person's prediction.
+
+        Only a person the AGV gets closer to counts, so it may always leave someone who
+        stands beside it, or brake for someone it cannot escape.
+        """
+        people = self._people_near(agv, crowd)
+        if people is None:
+            return True
+        pos, vel, radii = people
+        a = self.spec.max_accel
+        v1 = candidate.speed
+        brake = v1 / a
+        n = max(2, math.ceil(brake / dt) + 1)
+        tb = np.linspace(0.0, brake, n)
+        sb = v1 * tb - 0.5 * a * tb * tb
+        route = follower.points_ahead(float(sb[-1]) + 0.5 * v1 * dt + self.frame.resolution)
+        travel = math.hypot(candidate.x - agv.x, candidate.y - agv.y)
+        if len(route) >= 2 and sb[-1] > 0:
+            arc = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(route, axis=0).T))))
+            at = np.clip(travel + sb, 0.0, arc[-1])
+            xs = np.interp(at, arc, route[:, 0])
+            ys = np.interp(at, arc, route[:, 1])
+            xs += candidate.x - xs[0]  # the AGV's offset from the path where it brakes
+            ys += candidate.y - ys[0]
+        else:
+            xs, ys = np.full(n, candidate.x), np.full(n, candidate.y)
+        frac = np.linspace(0.0, 1.0, 4)[1:]  # the step itself
+        xs = np.concatenate((agv.x + frac * (candidate.x - agv.x), xs))
+        ys = np.concatenate((agv.y + frac * (candidate.y - agv.y), ys))
+        ts = np.concatenate((frac * dt, dt + tb))
+        px = pos[:, 0][None, :] + vel[:, 0][None, :] * ts[:, None]
+        py = pos[:, 1][None, :] + vel[:, 1][None, :] * ts[:, None]
+        sep = np.hypot(xs[:, None] - px, ys[:, None] - py) - radii[None, :] - self.spec.radius
+        now = np.hypot(agv.x - pos[:, 0], agv.y - pos[:, 1]) - radii - self.spec.radius
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        need = self.stop_margin + self.uncertainty * speed[None, :] * ts[:, None]
+        return not bool(((sep < need) & (sep < now[None, :] - 1e-9)).any())
 
     def pose_is_safe(self, agv: AgvState, x: float, y: float, crowd: PedestrianCrowd) -> bool:
-        """Whether the AGV may move from `agv` to (x, y): never deeper into an obstacle, never
-        into contact with a person it is not already touching."""
-        spec = self.spec
+        """Whether the AGV may move from `agv` to (x, y): never into or deeper into an
+        obstacle, never into contact with a person it is not already touching (exact)."""
         if not self.frame.contains_point(x, y):
             return False
-        row, col = self.frame.world_to_cell(x, y)
-        res = self.frame.resolution
-        if self.truth.distance[row, col] < spec.radius - 0.5 * res:
-            moved_in = self.truth.distance[row, col] < self.truth_distance(agv)
-            if moved_in:
-                return False
+        new = self.clearance(x, y)
+        if new < 0.0 and new < self.clearance(agv.x, agv.y):
+            return False
         if len(crowd):
-            d = np.hypot(*(crowd.positions() - (x, y)).T)
-            gaps = d - crowd.radii() - spec.radius
-            here = np.hypot(*(crowd.positions() - (agv.x, agv.y)).T)
-            here_gaps = here - crowd.radii() - spec.radius
-            if ((gaps < 0.02) & (gaps < here_gaps)).any():
+            pos, radii = crowd.positions(), crowd.radii()
+            gaps = np.hypot(*(pos - (x, y)).T) - radii - self.spec.radius
+            here = np.hypot(*(pos - (agv.x, agv.y)).T) - radii - self.spec.radius
+            if ((gaps < 0.0) & (gaps < here)).any():
                 return False
         return True
 
-    def truth_distance(self, agv: AgvState) -> float:
-        row, col = self.frame.world_to_cell(agv.x, agv.y)
-        return float(self.truth.distance[row, col])
+    def separations(self, agv: AgvState, crowd: PedestrianCrowd) -> NDArray[np.float64]:
+        """Exact gap (m) between the AGV's disc and each person's (negative: overlap)."""
+        if len(crowd) == 0:
+            return np.empty(0)
+        pos = crowd.positions()
+        return np.hypot(*(pos - (agv.x, agv.y)).T) - crowd.radii() - self.spec.radius
 
-    def measure(self, agv: AgvState, crowd: PedestrianCrowd) -> bool:
-        """Update the minimum separations; True when the AGV collides where it stands."""
-        spec = self.spec
-        res = self.frame.resolution
-        sep_obstacle = self.truth_distance(agv) - spec.radius
-        self.min_sep_obstacles = min(self.min_sep_obstacles, sep_obstacle)
-        collided = sep_obstacle < -0.5 * res - 1e-9
-        if len(crowd):
-            d = np.hypot(*(crowd.positions() - (agv.x, agv.y)).T)
-            sep = float((d - crowd.radii() - spec.radius).min())
-            self.min_sep_people = min(self.min_sep_people, sep)
-            collided = collided or sep < 0.0
-        if collided:
-            self.collisions += 1
-        return collided
+    def measure(self, agv: AgvState, moving: bool, crowd: PedestrianCrowd) -> bool:
+        """Update the figures after a step; True when the AGV touches anything now.
+
+        `moving`: whether the AGV had speed or moved during the step.
+        """
+        clear = self.clearance(agv.x, agv.y)
+        self.min_sep_obstacles = min(self.min_sep_obstacles, clear)
+        touched = clear < 0.0
+        if touched:
+            self.contacts_obstacles += 1
+        sep = self.separations(agv, crowd)
+        if sep.size:
+            least = float(sep.min())
+            self.min_sep_people = min(self.min_sep_people, least)
+            if least < 0.0:
+                touched = True
+                if moving:
+                    self.contacts_agv_moving += 1
+                else:
+                    self.contacts_person_into_stopped_agv += 1
+        return touched
+
+
+def trial_step(
+    follower: PathFollower, agv: AgvState, dt: float, limit: float | None
+) -> tuple[AgvState, PathFollower]:
+    """What the follower would do this step, without committing it (a copy steps)."""
+    trial = copy.copy(follower)
+    return trial.step(agv, dt, limit), trial

@@ -58,9 +58,18 @@ from medagv_viz.simulation._events import (
     Subscription,
 )
 from medagv_viz.simulation._obstacles import Obstacles
-from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd
-from medagv_viz.simulation._safety import Safety
-from medagv_viz.ward import Circle, Pedestrian, PlannerDefaults, Preset, Smoothing, Stop, Ward
+from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd, WallGuard
+from medagv_viz.simulation._safety import Safety, trial_step
+from medagv_viz.ward import (
+    Circle,
+    CrowdModel,
+    Pedestrian,
+    PlannerDefaults,
+    Preset,
+    Smoothing,
+    Stop,
+    Ward,
+)
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
 
@@ -79,7 +88,7 @@ class SimConfig:
     resume_after: float = 0.5
     creep_after: float = 2.0
     creep_speed: float = 0.15
-    patience: float = 3.0
+    pedestrians: CrowdModel | None = None  # the crowd model; None: the ward's [crowd] model
     retry_every: float = 1.0
     dynamic_count: int | None = None
 
@@ -97,8 +106,12 @@ class Outcome:
     replan_ms_max: float
     expansions: int
     collisions: int
-    min_separation_pedestrians_m: float
-    min_separation_obstacles_m: float
+    contacts_agv_moving: int
+    contacts_person_into_stopped_agv: int
+    contacts_obstacles: int
+    min_clearance_obstacles_m: float
+    min_separation_people_m: float
+    pedestrians: CrowdModel
     e_stops: int
     no_path_waits: int
     trajectory_sha256: str
@@ -146,10 +159,16 @@ class Simulation:
         self.obstacles = Obstacles(ward, self.model, hidden)
         self.safety = Safety(ward.frame, agv, self.obstacles.truth, config.stop_margin)
 
-        self.crowd = PedestrianCrowd.from_specs(ward.pedestrians, self._rng, self._walkable)
+        self.crowd_model: CrowdModel = config.pedestrians or ward.crowd
+        self.crowd = PedestrianCrowd.from_specs(
+            ward.pedestrians,
+            self._rng,
+            self._walkable,
+            model=self.crowd_model,
+            guard=WallGuard(self.obstacles.truth),
+        )
         for agent in self.crowd:  # the seed decides where along their walks people start
             agent.set_phase(float(self._rng.random()))
-        self._blocked_for: dict[str, float] = {}
         self._pedestrian_counter = len(ward.pedestrians)
         self.follower = PathFollower(agv)
         self.mission: list[Stop] = list(ward.mission) or [Stop("goal")]
@@ -239,9 +258,9 @@ class Simulation:
                 if held:
                     if not agent.held:
                         agent.hold()
-                    agent.set_position(x, y)
+                    self.crowd.set_position(name, x, y)
                 else:
-                    agent.move(x, y)
+                    self.crowd.move(name, x, y)
             case ReleasePedestrian(name=name):
                 if self.crowd[name].held:
                     self.crowd.release(name)
@@ -332,8 +351,12 @@ class Simulation:
             replan_ms_max=float(max(ms, default=0.0)),
             expansions=sum(e for _, _, e in self.replan_log),
             collisions=self.safety.collisions,
-            min_separation_pedestrians_m=self.safety.min_sep_people,
-            min_separation_obstacles_m=self.safety.min_sep_obstacles,
+            contacts_agv_moving=self.safety.contacts_agv_moving,
+            contacts_person_into_stopped_agv=self.safety.contacts_person_into_stopped_agv,
+            contacts_obstacles=self.safety.contacts_obstacles,
+            min_clearance_obstacles_m=self.safety.min_sep_obstacles,
+            min_separation_people_m=self.safety.min_sep_people,
+            pedestrians=self.crowd_model,
             e_stops=self.e_stops,
             no_path_waits=self.no_path_waits,
             trajectory_sha256=self._hash.hexdigest(),
@@ -438,31 +461,10 @@ class Simulation:
         self._emit(Replanned, reason=reason, result=result, smoothed=self.smoothed, goal=self.goal)
 
     def _step_pedestrians(self, dt: float) -> None:
-        """Walk everyone. People do not give way to the AGV, but they do not walk into it
-        either: one whose next step would touch it waits, and after `patience` seconds turns
-        back, as people do in a corridor blocked by a robot."""
-        ax, ay = self.agv.x, self.agv.y
-        for agent in list(self.crowd):
-            if agent.held:
-                agent.step(dt, self._rng, self._walkable)
-                continue
-            x, y = agent.position
-            vx, vy = agent.velocity
-            keep = self.ward.agv.radius + agent.radius + 0.15
-            gap_now = math.hypot(x - ax, y - ay)
-            gap_next = math.hypot(x + vx * dt - ax, y + vy * dt - ay)
-            if gap_next < keep and gap_next <= gap_now:
-                waited = self._blocked_for.get(agent.name, 0.0) + dt
-                self._blocked_for[agent.name] = waited
-                if waited >= self.config.patience:
-                    agent.turn_back()
-                    self._blocked_for.pop(agent.name)
-                else:
-                    agent.velocity = (0.0, 0.0)  # standing: the planner sees just the person
-                    continue
-            else:
-                self._blocked_for.pop(agent.name, None)
-            agent.step(dt, self._rng, self._walkable)
+        """Walk everyone by the run's crowd model; the social one sees the AGV."""
+        a = self.agv
+        v = (a.speed * math.cos(a.yaw), a.speed * math.sin(a.yaw))
+        self.crowd.step(dt, agv=(a.x, a.y, v[0], v[1], self.ward.agv.radius))
 
     def _sense(self) -> None:
         """Reveal hidden obstacles in range; track pedestrians in range as conservative circles."""
@@ -501,6 +503,9 @@ class Simulation:
         return max(min(radius, gap), agent.radius)
 
     def _drive(self, dt: float) -> None:
+        """One step of the AGV: the motion the follower intends, if the protective field
+        allows it (`Safety.braking_is_safe`), else a braking step (an e-stop); after
+        `creep_after` s stopped it may creep at `creep_speed` where that is safe."""
         spec = self.ward.agv
         if self.mode == "done":
             return
@@ -509,32 +514,41 @@ class Simulation:
             if self._dwell_left <= 1e-9:
                 self._next_stop()
             return
-        hazard = self.safety.hazard_ahead(self.agv, self.follower, self.crowd)
-        if hazard:
-            self._clear_for = 0.0
-            if self.mode != "e-stop" and self.mode != "waiting":
+        agv, safety = self.agv, self.safety
+        limit = 0.0 if self.mode == "waiting" else None
+        new, trial = trial_step(self.follower, agv, dt, limit)
+        safe = safety.braking_is_safe(agv, new, trial, self.crowd, dt)
+        if self.mode == "e-stop":
+            self._stopped_for += dt
+            if safe:
+                self._clear_for += dt
+                if self._clear_for >= self.config.resume_after:
+                    self.mode = "driving"
+                    self._emit(Resumed)
+            else:
+                self._clear_for = 0.0
+            if self.mode == "e-stop":
+                creep = (
+                    self.config.creep_speed if self._stopped_for >= self.config.creep_after else 0.0
+                )
+                new, trial = trial_step(self.follower, agv, dt, creep)
+                if creep > 0 and not safety.braking_is_safe(agv, new, trial, self.crowd, dt):
+                    new, trial = trial_step(self.follower, agv, dt, 0.0)
+        elif not safe:
+            if self.mode != "waiting":
                 self.mode = "e-stop"
                 self._stopped_for = 0.0
+                self._clear_for = 0.0
                 self.e_stops += 1
-                self._emit(EStop, speed=self.agv.speed)
-        elif self.mode == "e-stop":
-            self._clear_for += dt
-            if self._clear_for >= self.config.resume_after:
-                self.mode = "driving"
-                self._emit(Resumed)
-        limit = 0.0 if self.mode in ("e-stop", "waiting") else None
-        if self.mode == "e-stop":
-            # People who stand around a stopped AGV would keep it there for ever: after a
-            # while it creeps on along its path; the pose check still forbids any contact.
-            self._stopped_for += dt
-            if self._stopped_for >= self.config.creep_after:
-                limit = self.config.creep_speed
-        new = self.follower.step(self.agv, dt, limit)
-        if not self.safety.pose_is_safe(self.agv, new.x, new.y, self.crowd):
-            new = replace(self.agv, speed=0.0, yaw_rate=0.0)
-        self.distance_m += math.hypot(new.x - self.agv.x, new.y - self.agv.y)
+                self._emit(EStop, speed=agv.speed)
+            new, trial = trial_step(self.follower, agv, dt, 0.0)
+        self.follower = trial
+        if not safety.pose_is_safe(agv, new.x, new.y, self.crowd):
+            new = replace(agv, speed=0.0, yaw_rate=0.0)  # last resort: counted if it touches
+        moving = agv.speed > 0.0 or (new.x, new.y) != (agv.x, agv.y)
+        self.distance_m += math.hypot(new.x - agv.x, new.y - agv.y)
         self.agv = new
-        if self.safety.measure(self.agv, self.crowd):
+        if safety.measure(self.agv, moving, self.crowd):
             self._emit(Collision, x=self.agv.x, y=self.agv.y)
         if self.mode == "driving" and self.follower.done:
             gx, gy = self.goal

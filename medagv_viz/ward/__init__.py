@@ -16,6 +16,7 @@ from medagv_viz.ward._model import (
 from medagv_viz.ward._movingai import Scenario, movingai_cell
 from medagv_viz.ward._options import (
     COST_FORMS,
+    CROWD_MODELS,
     HEURISTICS,
     PEDESTRIAN_MODES,
     PRESETS,
@@ -24,6 +25,7 @@ from medagv_viz.ward._options import (
     THREAT_MODELS,
     TURN_MODELS,
     CostForm,
+    CrowdModel,
     Heuristic,
     PedestrianMode,
     Preset,
@@ -37,6 +39,7 @@ from medagv_viz.ward._options import (
 __all__ = [
     "COST_FORMS",
     "HEURISTICS",
+    "CROWD_MODELS",
     "PEDESTRIAN_MODES",
     "PRESETS",
     "SMOOTHINGS",
@@ -45,6 +48,7 @@ __all__ = [
     "TURN_MODELS",
     "CostForm",
     "Heuristic",
+    "CrowdModel",
     "PedestrianMode",
     "Preset",
     "Smoothing",

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from medagv_viz.ward._grid import GridFrame
 from medagv_viz.ward._options import (
     CostForm,
+    CrowdModel,
     Heuristic,
     PedestrianMode,
     Preset,
@@ -112,6 +113,7 @@ class Ward:
     agv: AgvSpec = AgvSpec()
     planner: PlannerDefaults = PlannerDefaults()
     mission: tuple[Stop, ...] = ()
+    crowd: CrowdModel = "oblivious"
     source: Path | None = None
 
     def __post_init__(self) -> None:

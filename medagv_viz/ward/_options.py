@@ -25,6 +25,9 @@ HEURISTICS: tuple[Heuristic, ...] = get_args(Heuristic)
 PedestrianMode = Literal["loop", "bounce", "random", "manual"]
 PEDESTRIAN_MODES: tuple[PedestrianMode, ...] = get_args(PedestrianMode)
 
+CrowdModel = Literal["oblivious", "social"]  # people never yield / social force (1995)
+CROWD_MODELS: tuple[CrowdModel, ...] = get_args(CrowdModel)
+
 SmoothingMethod = Literal["chord", "paper"]
 SMOOTHING_METHODS: tuple[SmoothingMethod, ...] = get_args(SmoothingMethod)
 

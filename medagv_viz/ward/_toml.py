@@ -44,6 +44,7 @@ _TABLES: dict[str, type] = {
     "places": dict,
     "pedestrian": list,
     "agv": dict,
+    "crowd": dict,
     "planner": dict,
     "mission": list,
 }
@@ -206,8 +207,15 @@ def parse_toml_ward(text: str, source: Path) -> Ward:
         agv=_read_agv(Fields(file, "[agv]", _table(doc, file, "agv"))),
         planner=_read_planner(Fields(file, "[planner]", _table(doc, file, "planner"))),
         mission=_read_mission(doc, file, places),
+        crowd=_read_crowd(Fields(file, "[crowd]", _table(doc, file, "crowd"))),
         source=source,
     )
+
+
+def _read_crowd(fields: Fields) -> str:
+    """`[crowd] model = "oblivious" | "social"`: how the people of a run behave."""
+    fields.check_keys(("model",))
+    return fields.choice("model", _choices(Ward, "crowd"), Ward.crowd)
 
 
 def _parse(text: str, file: str) -> dict[str, Any]:

@@ -1,0 +1,185 @@
+"""Safety: walls nobody crosses, the AGV's protective field, the crowd models, the
+trajectory CSV, and the traditional preset's driven clearance, against brute force."""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from medagv_viz.cli import main
+from medagv_viz.planning import CostField, CostModel
+from medagv_viz.simulation import PedestrianCrowd, SimConfig, Simulation, WallGuard
+from medagv_viz.ward import (
+    AgvSpec,
+    Circle,
+    GridFrame,
+    Pedestrian,
+    Stop,
+    Ward,
+    bundled_maps_dir,
+    load_ward,
+)
+
+
+def wall_gap(p, occ, frame, circles=()):
+    """Brute force: distance from point p to the occupied squares and circles (0 inside)."""
+    res = frame.resolution
+    best = math.inf
+    for r, c in np.argwhere(occ):
+        x0, y0 = frame.origin[0] + c * res, frame.origin[1] + r * res
+        dx = max(x0 - p[0], 0.0, p[0] - x0 - res)
+        dy = max(y0 - p[1], 0.0, p[1] - y0 - res)
+        best = min(best, math.hypot(dx, dy))
+    for circle in circles:
+        best = min(best, max(math.hypot(p[0] - circle.x, p[1] - circle.y) - circle.radius, 0.0))
+    return best
+
+
+def rooms(res: float = 0.1) -> tuple[GridFrame, np.ndarray]:
+    """A 12 m x 8 m floor: outer walls and a wall across it with one door."""
+    frame = GridFrame(round(8 / res), round(12 / res), res)
+    occ = np.zeros(frame.shape, bool)
+    occ[:2, :] = occ[-2:, :] = occ[:, :2] = occ[:, -2:] = True
+    c = frame.cols // 2
+    occ[:, c : c + 2] = True
+    door = slice(frame.rows // 2 - 6, frame.rows // 2 + 6)
+    occ[door, c : c + 2] = False
+    return frame, occ
+
+
+@pytest.mark.parametrize("crowd", ["oblivious", "social"])
+def test_nobody_crosses_a_wall_walking_dragged_or_released(crowd: str) -> None:
+    frame, occ = rooms()
+    truth = CostField(frame, occ, CostModel(), [Circle(3.0, 2.0, 0.6)])
+    circles = list(truth.circles.values())
+    rng = np.random.default_rng(1 if crowd == "oblivious" else 2)
+    free = np.argwhere(~truth.blocked)
+
+    def point() -> tuple[float, float]:
+        r, c = free[rng.integers(len(free))]
+        return frame.cell_to_world(int(r), int(c))
+
+    crowd_ = PedestrianCrowd(rng, truth.is_free, model=crowd, guard=WallGuard(truth))  # type: ignore[arg-type]
+    for i in range(8):  # random routes, most of them straight through walls
+        mode = ("bounce", "loop", "random", "manual")[i % 4]
+        route = tuple(point() for _ in range(3))
+        crowd_.add(Pedestrian(f"p{i}", route, float(rng.uniform(0.5, 1.6)), mode, 0.3))
+    start_gap = {a.name: wall_gap(a.position, occ, frame, circles) for a in crowd_}
+    for step in range(600):
+        if step % 40 == 0:  # a drag across the map, then a release
+            name = f"p{int(rng.integers(8))}"
+            crowd_.hold(name)
+            for target in (point(), point()):
+                crowd_.set_position(name, *target)
+            crowd_.release(name)
+        if step % 97 == 0:
+            crowd_.move(f"p{int(rng.integers(8))}", *point())
+        crowd_.step(0.05, agv=(6.0, 4.0, 0.0, 0.0, 0.35))
+        for agent in crowd_:
+            r, c = frame.world_to_cell(*agent.position)
+            assert frame.contains_cell(r, c) and not occ[r, c], (agent.name, agent.position)
+            gap = wall_gap(agent.position, occ, frame, circles)
+            # the body never reaches deeper into a wall than it started (routes may start
+            # closer than a radius); here every route point is a free cell centre
+            assert gap >= min(agent.radius, start_gap[agent.name]) - 1e-9, (agent.name, gap)
+            start_gap[agent.name] = min(start_gap[agent.name], max(gap, agent.radius))
+
+
+def corridor(person_speed: float, crowd: str) -> Ward:
+    frame = GridFrame(30, 200, 0.1)
+    occ = np.zeros(frame.shape, bool)
+    occ[:2, :] = occ[-2:, :] = True
+    return Ward(
+        name="corridor",
+        frame=frame,
+        occupied=occ,
+        places={"start": (1.0, 1.5), "goal": (19.0, 1.5)},
+        pedestrians=(Pedestrian("walker", ((16.0, 1.5), (1.5, 1.5)), person_speed, "bounce"),),
+        agv=AgvSpec(radius=0.35, sensor_range=4.0),
+        mission=(Stop("goal"),),
+        crowd=crowd,  # type: ignore[arg-type]
+    )
+
+
+def test_a_person_walking_into_the_agv_finds_it_standing() -> None:
+    """Head-on in a corridor too narrow to pass, an oblivious walker does not yield: the
+    AGV brakes in time, so every contact is the person's, counted apart."""
+    ward = corridor(1.2, "oblivious")
+    sim = Simulation(ward, SimConfig(seed=0))
+    moving_gaps = []
+    for _ in range(600):
+        before = sim.agv
+        sim.step()
+        moved = before.speed > 0 or (sim.agv.x, sim.agv.y) != (before.x, before.y)
+        person = sim.crowd["walker"].position
+        gap = math.hypot(sim.agv.x - person[0], sim.agv.y - person[1]) - 0.35 - 0.3
+        if moved:
+            moving_gaps.append(gap)
+    outcome = sim.outcome()
+    assert min(moving_gaps) >= 0.0  # brute force, every step the AGV moved
+    assert outcome.contacts_agv_moving == 0
+    assert outcome.contacts_person_into_stopped_agv > 0  # reported, not hidden
+    assert outcome.min_separation_people_m < 0.0
+    assert outcome.e_stops + outcome.no_path_waits >= 1  # it braked or waited for them
+
+
+def test_social_people_avoid_the_agv_and_each_other() -> None:
+    ward = corridor(1.2, "social")
+    outcome = Simulation(ward, SimConfig(seed=0)).run(60.0)
+    assert outcome.contacts_agv_moving == 0
+    assert outcome.contacts_person_into_stopped_agv == 0
+    assert outcome.min_separation_people_m > 0.0
+    # two people head-on: the social force keeps them apart, oblivious ones walk through
+    frame, occ = rooms()
+    truth = CostField(frame, occ, CostModel())
+    gaps = {}
+    for model in ("oblivious", "social"):
+        people = PedestrianCrowd(np.random.default_rng(0), model=model, guard=WallGuard(truth))  # type: ignore[arg-type]
+        people.add(Pedestrian("a", ((1.0, 4.0), (5.0, 4.0)), 1.2, "bounce"))
+        people.add(Pedestrian("b", ((5.0, 4.02), (1.0, 4.02)), 1.2, "bounce"))
+        least = math.inf
+        for _ in range(80):
+            people.step(0.05)
+            (ax, ay), (bx, by) = people.positions()
+            least = min(least, math.hypot(ax - bx, ay - by) - 0.6)
+        gaps[model] = least
+    assert gaps["oblivious"] < 0.0 < gaps["social"]
+
+
+def test_trajectory_csv_reads_back(tmp_path, capsys) -> None:
+    ward_file = bundled_maps_dir() / "hospital_ward.toml"
+    out = tmp_path / "traj.csv"
+    code = main(["simulate", "--map", str(ward_file), "--until", "2", "--trajectory", str(out)])
+    assert code == 0
+    with out.open() as f:
+        rows = list(csv.reader(f))
+    names = [p.name for p in load_ward(ward_file).pedestrians]
+    assert rows[0] == ["t", "x", "y", "yaw", "v"] + [f"{n}_{a}" for n in names for a in "xy"]
+    assert len(rows) == 1 + 41  # the start and 40 steps of 0.05 s
+    t = [float(r[0]) for r in rows[1:]]
+    assert t[0] == 0.0 and t[-1] == pytest.approx(2.0)
+    assert not list(tmp_path.glob(".*tmp"))  # written atomically, nothing left over
+    capsys.readouterr()
+    for bad in (tmp_path / "missing" / "t.csv", tmp_path / "t.txt", tmp_path):
+        code = main(["simulate", "--map", str(ward_file), "--until", "1", "--trajectory", str(bad)])
+        err = capsys.readouterr().err.strip()
+        assert code == 2 and "--trajectory" in err and len(err.splitlines()) == 1
+
+
+def test_the_traditional_preset_never_drives_into_an_obstacle() -> None:
+    """Corner cutting and hugging are allowed, overlap is not: exact driven clearance >= 0."""
+    paper = load_ward(bundled_maps_dir() / "paper_100.toml")
+    sim = Simulation(paper, SimConfig(seed=0, preset="traditional"))
+    outcome = sim.run(300.0)
+    assert outcome.done
+    assert outcome.contacts_obstacles == 0 and outcome.min_clearance_obstacles_m >= 0.0
+    traj = np.asarray(sim.trajectory)[:, :2]
+    step = max(1, len(traj) // 400)
+    for p in traj[::step]:
+        assert (
+            wall_gap(p, paper.occupied, paper.frame, paper.static_obstacles)
+            >= paper.agv.radius - 1e-9
+        )
