@@ -19,6 +19,7 @@ from medagv_viz.ward import (
     Pedestrian,
     Stop,
     Ward,
+    WardFormatError,
     bundled_maps_dir,
     load_ward,
 )
@@ -183,3 +184,19 @@ def test_the_traditional_preset_never_drives_into_an_obstacle() -> None:
             wall_gap(p, paper.occupied, paper.frame, paper.static_obstacles)
             >= paper.agv.radius - 1e-9
         )
+
+
+def test_crowd_model_in_the_toml(tmp_path) -> None:
+    base = "[map]\nwidth_m = 3\nheight_m = 2\nresolution = 1\n[places]\nstart = [0.5, 0.5]\n"
+    base += "goal = [2.5, 1.5]\n"
+    path = tmp_path / "w.toml"
+    path.write_text(base)
+    assert load_ward(path).crowd == "oblivious"  # the paper's assumption by default
+    path.write_text(base + '[crowd]\nmodel = "social"\n')
+    assert load_ward(path).crowd == "social"
+    path.write_text(base + '[crowd]\nmodel = "polite"\n')
+    with pytest.raises(WardFormatError) as info:
+        load_ward(path)
+    message = str(info.value)
+    assert "w.toml" in message and "[crowd] .model" in message and '"social"' in message
+    assert len(message.splitlines()) == 1

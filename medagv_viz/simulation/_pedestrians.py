@@ -530,11 +530,13 @@ class PedestrianCrowd:
         others_pos = [pos] + [np.array([a.position for a in held]).reshape(-1, 2)]
         others_vel = [vel] + [np.array([a.velocity for a in held]).reshape(-1, 2)]
         shift = [np.zeros(len(free)), np.zeros(len(held))]
+        bodies = None
         if agv is not None:
             ax, ay, avx, avy, radius = agv
             others_pos.append(np.array([[ax, ay]]))
             others_vel.append(np.array([[avx, avy]]))
             shift.append(np.array([max(radius - p.body, 0.0)]))
+            bodies = np.array([[ax, ay, radius]])
         if self.guard is not None:
             gap, point = self.guard.field.nearest_surface(pos[:, 0], pos[:, 1], cap=1.0)
         else:
@@ -549,6 +551,7 @@ class PedestrianCrowd:
             gap,
             point,
             p,
+            bodies,
         )
         vel = vel + acc * dt
         speed = np.hypot(vel[:, 0], vel[:, 1])

@@ -13,8 +13,10 @@ the people b around them and by the walls:
 The published parameters are the defaults of `SocialForceParams`. Two adaptations, both
 needed because the paper's agents are points: the walls act through the nearest point of
 the occupied squares and circles (one "wall" B, not one per square, which would count a
-long wall many times over), and the AGV acts as a moving person whose distance is taken to
-the edge of its disc plus a person's radius.
+long wall many times over), and the AGV acts twice: as a moving person (the elliptic
+potential, measured from the edge of its disc plus a person's radius, so people anticipate
+its motion) and as a solid body like a wall (U0, R from its disc's edge), since a robot is
+an obstacle one does not brush against.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ def social_acceleration(
     wall_gap: NDArray[np.float64],
     wall_point: NDArray[np.float64],
     p: SocialForceParams,
+    bodies: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """The acceleration of each of the N people (`(N, 2)`).
 
@@ -60,7 +63,8 @@ def social_acceleration(
     with the elliptic potential; `others_shift` (M,) shortens the distance to each (0 for a
     person, the AGV's radius minus a person's for the AGV). An entry of others at the same
     index as a person is that person and is skipped (M >= N, the first N are the people).
-    `wall_gap` and `wall_point` give the nearest wall (NaN point: none within reach).
+    `wall_gap` and `wall_point` give the nearest wall (NaN point: none within reach);
+    `bodies` (K, 3) rows of (x, y, radius) repel like walls from their edge (the AGV).
     """
     n = pos.shape[0]
     acc = (desired - vel) / p.tau
@@ -95,4 +99,9 @@ def social_acceleration(
         away = pos[near] - wall_point[near]
         gap = np.maximum(wall_gap[near], 1e-6)
         acc[near] += ((p.u0 / p.r_wall) * np.exp(-gap / p.r_wall) / gap)[:, None] * away
+    for bx, by, radius in bodies if bodies is not None else ():
+        away = pos - (bx, by)
+        dist = np.maximum(np.hypot(away[:, 0], away[:, 1]), 1e-9)
+        gap = np.maximum(dist - radius, 1e-6)
+        acc += ((p.u0 / p.r_wall) * np.exp(-gap / p.r_wall) / dist)[:, None] * away
     return acc
