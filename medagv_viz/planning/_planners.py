@@ -289,7 +289,8 @@ class DStarLite(_GridSearch):
     (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
     changed) and call `replan()`: only the affected part of the search is repaired.
     State per cell on the plain grid: g and rhs (float64), the heap slot (int32), and the
-    heap's two keys and node (float64, float64, int32) = 40 bytes.
+    heap's two keys and node (float64, float64, int32) = 40 bytes; on the lattice 8 states
+    per cell plus the potential (float64 per cell) = 328 bytes.
     """
 
     def __init__(self, field: CostField, model: CostModel | None = None) -> None:
@@ -318,7 +319,8 @@ class DStarLite(_GridSearch):
     @property
     def bytes_per_cell(self) -> float:
         arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
-        return sum(a.nbytes for a in arrays) / (self._rows * self._cols)
+        potential = self._pot.nbytes if self._ip[k.IP_POT] else 0  # float64 per cell
+        return (sum(a.nbytes for a in arrays) + potential) / (self._rows * self._cols)
 
     def set_goal(self, goal: Cell) -> None:
         """A new goal invalidates every cost-to-goal: the search starts afresh."""
