@@ -248,7 +248,7 @@ class LiveApp:
 
     def set_crowd(self, model: str) -> None:
         """Restart the run with another crowd model (oblivious or social)."""
-        if model == self.simulation.crowd_model:
+        if self.simulation is not None and model == self.simulation.crowd_model:
             return
         self.config = replace(self.config, pedestrians=model)  # type: ignore[arg-type]
         self.reset()

@@ -45,7 +45,7 @@ def run_safety(args: argparse.Namespace) -> int:
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     out: dict[str, Any] = {}
     for model in models:
-        rows = safety_runs(ward, model, seeds, args.until)  # type: ignore[arg-type]
+        rows = safety_runs(ward, model, seeds, args.until)
         out[model] = {"summary": safety_summary(rows), "runs": rows}
     if args.json:
         print_json(out)

@@ -71,7 +71,9 @@ class Safety:
         """Length (m) of the protective field ahead at `speed`: stop distance plus margin."""
         return predict_stop_distance(speed, self.spec.max_accel) + self.stop_margin
 
-    def _people_near(self, agv: AgvState, crowd: PedestrianCrowd):
+    def _people_near(
+        self, agv: AgvState, crowd: PedestrianCrowd
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
         if len(crowd) == 0:
             return None
         pos = crowd.positions()

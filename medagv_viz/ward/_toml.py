@@ -30,7 +30,7 @@ from medagv_viz.ward._model import (
     Ward,
     WardFormatError,
 )
-from medagv_viz.ward._options import literal_choices
+from medagv_viz.ward._options import CrowdModel, literal_choices
 
 _MISSING: Any = object()
 
@@ -212,7 +212,7 @@ def parse_toml_ward(text: str, source: Path) -> Ward:
     )
 
 
-def _read_crowd(fields: Fields) -> str:
+def _read_crowd(fields: Fields) -> CrowdModel:
     """`[crowd] model = "oblivious" | "social"`: how the people of a run behave."""
     fields.check_keys(("model",))
     return fields.choice("model", _choices(Ward, "crowd"), Ward.crowd)
