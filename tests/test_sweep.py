@@ -32,6 +32,7 @@ from medagv_viz.experiments import (
     pareto_front,
     plan_sweep,
     run_grid,
+    run_one,
     run_sweep,
     simulate_run,
     sweep_report,
@@ -220,6 +221,35 @@ def test_random_maps_are_compares_paper_like_maps(tmp_path: Path) -> None:
     assert len(grid) == 2 * 8 and {r["map"] for r in grid} == {"random-0", "random-1"}
 
 
+def test_pedestrian_model_is_swept_into_the_simulation(tmp_path: Path) -> None:
+    """`pedestrians` lists crowd models: a column of its own, and each run simulates with it
+    (oracle: compare's simulate_run given that SimConfig setting directly)."""
+    text = (
+        TINY.replace('"paper_100"', '"hospital_ward"')
+        .replace("dynamic = [0, 1]", "dynamic = [0]")
+        .replace("until = 90", 'until = 20\npedestrians = ["oblivious", "social"]')
+    )
+    spec = load_spec(write(tmp_path, text))
+    assert spec.param_columns == (*PARAMS, "pedestrians")
+    wards = load_maps(spec)
+    grid = run_grid(spec, wards)
+    assert {r["pedestrians"] for r in grid} == {"oblivious", "social"}
+    ward = wards["hospital_ward"]
+    for run in [r for r in grid if r["planner"] == "improved" and r["dynamic"] == 0][:2]:
+        row = run_one(ward, run, spec.until)
+        planner = replace(ward.planner, weights=(run["a"], run["b"], run["c"], run["d"]))
+        direct = simulate_run(
+            replace(ward, planner=planner),
+            "improved",
+            0,
+            seed=0,
+            until=20.0,
+            config={"pedestrians": run["pedestrians"]},
+        )
+        assert direct.outcome.pedestrians == run["pedestrians"]
+        assert row["trajectory_sha256"] == direct.outcome.trajectory_sha256
+
+
 BAD = [
     ("[other]\nx = 1\n", "sweep"),
     (TINY.replace("seeds = [0]", "seed = [0]"), "sweep.seed"),
@@ -231,6 +261,7 @@ BAD = [
     (TINY.replace("c = [0.25, 1.0]", "c = []"), "sweep.weights.c"),
     (TINY.replace("until = 90", "until = -1"), "sweep.until"),
     (TINY.replace("until = 90", 'until = 90\nthreat = ["bogus"]'), "sweep.threat"),
+    (TINY.replace("until = 90", 'until = 90\npedestrians = ["polite"]'), "sweep.pedestrians"),
     (TINY.replace("until = 90", "until = 90\nrandom_maps = -1"), "sweep.random_maps"),
     (TINY.replace('maps = ["paper_100"]', "maps = []"), "sweep.maps"),
     (TINY.replace("[sweep.weights]", "[sweep.weights"), "not valid TOML"),
