@@ -322,9 +322,11 @@ def test_report_means_cis_and_front(tiny: tuple[Path, Path], tmp_path: Path, cap
         reached = [r for r in mine if r["reached"]]
         assert s["runs"] == len(mine) == 2
         assert s["reached"] == len(reached) / len(mine)
-        for m in ("heading_change_deg", "length_m"):
+        for m in ("heading_change_deg", "length_m", "threat_exposure"):
             x = np.array([r[m] for r in reached])
-            if len(x) >= 2:
+            if not np.isfinite(x).all():  # an infinite exposure is reported, not dropped
+                assert s[m] == math.inf
+            elif len(x) >= 2:
                 lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
                 assert s[m] == pytest.approx(x.mean())
                 assert s[m + "_ci"] == pytest.approx((hi - lo) / 2)

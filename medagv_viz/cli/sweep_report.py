@@ -19,6 +19,8 @@ def add_sweep_report_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _num(value: float, ci: float | None = None, digits: int = 1) -> str:
+    if value is not None and math.isinf(value):
+        return "inf"
     if value is None or not math.isfinite(value):
         return "-"
     if ci is None or not math.isfinite(ci):

@@ -61,8 +61,11 @@ def pareto_front(points: np.ndarray) -> np.ndarray:
 
 
 def _mean_ci(values: list[float]) -> tuple[float, float]:
-    """compare's mean and 95% half-width over the finite values; no interval from one."""
-    x = [v for v in values if v is not None and math.isfinite(v)]
+    """compare's mean and 95% half-width; no interval from one value. An infinite value (a
+    drive through an inflated or blocked cell) makes the mean infinite: it is not hidden."""
+    x = [v for v in values if v is not None]
+    if any(not math.isfinite(v) for v in x):
+        return (math.inf if any(math.isinf(v) for v in x) else math.nan), math.nan
     if len(x) < 2:
         return (float(x[0]) if x else math.nan), math.nan
     return mean_ci(x)
