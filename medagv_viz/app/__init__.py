@@ -1,12 +1,14 @@
 """The app: the live viser view, its panel and interactions, and demo recordings."""
 
-from medagv_viz.app._live import LiveApp, PortBusyError, check_port
+from medagv_viz.app._live import LiveApp
+from medagv_viz.app._port import PortBusyError, PortError, check_port
 from medagv_viz.app._recording import Recording, write_atomically
 from medagv_viz.app._scene import WardScene
 
 __all__ = [
     "LiveApp",
     "PortBusyError",
+    "PortError",
     "Recording",
     "WardScene",
     "check_port",

@@ -9,7 +9,6 @@ simulation does reaches the view through its event stream, drained on the same t
 from __future__ import annotations
 
 import queue
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -23,6 +22,7 @@ import viser
 from medagv_viz.app._controller import Controller
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
+from medagv_viz.app._port import check_port
 from medagv_viz.app._recording import Recording
 from medagv_viz.app._scene import WardScene
 from medagv_viz.app._sessions import SessionControl
@@ -61,22 +61,6 @@ NOTIFY: dict[type, tuple[str, str, NotificationColor]] = {
     MissionDone: ("Mission done", "The AGV completed its mission.", "green"),
     Discovered: ("Obstacle discovered", "An unknown obstacle was sensed; replanning.", "grape"),
 }
-
-
-class PortBusyError(OSError):
-    """The requested port is taken; viser would silently move elsewhere."""
-
-
-def check_port(host: str, port: int) -> None:
-    if port == 0:
-        return
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        try:
-            probe.bind((host, port))
-        except OSError:
-            raise PortBusyError(
-                f"port {port} on {host} is busy (another medagv-viz?); pass --port N"
-            ) from None
 
 
 class LiveApp:

@@ -6,10 +6,11 @@ import argparse
 import logging
 import sys
 
-from medagv_viz.cli._common import StderrHandler, run_guarded
+from medagv_viz.cli._common import Parser, StderrHandler, run_guarded
 from medagv_viz.cli.bench import add_bench_parser
 from medagv_viz.cli.compare import add_compare_parser
 from medagv_viz.cli.export import add_export_parser
+from medagv_viz.cli.maps import add_maps_parser
 from medagv_viz.cli.plan import add_plan_parser, add_scen_parser
 from medagv_viz.cli.replay import add_replay_parser
 from medagv_viz.cli.safety import add_safety_parser
@@ -26,10 +27,11 @@ PLANNING_COMMANDS = frozenset({"plan", "scen", "simulate", "compare", "replay", 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="medagv-viz",
         description="Hospital AGV path planning with an incremental Improved D*: "
-        "a live browser view, headless simulation, benchmarks.",
+        "a live browser view, headless simulation, benchmarks. Without a command "
+        "(or with only serve's options, e.g. `medagv-viz --port 8081`) it serves the ward.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     add_serve_parser(sub)
@@ -43,15 +45,19 @@ def build_parser() -> argparse.ArgumentParser:
     add_bench_parser(sub)
     add_sweep_parser(sub)
     add_sweep_report_parser(sub)
+    add_maps_parser(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:  # bare `medagv-viz`: serve the hospital scenario
-        args = parser.parse_args(["serve"])
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+        argv = ["serve", *argv]  # the bare command serves, and takes serve's options
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse's usage errors (one line) and --help
+        return int(exc.code or 0)
     show_library_log()
     if args.command in PLANNING_COMMANDS:
         warm_up()  # so that a first run says it compiles instead of hanging silently

@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from medagv_viz.cli._common import UsageError, print_json
+from medagv_viz.cli._common import UsageError, integer, print_json
 from medagv_viz.experiments import (
     DEFAULT_SIZES,
     MIN_SIZE,
@@ -18,6 +18,7 @@ from medagv_viz.experiments import (
     SCENARIOS,
     run_all,
 )
+from medagv_viz.ward import MAX_CELLS
 
 
 def _num(value: float | None, digits: int = 2) -> str:
@@ -204,9 +205,10 @@ def _parse_sizes(text: str) -> list[int]:
         sizes = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         sizes = []
-    if not sizes or min(sizes) < MIN_SIZE:
+    if not sizes or min(sizes) < MIN_SIZE or max(sizes) ** 2 > MAX_CELLS:
         raise UsageError(
-            f"--sizes {text!r}: expected comma-separated map sides >= {MIN_SIZE}, "
+            f"--sizes {text!r}: expected comma-separated map sides in {MIN_SIZE}.."
+            f"{math.isqrt(MAX_CELLS)}, "
             "e.g. --sizes 100,500,1000"
         )
     return sizes
@@ -215,7 +217,9 @@ def _parse_sizes(text: str) -> list[int]:
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="time the planners against from-scratch A* and pyastar2d")
     p.add_argument("--sizes", help="sides of the random maps (default 100,500,1000)")
-    p.add_argument("--repeat", type=int, help="runs per initial-plan figure (default 5)")
+    p.add_argument(
+        "--repeat", type=integer(1, 1000), help="runs per initial-plan figure (default 5)"
+    )
     p.add_argument(
         "--quick", action="store_true", help="a smoke run: sizes 100,200, repeat 2, 5 s simulations"
     )
@@ -228,8 +232,6 @@ def run_bench(args: argparse.Namespace) -> int:
     default_sizes = QUICK_SIZES if args.quick else DEFAULT_SIZES
     sizes = _parse_sizes(args.sizes) if args.sizes else list(default_sizes)
     repeat = args.repeat if args.repeat is not None else (2 if args.quick else 5)
-    if repeat < 1:
-        raise UsageError(f"--repeat {repeat}: expected a count >= 1")
     report = run_all(
         sizes,
         repeat=repeat,

@@ -7,7 +7,16 @@ import math
 from pathlib import Path
 from typing import Any
 
-from medagv_viz.cli._common import UsageError, open_map, print_json
+from medagv_viz.cli._common import (
+    SEED,
+    UNTIL,
+    UsageError,
+    add_endpoint_options,
+    endpoints,
+    integer,
+    open_map,
+    print_json,
+)
 from medagv_viz.experiments import (
     READING_VARIANTS,
     DynamicSchedule,
@@ -39,14 +48,15 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
         "weight c in metres per radian, the threat weight d per metre travelled.",
     )
     p.add_argument("--map", default="paper_100", help="a map file or a bundled map name")
-    p.add_argument("--dynamic", default="0..4", help="counts: N or A..B (default 0..4)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dynamic", help="counts: N or A..B (default 0..4, or as many as the map has)")
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument("--until", type=UNTIL, default=300.0, help="simulated seconds per run")
     p.add_argument(
         "--pedestrians",
         choices=CROWD_MODELS,
         help="crowd model: oblivious (never yield) or social (social force); default: the map's",
     )
-    p.add_argument("--until", type=float, default=300.0, help="simulated seconds per run")
+    add_endpoint_options(p)
     p.add_argument(
         "--threat", choices=THREAT_MODELS, default="decay", help="eq. (1): decay or as printed"
     )
@@ -82,7 +92,7 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--random-maps",
-        type=int,
+        type=integer(1, 10_000),
         metavar="N",
         help="run N seeded paper-like maps (100 m, 20 circles) and report mean ± 95%% CI and "
         "a paired Wilcoxon signed-rank test per dynamic count",
@@ -119,16 +129,16 @@ def _readings(args: argparse.Namespace) -> Readings:
 def run_compare(args: argparse.Namespace) -> int:
     readings = _readings(args)
     if args.random_maps is not None:
-        if args.random_maps < 1:
-            raise UsageError(f"--random-maps {args.random_maps}: expected a number of maps >= 1")
-        counts = _counts(args.dynamic, len(DynamicSchedule().times))
+        counts = _counts(args.dynamic or "0..4", len(DynamicSchedule().times))
         return _random_maps(args, counts, readings)
     ward = open_map(args.map)
     available = min(len(ward.dynamic_obstacles), len(DynamicSchedule().times))
-    counts = _counts(args.dynamic, available)
+    counts = _counts(args.dynamic or f"0..{min(4, available)}", available)
+    start, goal = endpoints(ward, args)
     if args.readings_table:
         return _table(args, ward, counts)
-    runs = compare_runs(ward, counts, args.seed, args.until, readings, args.pedestrians)
+    config = {"start": start, "goal": goal}
+    runs = compare_runs(ward, counts, args.seed, args.until, readings, args.pedestrians, config)
     rows = [run.row for run in runs]
     claims = [
         {"dynamic": c, "path": p, **claim_holds(rows, c, p)}

@@ -10,9 +10,12 @@ from typing import Any
 import numpy as np
 
 from medagv_viz.cli._common import (
+    MAX_LENGTH_M,
     UsageError,
     add_model_options,
     cost_model,
+    integer,
+    number,
     open_map,
     parse_point,
     planner_defaults,
@@ -42,7 +45,11 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
         help="read --start/--goal as MovingAI cells: x = column, y = row from the top",
     )
     add_model_options(p)
-    p.add_argument("--robot-radius", type=float, help="AGV radius in metres (default: the map's)")
+    p.add_argument(
+        "--robot-radius",
+        type=number(0.0, MAX_LENGTH_M),
+        help="AGV radius in metres (default: the map's)",
+    )
     p.add_argument("--smoothing", choices=SMOOTHING_METHODS, default="chord")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--export", help="write the smoothed path to FILE.json (nav_msgs/Path) or .csv")
@@ -53,9 +60,11 @@ def add_scen_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scen", help="run every problem of a MovingAI .scen file")
     p.add_argument("scen", help="the .scen file")
     p.add_argument("--map", help="the .map file (default: found from the .scen's map column)")
-    p.add_argument("--diagonal", type=float, default=math.sqrt(2), help="default: sqrt(2)")
+    p.add_argument(
+        "--diagonal", type=number(1.0, 2.0), default=math.sqrt(2), help="in [1, 2], default sqrt(2)"
+    )
     p.add_argument("--planner", choices=("dstar", "astar"), default="dstar")
-    p.add_argument("--limit", type=int, help="run only the first N problems")
+    p.add_argument("--limit", type=integer(0), help="run only the first N problems")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run_scen)
 
@@ -87,8 +96,6 @@ def run_plan(args: argparse.Namespace) -> int:
     ward = open_map(args.map)
     defaults = planner_defaults(ward, args)
     radius = ward.agv.radius if args.robot_radius is None else args.robot_radius
-    if radius < 0:
-        raise UsageError(f"--robot-radius {radius}: expected a number >= 0")
     model = cost_model(defaults, radius)
     field = CostField(ward.frame, ward.occupied, model, ward.static_obstacles)
     start = _endpoint(ward, args.start, "start", args, "--start")
@@ -163,7 +170,7 @@ def run_scen(args: argparse.Namespace) -> int:
     scen_path = Path(args.scen)
     scenarios = load_scenarios(scen_path)
     if args.limit is not None:
-        scenarios = scenarios[: max(args.limit, 0)]
+        scenarios = scenarios[: args.limit]
     model = CostModel(diagonal=args.diagonal)
     wards: dict[Path, tuple[Ward, CostField]] = {}
     rows: list[dict[str, Any]] = []

@@ -9,11 +9,16 @@ from pathlib import Path
 from typing import Any
 
 from medagv_viz.cli._common import (
-    UsageError,
+    SEED,
+    UNTIL,
+    add_endpoint_options,
     add_model_options,
+    endpoints,
+    number,
     open_map,
     planner_defaults,
     print_json,
+    record_dir,
 )
 from medagv_viz.sessions import SessionRecorder, TrajectoryTable
 from medagv_viz.simulation import Outcome, SimConfig, Simulation
@@ -23,9 +28,16 @@ from medagv_viz.ward import CROWD_MODELS, SMOOTHINGS, Ward
 def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="run the scenario headless and print the outcome")
     p.add_argument("--map", required=True)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--until", type=float, default=600.0, help="sim seconds (default 600)")
-    p.add_argument("--dt", type=float, default=0.05, help="time step in seconds")
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument(
+        "--until",
+        type=UNTIL,
+        default=600.0,
+        help="sim seconds (default 600); inf runs until the mission is done or cannot progress",
+    )
+    p.add_argument(
+        "--dt", type=number(0.0, 1.0, low_open=True), default=0.05, help="time step in seconds"
+    )
     p.add_argument("--smoothing", choices=SMOOTHINGS, default="chord")
     p.add_argument("--record", metavar="DIR", help="write a session log into DIR")
     p.add_argument(
@@ -38,15 +50,15 @@ def add_simulate_parser(sub: argparse._SubParsersAction) -> None:
         metavar="FILE.csv",
         help="write t,x,y,yaw,v and NAME_x,NAME_y per pedestrian, one row per step",
     )
+    add_endpoint_options(p)
     add_model_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run_simulate)
 
 
 def sim_config(ward: Ward, args: argparse.Namespace) -> SimConfig:
-    if not args.dt > 0:
-        raise UsageError(f"--dt {args.dt}: expected a positive number of seconds")
     defaults = planner_defaults(ward, args)
+    start, goal = endpoints(ward, args)
     return SimConfig(
         seed=args.seed,
         dt=args.dt,
@@ -54,6 +66,8 @@ def sim_config(ward: Ward, args: argparse.Namespace) -> SimConfig:
         planner=defaults,
         smoothing=args.smoothing,
         pedestrians=args.pedestrians,
+        start=start,
+        goal=goal,
     )
 
 
@@ -84,7 +98,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     ward = open_map(args.map)
     config = sim_config(ward, args)
     target = _trajectory_target(args.trajectory) if args.trajectory else None
-    recorder = SessionRecorder.create(args.record, ward, config) if args.record else None
+    folder = record_dir(args.record)
+    recorder = SessionRecorder.create(folder, ward, config) if folder is not None else None
     sim = recorder.simulation if recorder is not None else Simulation(ward, config)
     if target is not None:
         table = TrajectoryTable(sim)
@@ -98,6 +113,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if recorder is not None:
         print(f"recorded {recorder.close(outcome)}", file=sys.stderr)
     out = outcome_dict(sim, outcome)
+    out["stalled"] = sim.stalled
     if args.json:
         print_json(out)
     else:

@@ -262,9 +262,11 @@ def compare_runs(
     until: float = 300.0,
     readings: Readings = Readings(),
     pedestrians: CrowdModel | None = None,
+    config: dict[str, Any] | None = None,
 ) -> list[Run]:
     """Every planner, raw and smoothed, for every dynamic count; the kernels warmed first,
-    so that no replan time includes loading them."""
+    so that no replan time includes loading them. `config`: further `SimConfig` settings
+    (e.g. `start`/`goal` for a map without places)."""
     warm_up()
     return [
         simulate_run(
@@ -275,7 +277,10 @@ def compare_runs(
             until=until,
             smoothing=smoothing,
             readings=readings,
-            config=None if pedestrians is None else {"pedestrians": pedestrians},
+            config={
+                **(config or {}),
+                **({} if pedestrians is None else {"pedestrians": pedestrians}),
+            },
         )
         for count in counts
         for planner in PLANNERS

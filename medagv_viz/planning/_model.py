@@ -60,8 +60,9 @@ class CostModel:
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "c", "d", "threat_margin", "robot_radius", "speck_area"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"CostModel.{name} must be >= 0, got {getattr(self, name)}")
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"CostModel.{name} must be a finite number >= 0, got {value}")
         if self.a <= 0:
             raise ValueError(f"CostModel.a must be > 0, got {self.a}")
         if not 1.0 <= self.diagonal <= 2.0:

@@ -12,11 +12,13 @@ from medagv_viz.sessions._exporters import (
 )
 from medagv_viz.sessions._frames import Frame, SessionRun
 from medagv_viz.sessions._log import (
+    RecordingError,
     Replayer,
     Session,
     SessionFormatError,
     SessionLog,
     SessionRecorder,
+    check_record_dir,
     load_session,
     unique_stem,
 )
@@ -28,6 +30,7 @@ __all__ = [
     "ExportError",
     "ExportResult",
     "Frame",
+    "RecordingError",
     "Replayer",
     "Session",
     "SessionFormatError",
@@ -38,6 +41,7 @@ __all__ = [
     "export_format",
     "export_session",
     "foxglove_server",
+    "check_record_dir",
     "load_session",
     "unique_stem",
 ]

@@ -15,8 +15,9 @@ import dataclasses
 import hashlib
 import json
 import os
+import tempfile
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -33,13 +34,38 @@ from medagv_viz.simulation import (
     edit_from_dict,
     edit_to_dict,
 )
-from medagv_viz.ward import PlannerDefaults, Ward, literal_choices, load_ward
+from medagv_viz.ward import PlannerDefaults, Ward, WardFormatError, literal_choices, load_ward
 
 FORMAT_VERSION = 1
 
 
+MAX_LOG_BYTES = 512 * 1024 * 1024  # a session log is text; beyond this it is not one
+
+
 class SessionFormatError(ValueError):
     """A session log that cannot be replayed; the message names the file and the line."""
+
+
+class RecordingError(ValueError):
+    """A recording that cannot be written where asked (a file, no permission, no room)."""
+
+
+def check_record_dir(path: str | os.PathLike[str]) -> Path:
+    """The directory recordings go to: created if missing, and proven writable now, so that a
+    bad `--record` is one line before anything runs, not a crash at the first write."""
+    if str(path).strip() == "":
+        raise RecordingError("empty path; pass a directory, e.g. --record recordings")
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise RecordingError("is a file, not a directory; pass a directory for the recordings")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise RecordingError(f"cannot write recordings there ({reason})") from None
+    return folder
 
 
 def file_sha256(path: Path) -> str:
@@ -66,25 +92,58 @@ def _check_choices(cls: type, data: dict[str, Any], where: str) -> None:
     """Option fields hold one of their allowed values (the same lists the CLI offers)."""
     for name, allowed in literal_choices(cls).items():
         if name in data and data[name] not in allowed:
-            raise SessionFormatError(
-                f"{where}: {name} {data[name]!r} is not one of "
+            raise ValueError(
+                f"{where}.{name} {_short(data[name])} is not one of "
                 f"{', '.join(repr(v) for v in allowed)}"
             )
 
 
-def _config_from_dict(data: dict[str, Any], where: str) -> SimConfig:
+def _config_from_dict(data: Any) -> SimConfig:
+    """A `SimConfig` from a log's header; ValueError names the field that is wrong."""
+    if not isinstance(data, dict):
+        raise ValueError(f"'config' must be an object, got {_short(data)}")
     data = dict(data)
-    _check_choices(SimConfig, data, f"{where} config")
+    _check_choices(SimConfig, data, "config")
     planner = data.get("planner")
     if planner is not None:
+        if not isinstance(planner, dict):
+            raise ValueError(f"'config.planner' must be an object or null, got {_short(planner)}")
         planner = dict(planner)
-        _check_choices(PlannerDefaults, planner, f"{where} config.planner")
-        planner["weights"] = tuple(planner["weights"])
-        data["planner"] = PlannerDefaults(**planner)
+        _check_choices(PlannerDefaults, planner, "config.planner")
+        if isinstance(planner.get("weights"), list):
+            planner["weights"] = tuple(planner["weights"])
+        try:
+            data["planner"] = PlannerDefaults(**planner)
+        except TypeError as exc:
+            raise ValueError(f"config.planner: {_unexpected(exc)}") from None
+        except ValueError as exc:
+            raise ValueError(f"config.planner.{exc}") from None
     # settings that later versions dropped (e.g. "patience": people no longer yield) are
     # ignored, so that older logs still replay
     known = {f.name for f in dataclasses.fields(SimConfig)}
-    return SimConfig(**{k: v for k, v in data.items() if k in known})
+    try:
+        return SimConfig(**{k: v for k, v in data.items() if k in known})
+    except TypeError as exc:
+        raise ValueError(f"config: {_unexpected(exc)}") from None
+    except ValueError as exc:
+        raise ValueError(f"config.{exc}") from None
+
+
+def _unexpected(exc: TypeError) -> str:
+    """`__init__() got an unexpected keyword argument 'x'` as `unknown field 'x'`."""
+    text = str(exc)
+    if "unexpected keyword argument" in text:
+        return "unknown field " + text.rsplit(" ", 1)[-1]
+    return text.split("() ", 1)[-1]
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
 
 
 class SessionLog:
@@ -159,13 +218,64 @@ class Session:
     parent: str | None
 
     def load_ward(self) -> Ward:
-        return load_ward(self.map_path)
+        """The recorded map; a map that no longer loads is this log's error, line 1."""
+        try:
+            return load_ward(self.map_path)
+        except WardFormatError as exc:
+            raise SessionFormatError(
+                f"{self.path}:1: the recorded map does not load: {exc}"
+            ) from None
 
 
-def _lines(path: Path) -> Iterator[tuple[int, str, bool]]:
-    with open(path, encoding="utf-8") as f:
-        for number, line in enumerate(f, start=1):
-            yield number, line, line.endswith("\n")
+def _read_lines(path: Path) -> list[str]:
+    """The log's lines; a directory, a binary file (a `.viser` scene recording passed by
+    mistake) or an unreadable file is one line naming it."""
+    if path.is_dir():
+        raise SessionFormatError(f"{path}: is a directory; expected a session-....jsonl file")
+    try:
+        size = path.stat().st_size
+        if size > MAX_LOG_BYTES:
+            raise SessionFormatError(
+                f"{path}: {size:,} bytes; a session log is at most {MAX_LOG_BYTES:,} bytes"
+            )
+        data = path.read_bytes()
+    except OSError as exc:
+        raise SessionFormatError(f"{path}: cannot read ({exc.strerror})") from None
+    hint = (
+        " (a .viser file is a scene recording: open the .html player beside it; "
+        "replay takes the session-....jsonl)"
+        if path.suffix == ".viser"
+        else ""
+    )
+    if b"\0" in data[:65536]:
+        raise SessionFormatError(f"{path}: binary data, not a session log{hint}")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SessionFormatError(
+            f"{path}: not UTF-8 text at byte {exc.start}, not a session log{hint}"
+        ) from None
+    return text.splitlines(keepends=True)
+
+
+def _parse_line(text: str, where: str, complete: bool) -> Any:
+    try:
+        return json.loads(text, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as exc:
+        if not complete:
+            raise SessionFormatError(
+                f"{where}: the last line is cut off (the recording stopped mid-line); "
+                f"delete that line to replay the rest"
+            ) from None
+        raise SessionFormatError(f"{where}: not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise SessionFormatError(f"{where}: JSON nested too deeply to be a session line") from None
+    except ValueError as exc:
+        raise SessionFormatError(f"{where}: not valid JSON ({exc})") from None
+
+
+def _step_number(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**62
 
 
 def load_session(path: str | os.PathLike[str]) -> Session:
@@ -177,28 +287,20 @@ def load_session(path: str | os.PathLike[str]) -> Session:
     edits: list[tuple[int, int, Edit]] = []
     end: dict[str, Any] | None = None
     last = (-1, -1)
-    for number, text, complete in _lines(path):
+    for number, text in enumerate(_read_lines(path), start=1):
         where = f"{path}:{number}"
         if not text.strip():
             continue
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as exc:
-            if not complete:
-                raise SessionFormatError(
-                    f"{where}: the last line is cut off (the recording stopped mid-line); "
-                    f"delete that line to replay the rest"
-                ) from None
-            raise SessionFormatError(f"{where}: not valid JSON ({exc.msg})") from None
+        obj = _parse_line(text, where, text.endswith("\n"))
         if not isinstance(obj, dict) or "type" not in obj:
             raise SessionFormatError(f"{where}: expected a JSON object with a 'type' field")
         kind = obj["type"]
         if header is None:
             if kind != "session":
                 raise SessionFormatError(f"{where}: expected the 'session' header line first")
-            if obj.get("version") != FORMAT_VERSION:
+            if obj.get("version") != FORMAT_VERSION or isinstance(obj.get("version"), bool):
                 raise SessionFormatError(
-                    f"{where}: version {obj.get('version')!r} is not supported "
+                    f"{where}: version {_short(obj.get('version'))} is not supported "
                     f"(this medagv-viz reads version {FORMAT_VERSION})"
                 )
             header = obj
@@ -207,31 +309,39 @@ def load_session(path: str | os.PathLike[str]) -> Session:
             raise SessionFormatError(f"{where}: nothing may follow the 'end' line")
         if kind == "edit":
             step, batch = obj.get("step"), obj.get("batch")
-            if not isinstance(step, int) or not isinstance(batch, int) or (step, batch) < last:
+            if not (_step_number(step) and _step_number(batch)) or (step, batch) < last:
                 raise SessionFormatError(
-                    f"{where}: 'step' and 'batch' must be integers that never decrease, "
-                    f"got {step!r}, {batch!r}"
+                    f"{where}: 'step' and 'batch' must be whole numbers >= 0 that never "
+                    f"decrease, got {_short(step)}, {_short(batch)}"
                 )
             try:
-                edit = edit_from_dict(obj.get("edit") or {})
+                edit = edit_from_dict(obj.get("edit"))
             except (ValueError, TypeError) as exc:
                 raise SessionFormatError(f"{where}: bad edit: {exc}") from None
             edits.append((step, batch, edit))
             last = (step, batch)
         elif kind == "end":
-            if not isinstance(obj.get("steps"), int):
-                raise SessionFormatError(f"{where}: the 'end' line needs an integer 'steps'")
+            if not _step_number(obj.get("steps")):
+                raise SessionFormatError(f"{where}: the 'end' line needs a whole number 'steps'")
+            if not isinstance(obj.get("outcome", {}), dict | None):
+                raise SessionFormatError(f"{where}: the 'end' line's 'outcome' must be an object")
             end = obj
         else:
-            raise SessionFormatError(f"{where}: unknown line type {kind!r}")
+            raise SessionFormatError(f"{where}: unknown line type {_short(kind)}")
     if header is None:
         raise SessionFormatError(f"{path}: empty file; expected a 'session' header line")
+    if not isinstance(header.get("map"), str) or not header["map"]:
+        raise SessionFormatError(f"{path}:1: bad session header: 'map' must be a file path")
+    if not isinstance(header.get("map_sha256"), str | None):
+        raise SessionFormatError(f"{path}:1: bad session header: 'map_sha256' must be a string")
+    if not isinstance(header.get("parent"), str | None):
+        raise SessionFormatError(f"{path}:1: bad session header: 'parent' must be a path or null")
     try:
-        config = _config_from_dict(header["config"], f"{path}:1:")
-        map_path = Path(header["map"])
-    except (KeyError, TypeError) as exc:
+        config = _config_from_dict(header.get("config"))
+    except ValueError as exc:
         raise SessionFormatError(f"{path}:1: bad session header: {exc}") from None
-    if not map_path.exists():
+    map_path = Path(header["map"])
+    if not map_path.is_file():
         raise SessionFormatError(f"{path}:1: the recorded map {map_path} no longer exists")
     if header.get("map_sha256") and file_sha256(map_path) != header["map_sha256"]:
         raise SessionFormatError(
@@ -320,7 +430,7 @@ class SessionRecorder:
         simulation: Simulation,
         parent: str | None = None,
     ) -> SessionRecorder:
-        stem = unique_stem(Path(directory))
+        stem = unique_stem(check_record_dir(directory))
         return cls(SessionLog(stem, simulation.ward, simulation.config, parent), simulation)
 
     def run(self, until: float) -> Outcome:

@@ -61,6 +61,9 @@ from medagv_viz.simulation._obstacles import Obstacles
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd, WallGuard
 from medagv_viz.simulation._safety import Safety, trial_step
 from medagv_viz.ward import (
+    CROWD_MODELS,
+    PRESETS,
+    SMOOTHINGS,
     Circle,
     CrowdModel,
     Pedestrian,
@@ -91,6 +94,53 @@ class SimConfig:
     pedestrians: CrowdModel | None = None  # the crowd model; None: the ward's [crowd] model
     retry_every: float = 1.0
     dynamic_count: int | None = None
+    start: tuple[float, float] | None = None  # instead of the map's start place
+    goal: tuple[float, float] | None = None  # instead of the map's mission: drive here
+
+    def __post_init__(self) -> None:
+        """Refuse what would make the run meaningless or crash it later (a config read back
+        from a session log can hold anything)."""
+        seed = self.seed
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"seed: expected a whole number in 0..2^63-1, got {seed!r}")
+        for name, high in (("dt", 1.0), ("pedestrian_horizon", 60.0), ("creep_speed", 10.0)):
+            value = getattr(self, name)
+            if not _is_number(value) or not 0 < value <= high:
+                raise ValueError(f"{name}: expected a number in (0, {high:g}], got {value!r}")
+        for name in ("stop_margin", "resume_after", "creep_after", "retry_every"):
+            value = getattr(self, name)
+            if not _is_number(value) or not 0 <= value <= 3600:
+                raise ValueError(f"{name}: expected a number in [0, 3600], got {value!r}")
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset: expected one of {', '.join(PRESETS)}, got {self.preset!r}")
+        if self.smoothing not in SMOOTHINGS:
+            raise ValueError(
+                f"smoothing: expected one of {', '.join(SMOOTHINGS)}, got {self.smoothing!r}"
+            )
+        if self.pedestrians is not None and self.pedestrians not in CROWD_MODELS:
+            raise ValueError(
+                f"pedestrians: expected one of {', '.join(CROWD_MODELS)}, got {self.pedestrians!r}"
+            )
+        if self.planner is not None and not isinstance(self.planner, PlannerDefaults):
+            raise ValueError(f"planner: expected planner settings, got {self.planner!r}")
+        count = self.dynamic_count
+        if count is not None and (isinstance(count, bool) or not isinstance(count, int)):
+            raise ValueError(f"dynamic_count: expected a whole number or null, got {count!r}")
+        if count is not None and count < 0:
+            raise ValueError(f"dynamic_count: expected a number >= 0, got {count!r}")
+        for name in ("start", "goal"):
+            point = getattr(self, name)
+            if point is None:
+                continue
+            if not (isinstance(point, tuple | list) and len(point) == 2):
+                raise ValueError(f"{name}: expected [x, y] in metres or null, got {point!r}")
+            if not all(_is_number(v) for v in point):
+                raise ValueError(f"{name}: expected two finite numbers, got {point!r}")
+            object.__setattr__(self, name, (float(point[0]), float(point[1])))
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 @dataclass(frozen=True)
@@ -122,6 +172,9 @@ class Outcome:
             if isinstance(value, float) and not math.isfinite(value):
                 out[key] = None
         return out
+
+
+STALL_AFTER_S = 120.0  # sim seconds without headway after which `run(inf)` gives up
 
 
 class Simulation:
@@ -172,8 +225,12 @@ class Simulation:
         self._pedestrian_counter = len(ward.pedestrians)
         self.follower = PathFollower(agv)
         self.mission: list[Stop] = list(ward.mission) or [Stop("goal")]
-        start = self._place("start")
+        if config.goal is not None:
+            self.mission = [Stop(f"goal@{config.goal[0]!r},{config.goal[1]!r}")]
+        start = config.start if config.start is not None else self._place("start")
         self.agv = AgvState(x=start[0], y=start[1], yaw=self._initial_yaw(start))
+        self._progress_anchor = start
+        self._progress_at = 0.0
         self.stop_index = 0
         self.mode: AgvMode = "driving"
         self.reached: list[dict[str, Any]] = []
@@ -312,6 +369,9 @@ class Simulation:
             return
         for edit in edits:
             try:
+                # Judged against the world it is applied to: the AGV, the obstacles and the
+                # crowd may have changed since it was submitted (or since it was recorded).
+                self.validate(edit)
                 self._apply(edit)
                 self._emit(EditApplied, edit=edit)
             except EditRefused as exc:
@@ -330,14 +390,32 @@ class Simulation:
             self._replan()
         self._drive(dt)
         self.time = round(self.time + dt, 9)
+        self._track_progress()
         self.steps += 1
         self._batch = 0
         self._record_trajectory()
 
     def run(self, until: float, stop_when_done: bool = True) -> Outcome:
+        """Step until `until` s (or the mission is done); with `until = inf`, also stop once
+        the mission can no longer progress (see `stalled`)."""
+        endless = math.isinf(until)
         while self.time < until - 1e-9 and not (stop_when_done and self.mode == "done"):
+            if endless and self.stalled:
+                break
             self.step()
         return self.outcome()
+
+    @property
+    def stalled(self) -> bool:
+        """No stop reached and no 0.5 m of headway for `STALL_AFTER_S` of sim time: the
+        mission cannot progress (a goal walled in, an AGV that cannot reach its goal)."""
+        return self.mode != "done" and self.time - self._progress_at >= STALL_AFTER_S
+
+    def _track_progress(self) -> None:
+        ax, ay = self._progress_anchor
+        if self.mode == "dwelling" or math.hypot(self.agv.x - ax, self.agv.y - ay) >= 0.5:
+            self._progress_anchor = (self.agv.x, self.agv.y)
+            self._progress_at = self.time
 
     def outcome(self) -> Outcome:
         ms = [m for _, m, _ in self.replan_log]
@@ -551,8 +629,11 @@ class Simulation:
         if safety.measure(self.agv, moving, self.crowd):
             self._emit(Collision, x=self.agv.x, y=self.agv.y)
         if self.mode == "driving" and self.follower.done:
+            # The path ends at the centre of the goal's cell, which lies up to half a cell
+            # diagonal from a goal that is not itself a cell centre.
+            reach = max(0.2, spec.radius) + self.ward.frame.resolution * math.sqrt(0.5)
             gx, gy = self.goal
-            if math.hypot(self.agv.x - gx, self.agv.y - gy) <= max(0.2, spec.radius):
+            if math.hypot(self.agv.x - gx, self.agv.y - gy) <= reach:
                 self._arrive()
 
     def _arrive(self) -> None:

@@ -1,7 +1,7 @@
 """The ward: occupancy grids in metres, their formats (TOML, ROS map_server, MovingAI)."""
 
 from medagv_viz.ward._bundled import bundled_maps, bundled_maps_dir, resolve_map
-from medagv_viz.ward._grid import GridFrame
+from medagv_viz.ward._grid import MAX_CELLS, MAX_COORD_M, GridFrame
 from medagv_viz.ward._load import load_scenarios, load_ward
 from medagv_viz.ward._model import (
     AgvSpec,
@@ -55,6 +55,8 @@ __all__ = [
     "SmoothingMethod",
     "ThreatModel",
     "TurnModel",
+    "MAX_CELLS",
+    "MAX_COORD_M",
     "AgvSpec",
     "Circle",
     "GridFrame",

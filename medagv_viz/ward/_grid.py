@@ -8,6 +8,24 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+MAX_CELLS = 4096 * 4096  # ~17 M cells: the planner's arrays stay well under a few GB
+MAX_COORD_M = 1e6  # |x|, |y| of any world point; beyond, float64 loses sub-micron steps
+
+
+def grid_size_problem(rows: float, cols: float) -> str | None:
+    """Why a grid of rows x cols cells may not be allocated, or None; checked before any
+    array is made, so a typo in a size never exhausts the memory."""
+    if rows * cols <= MAX_CELLS:
+        return None
+    return (
+        f"{_count(cols)} x {_count(rows)} = {_count(rows * cols)} cells; the limit is "
+        f"{MAX_CELLS:,} cells (e.g. 4096 x 4096): use a coarser resolution or a smaller map"
+    )
+
+
+def _count(value: float) -> str:
+    return f"{value:,.0f}" if value < 1e12 else f"{value:.3g}"
+
 
 @dataclass(frozen=True)
 class GridFrame:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -10,6 +11,11 @@ from numpy.typing import NDArray
 
 from medagv_viz.ward._grid import GridFrame
 from medagv_viz.ward._options import (
+    COST_FORMS,
+    HEURISTICS,
+    PRESETS,
+    THREAT_MODELS,
+    TURN_MODELS,
     CostForm,
     CrowdModel,
     Heuristic,
@@ -20,6 +26,11 @@ from medagv_viz.ward._options import (
 )
 
 Point = tuple[float, float]
+MAX_LENGTH_M = 1000.0  # radii and margins beyond a kilometre are typos, not wards
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 class WardFormatError(ValueError):
@@ -81,6 +92,34 @@ class PlannerDefaults:
     diagonal: float = 1.41
     cost_form: CostForm = "edge"
     heuristic: Heuristic = "octile"
+
+    def __post_init__(self) -> None:
+        """Settings also arrive from session logs and the panel: refuse what the cost model
+        cannot price, with the field's name."""
+        for name, options in (
+            ("preset", PRESETS),
+            ("threat", THREAT_MODELS),
+            ("turn", TURN_MODELS),
+            ("cost_form", COST_FORMS),
+            ("heuristic", HEURISTICS),
+        ):
+            if getattr(self, name) not in options:
+                raise ValueError(
+                    f"{name}: expected one of {', '.join(options)}, got {getattr(self, name)!r}"
+                )
+        w = self.weights
+        numbers = isinstance(w, tuple) and len(w) == 4 and all(_finite(v) for v in w)
+        if not numbers or not all(0 <= v <= 1e6 for v in w):
+            raise ValueError(f"weights: expected four numbers in [0, 1e6] (a, b, c, d), got {w!r}")
+        if not w[0] > 0:
+            raise ValueError(f"weights: a (cost so far) must be > 0, got {w[0]!r}")
+        if not (_finite(self.threat_margin) and 0 <= self.threat_margin <= MAX_LENGTH_M):
+            raise ValueError(
+                f"threat_margin: expected metres in [0, {MAX_LENGTH_M:g}], "
+                f"got {self.threat_margin!r}"
+            )
+        if not (_finite(self.diagonal) and 1.0 <= self.diagonal <= 2.0):
+            raise ValueError(f"diagonal: expected a number in [1, 2], got {self.diagonal!r}")
 
 
 @dataclass(frozen=True)

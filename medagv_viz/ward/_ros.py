@@ -7,6 +7,9 @@ the boolean grid; it is still validated so that a broken yaml is reported.
 
 from __future__ import annotations
 
+import re
+import struct
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +18,9 @@ import yaml
 from numpy.typing import NDArray
 from PIL import Image, UnidentifiedImageError
 
-from medagv_viz.ward._grid import GridFrame
-from medagv_viz.ward._model import Ward, WardFormatError
-from medagv_viz.ward._toml import Fields, is_number, show
+from medagv_viz.ward._grid import MAX_CELLS, GridFrame, grid_size_problem
+from medagv_viz.ward._model import MAX_LENGTH_M, Ward, WardFormatError
+from medagv_viz.ward._toml import Fields, is_coordinate, show
 
 _KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode")
 _MODES = ("trinary", "scale", "raw")
@@ -27,7 +30,7 @@ def parse_ros_map(text: str, source: Path) -> Ward:
     """A `Ward` from the text of a map.yaml; the image is read relative to its folder."""
     fields = Fields(str(source), "", _parse_yaml(text, str(source)))
     fields.check_keys(_KEYS)
-    resolution = fields.positive("resolution")
+    resolution = fields.positive("resolution", high=MAX_LENGTH_M)
     origin = _origin(fields)
     negate = _negate(fields)
     free_thresh = fields.number("free_thresh", 0.25, low=0.0, high=1.0)
@@ -63,7 +66,7 @@ def _origin(fields: Fields) -> tuple[float, float]:
     value = fields.data.get("origin")
     if value is None:
         fields.fail("origin", f"missing; expected {expected}")
-    if not (isinstance(value, list) and len(value) == 3 and all(map(is_number, value))):
+    if not (isinstance(value, list) and len(value) == 3 and all(map(is_coordinate, value))):
         fields.fail("origin", f"expected {expected}, got {show(value)}")
     x, y, yaw = (float(v) for v in value)
     if abs(yaw) > 1e-12:
@@ -78,17 +81,48 @@ def _negate(fields: Fields) -> bool:
     return bool(value)
 
 
+# What Pillow raises for a truncated, garbled or hostile image file besides OSError.
+_IMAGE_ERRORS = (
+    UnidentifiedImageError,
+    OSError,
+    ValueError,
+    SyntaxError,
+    EOFError,
+    struct.error,
+    Image.DecompressionBombError,
+)
+
+
 def _read_image(fields: Fields, folder: Path) -> NDArray[np.float64]:
-    """The image's pixels as the mean of the colour channels (0..255), alpha ignored."""
+    """The image's pixels as the mean of the colour channels (0..255), alpha ignored.
+
+    The size in the header is checked against the cell limit before any pixel is decoded.
+    """
     path = folder / fields.text("image")
+    if path.is_dir():
+        fields.fail("image", f"{path} is a directory; expected a PGM or PNG file")
     try:
-        with Image.open(path) as image:
-            image.load()
-            return _channel_mean(image, fields)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            with Image.open(path) as image:
+                width, height = image.size
+                problem = grid_size_problem(height, width)
+                if problem is not None:
+                    fields.fail("image", f"{path.name} is {problem}")
+                image.load()
+                return _channel_mean(image, fields)
     except FileNotFoundError:
         fields.fail("image", f"file not found: {path}")
-    except (UnidentifiedImageError, OSError) as exc:
-        fields.fail("image", f"cannot read {path} as an image ({type(exc).__name__})")
+    except WardFormatError:
+        raise
+    except Image.DecompressionBombError as exc:  # Pillow refuses before we see the size
+        pixels = re.search(r"\((\d+) pixels\)", str(exc))
+        size = f"{int(pixels[1]):,} pixels" if pixels else "too large"
+        fields.fail("image", f"{path.name} is {size}; the limit is {MAX_CELLS:,} cells")
+    except _IMAGE_ERRORS as exc:
+        detail = " ".join(str(exc).split())[:80]
+        why = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+        fields.fail("image", f"cannot read {path} as an image ({why})")
 
 
 def _channel_mean(image: Image.Image, fields: Fields) -> NDArray[np.float64]:

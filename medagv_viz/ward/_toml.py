@@ -19,8 +19,9 @@ from typing import Any, NoReturn
 import numpy as np
 from numpy.typing import NDArray
 
-from medagv_viz.ward._grid import GridFrame
+from medagv_viz.ward._grid import MAX_COORD_M, GridFrame, grid_size_problem
 from medagv_viz.ward._model import (
+    MAX_LENGTH_M,
     AgvSpec,
     Circle,
     Pedestrian,
@@ -66,15 +67,22 @@ def is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
+def is_coordinate(value: Any) -> bool:
+    """A number usable as a world coordinate in metres (finite, |v| <= MAX_COORD_M)."""
+    return is_number(value) and abs(value) <= MAX_COORD_M
+
+
 def _as_point(value: Any) -> Point | None:
-    if isinstance(value, list) and len(value) == 2 and all(is_number(v) for v in value):
+    if isinstance(value, list) and len(value) == 2 and all(is_coordinate(v) for v in value):
         return (float(value[0]), float(value[1]))
     return None
 
 
 def _range_text(low: float | None, high: float | None, low_open: bool) -> str:
+    if low == 0 and low_open:
+        return "a positive number" + ("" if high is None else f" <= {high:g}")
     if low == 0 and high is None:
-        return "a positive number" if low_open else "a number >= 0"
+        return "a number >= 0"
     if low is not None and high is not None:
         return f"a number in [{low:g}, {high:g}]"
     return "a number"
@@ -134,11 +142,16 @@ class Fields:
             and (high is None or value <= high)
         )
         if not ok:
+            if low_open and high is not None and not (is_number(value) and value > high):
+                expected = _range_text(low, None, low_open)  # a sanity cap, named when hit
             self.fail(key, f"expected {expected}, got {show(value)}")
         return float(value)
 
-    def positive(self, key: str, default: Any = _MISSING) -> float:
-        return self.number(key, default, low=0.0, low_open=True)
+    def positive(self, key: str, default: Any = _MISSING, high: float | None = None) -> float:
+        return self.number(key, default, low=0.0, high=high, low_open=True)
+
+    def coordinate(self, key: str) -> float:
+        return self.number(key, low=-MAX_COORD_M, high=MAX_COORD_M)
 
     def text(self, key: str, default: Any = _MISSING) -> str:
         value = self._get(key, default, "a string")
@@ -157,7 +170,8 @@ class Fields:
         value = self._get(key, default, "[x, y] in metres")
         point = _as_point(value)
         if point is None:
-            self.fail(key, f"expected [x, y] (two numbers, metres), got {show(value)}")
+            limit = f"|v| <= {MAX_COORD_M:g}"
+            self.fail(key, f"expected [x, y] (two numbers, metres, {limit}), got {show(value)}")
         return point
 
     def points(self, key: str, at_least: int) -> tuple[Point, ...]:
@@ -172,12 +186,12 @@ class Fields:
 
     def numbers(self, key: str, count: int, default: Any = _MISSING) -> tuple[float, ...]:
         """Exactly `count` non-negative numbers."""
-        expected = f"a list of {count} numbers >= 0"
+        expected = f"a list of {count} numbers in [0, 1e6]"
         value = self._get(key, default, expected)
         ok = (
             isinstance(value, list | tuple)
             and len(value) == count
-            and all(is_number(v) and v >= 0 for v in value)
+            and all(is_number(v) and 0 <= v <= 1e6 for v in value)
         )
         if not ok:
             self.fail(key, f"expected {expected}, got {show(value)}")
@@ -259,18 +273,25 @@ def _entries(doc: dict[str, Any], file: str, key: str) -> list[Fields]:
 def _read_map(fields: Fields, source: Path) -> tuple[str, GridFrame]:
     fields.check_keys(("name", "width_m", "height_m", "resolution", "origin"))
     name = fields.text("name", source.stem)
-    resolution = fields.positive("resolution")
-    cols = _cell_count(fields, "width_m", resolution)
-    rows = _cell_count(fields, "height_m", resolution)
+    resolution = fields.positive("resolution", high=MAX_LENGTH_M)
+    width = fields.positive("width_m", high=2 * MAX_COORD_M)
+    height = fields.positive("height_m", high=2 * MAX_COORD_M)
+    problem = grid_size_problem(height / resolution, width / resolution)
+    if problem is not None:
+        fields.fail("resolution", f"{width:g} m x {height:g} m at {resolution:g} m is {problem}")
+    cols = _cell_count(fields, "width_m", width, resolution)
+    rows = _cell_count(fields, "height_m", height, resolution)
     origin = fields.point("origin", [0.0, 0.0])
     return name, GridFrame(rows, cols, resolution, origin)
 
 
-def _cell_count(fields: Fields, key: str, resolution: float) -> int:
+def _cell_count(fields: Fields, key: str, side: float, resolution: float) -> int:
     """Cells along one side: the side must be a whole number of cells."""
-    cells = fields.positive(key) / resolution
+    cells = side / resolution
     if abs(cells - round(cells)) > 1e-6 * max(1.0, cells):
         fields.fail(key, f"expected a whole multiple of resolution ({resolution:g} m)")
+    if round(cells) < 1:
+        fields.fail(key, f"expected at least one cell of {resolution:g} m")
     return round(cells)
 
 
@@ -284,7 +305,7 @@ def _draw_wall(occupied: NDArray[np.bool_], frame: GridFrame, wall: Fields) -> N
             wall.fail("thickness", "only applies to a polyline; a rect has its own size")
         covered = _draw_rect(occupied, frame, _rect(wall))
     else:
-        half = wall.positive("thickness") / 2.0
+        half = wall.positive("thickness", high=MAX_LENGTH_M) / 2.0
         points = wall.points("polyline", 2)
         segments = itertools.pairwise(points)
         covered = any([_draw_segment(occupied, frame, p, q, half) for p, q in segments])
@@ -298,7 +319,7 @@ def _draw_wall(occupied: NDArray[np.bool_], frame: GridFrame, wall: Fields) -> N
 
 def _rect(wall: Fields) -> tuple[float, float, float, float]:
     value = wall.data["rect"]
-    if not (isinstance(value, list) and len(value) == 4 and all(is_number(v) for v in value)):
+    if not (isinstance(value, list) and len(value) == 4 and all(is_coordinate(v) for v in value)):
         wall.fail("rect", f"expected [x0, y0, x1, y1] (four numbers, metres), got {show(value)}")
     x0, y0, x1, y1 = (float(v) for v in value)
     return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
@@ -357,7 +378,8 @@ def _circles(doc: dict[str, Any], file: str, key: str, frame: GridFrame) -> tupl
     circles = []
     for entry in _entries(doc, file, key):
         entry.check_keys(("x", "y", "radius"))
-        circle = Circle(entry.number("x"), entry.number("y"), entry.positive("radius"))
+        radius = entry.positive("radius", high=MAX_LENGTH_M)
+        circle = Circle(entry.coordinate("x"), entry.coordinate("y"), radius)
         if not frame.contains_point(circle.x, circle.y):
             entry.fail(None, f"centre ({circle.x:g}, {circle.y:g}) {_outside(frame)}")
         circles.append(circle)
@@ -400,9 +422,9 @@ def _read_pedestrians(doc: dict[str, Any], file: str, frame: GridFrame) -> tuple
         person = Pedestrian(
             name=entry.text("name", f"pedestrian{i}"),
             route=entry.points("route", 2 if mode in ("loop", "bounce") else 1),
-            speed=entry.positive("speed", 1.0),
+            speed=entry.positive("speed", 1.0, high=10.0),
             mode=mode,
-            radius=entry.positive("radius", 0.3),
+            radius=entry.positive("radius", 0.3, high=5.0),
         )
         if any(p.name == person.name for p in people):
             entry.fail("name", f"duplicate name {show(person.name)}; names must be unique")
@@ -417,7 +439,10 @@ def _read_agv(fields: Fields) -> AgvSpec:
     defaults = AgvSpec()
     keys = ("radius", "max_speed", "max_accel", "max_yaw_rate", "sensor_range")
     fields.check_keys(keys)
-    return AgvSpec(**{k: fields.positive(k, getattr(defaults, k)) for k in keys})
+    highs = {"radius": 50.0, "sensor_range": MAX_LENGTH_M}
+    return AgvSpec(
+        **{k: fields.positive(k, getattr(defaults, k), high=highs.get(k, 100.0)) for k in keys}
+    )
 
 
 def _four(values: tuple[float, ...]) -> tuple[float, float, float, float]:
@@ -439,11 +464,14 @@ def _read_planner(fields: Fields) -> PlannerDefaults:
             "heuristic",
         )
     )
+    weights = _four(fields.numbers("weights", 4, d.weights))
+    if not weights[0] > 0:
+        fields.fail("weights", f"a (cost so far) must be > 0, got {show(fields.data['weights'])}")
     return PlannerDefaults(
         preset=fields.choice("preset", _choices(PlannerDefaults, "preset"), d.preset),
-        weights=_four(fields.numbers("weights", 4, d.weights)),
+        weights=weights,
         threat=fields.choice("threat", _choices(PlannerDefaults, "threat"), d.threat),
-        threat_margin=fields.positive("threat_margin", d.threat_margin),
+        threat_margin=fields.positive("threat_margin", d.threat_margin, high=MAX_LENGTH_M),
         turn=fields.choice("turn", _choices(PlannerDefaults, "turn"), d.turn),
         diagonal=fields.number("diagonal", d.diagonal, low=1.0, high=2.0),
         cost_form=fields.choice("cost_form", _choices(PlannerDefaults, "cost_form"), d.cost_form),
@@ -459,5 +487,5 @@ def _read_mission(doc: dict[str, Any], file: str, places: dict[str, Point]) -> t
         place = entry.text("place")
         if place not in places:
             entry.fail("place", f"unknown place {show(place)}; expected one of {', '.join(places)}")
-        stops.append(Stop(place, entry.number("dwell", 0.0, low=0.0)))
+        stops.append(Stop(place, entry.number("dwell", 0.0, low=0.0, high=86400.0)))
     return tuple(stops) if stops else (Stop("goal"),)
