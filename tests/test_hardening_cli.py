@@ -17,6 +17,7 @@ from medagv_viz.simulation import AddObstacle, SimConfig
 from medagv_viz.ward import MAX_CELLS, WardFormatError, bundled_maps, load_ward
 
 PAPER = bundled_maps()["paper_100"]
+WEIGHTS = next(line for line in PAPER.read_text().splitlines() if line.startswith("weights ="))
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -30,7 +31,8 @@ def one_line_error(capsys, argv: list[str], *needles: str) -> str:
     code, _, err = run(capsys, *argv)
     assert code == 2, err
     assert "Traceback" not in err
-    lines = err.strip().splitlines()
+    # the one-time kernel compile notice may precede the error on a fresh checkout
+    lines = [line for line in err.strip().splitlines() if "compiling the planner" not in line]
     assert len(lines) == 1, err
     for needle in needles:
         assert needle in lines[0], lines[0]
@@ -223,11 +225,11 @@ def _paper_with(tmp_path: Path, old: str, new: str) -> Path:
         ("radius = 0.5\n", "radius = 1e300\n", ["[agv] .radius"]),
         ("threat_margin = 2.0", "threat_margin = 1e300", ["[planner] .threat_margin"]),
         (
-            "weights = [1.0, 1.0, 0.5, 1.0]",
+            WEIGHTS,
             "weights = [0, 1, 0, 0]",
             ["a (cost so far) must be > 0"],
         ),
-        ("weights = [1.0, 1.0, 0.5, 1.0]", "weights = [1, 1e300, 0, 0]", ["[planner] .weights"]),
+        (WEIGHTS, "weights = [1, 1e300, 0, 0]", ["[planner] .weights"]),
     ],
 )
 def test_toml_extremes_are_one_line(tmp_path: Path, capsys, old: str, new: str, needles) -> None:
@@ -239,7 +241,7 @@ def test_toml_extremes_are_one_line(tmp_path: Path, capsys, old: str, new: str, 
 
 
 def test_toml_weights_b_c_d_may_be_zero(tmp_path: Path) -> None:
-    path = _paper_with(tmp_path, "weights = [1.0, 1.0, 0.5, 1.0]", "weights = [1, 0, 0, 0]")
+    path = _paper_with(tmp_path, WEIGHTS, "weights = [1, 0, 0, 0]")
     assert load_ward(path).planner.weights == (1.0, 0.0, 0.0, 0.0)
 
 
@@ -340,7 +342,11 @@ MALFORMED = {
     "edit-string": (lambda log: _edit_with(log, x="left"), ":2:", "AddObstacle.x"),
     "edit-radius": (lambda log: _edit_with(log, radius=-1), ":2:", "radius"),
     "edit-not-object": (
-        lambda log: [_lines(log)[0], {"type": "edit", "step": 0, "edit": 5}, *_lines(log)[2:]],
+        lambda log: [
+            _lines(log)[0],
+            {"type": "edit", "step": 0, "batch": 0, "edit": 5},
+            *_lines(log)[2:],
+        ],
         ":2:",
         "edit",
     ),

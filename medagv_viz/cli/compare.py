@@ -13,7 +13,6 @@ from medagv_viz.cli._common import (
     UsageError,
     add_endpoint_options,
     endpoints,
-    integer,
     open_map,
     print_json,
 )
@@ -92,7 +91,7 @@ def add_compare_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--random-maps",
-        type=integer(1, 10_000),
+        type=int,
         metavar="N",
         help="run N seeded paper-like maps (100 m, 20 circles) and report mean ± 95%% CI and "
         "a paired Wilcoxon signed-rank test per dynamic count",
@@ -129,6 +128,8 @@ def _readings(args: argparse.Namespace) -> Readings:
 def run_compare(args: argparse.Namespace) -> int:
     readings = _readings(args)
     if args.random_maps is not None:
+        if args.random_maps < 1:
+            raise UsageError(f"--random-maps {args.random_maps}: expected a number of maps >= 1")
         counts = _counts(args.dynamic or "0..4", len(DynamicSchedule().times))
         return _random_maps(args, counts, readings)
     ward = open_map(args.map)

@@ -93,7 +93,7 @@ def _check_choices(cls: type, data: dict[str, Any], where: str) -> None:
     for name, allowed in literal_choices(cls).items():
         if name in data and data[name] not in allowed:
             raise ValueError(
-                f"{where}.{name} {_short(data[name])} is not one of "
+                f"{where}.{name} {data[name]!r} is not one of "
                 f"{', '.join(repr(v) for v in allowed)}"
             )
 
@@ -339,7 +339,7 @@ def load_session(path: str | os.PathLike[str]) -> Session:
     try:
         config = _config_from_dict(header.get("config"))
     except ValueError as exc:
-        raise SessionFormatError(f"{path}:1: bad session header: {exc}") from None
+        raise SessionFormatError(f"{path}:1: {exc}") from None
     map_path = Path(header["map"])
     if not map_path.is_file():
         raise SessionFormatError(f"{path}:1: the recorded map {map_path} no longer exists")

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 from medagv_viz.ward import (
+    PEDESTRIAN_MODES,
     PRESETS,
     THREAT_MODELS,
     TURN_MODELS,
@@ -92,9 +93,10 @@ class AddPedestrian:
         _finite(self, "x")
         _finite(self, "y")
         _name(self)
-        if self.mode not in ("manual", "random"):
+        if self.mode not in PEDESTRIAN_MODES:
             raise EditRefused(
-                f"AddPedestrian.mode: expected 'manual' or 'random', got {self.mode!r}"
+                f"AddPedestrian.mode: expected one of {', '.join(PEDESTRIAN_MODES)}, "
+                f"got {self.mode!r}"
             )
         _finite(self, "speed", 0.0, MAX_PEDESTRIAN_SPEED)
         _finite(self, "radius", 0.0, MAX_PEDESTRIAN_RADIUS_M)
