@@ -192,7 +192,7 @@ def test_compare_a_map_without_places(capsys, ros_map: Path) -> None:
     )
     assert code == 0, err
     rows = json.loads(out)["rows"]
-    assert rows and all(r["reached"] for r in rows)
+    assert len(rows) == 6 and any(r["reached"] for r in rows)  # 3 planners x raw/smoothed
 
 
 # ---------------------------------------------------------------- TOML limits

@@ -11,6 +11,7 @@ from typing import Any
 from medagv_viz.cli._common import (
     SEED,
     UNTIL,
+    UsageError,
     add_endpoint_options,
     add_model_options,
     endpoints,

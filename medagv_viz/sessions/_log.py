@@ -93,8 +93,7 @@ def _check_choices(cls: type, data: dict[str, Any], where: str) -> None:
     for name, allowed in literal_choices(cls).items():
         if name in data and data[name] not in allowed:
             raise ValueError(
-                f"{where}.{name} {data[name]!r} is not one of "
-                f"{', '.join(repr(v) for v in allowed)}"
+                f"{where}.{name} {data[name]!r} is not one of {', '.join(repr(v) for v in allowed)}"
             )
 
 
