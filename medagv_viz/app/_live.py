@@ -8,9 +8,12 @@ simulation does reaches the view through its event stream, drained on the same t
 
 from __future__ import annotations
 
+import logging
+import math
 import queue
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -50,6 +53,9 @@ from medagv_viz.simulation import (
     Simulation,
 )
 from medagv_viz.ward import Ward, load_ward
+
+_log = logging.getLogger(__name__)
+SPEED_MIN, SPEED_MAX = 0.25, 8.0  # the speed slider's range, enforced on the server
 
 NotificationColor = Literal["red", "green", "orange", "blue", "grape"]
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
@@ -113,6 +119,8 @@ class LiveApp:
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._stop = threading.Event()
         self.ready = threading.Event()
+        self.faults = 0  # unexpected errors the simulation thread contained
+        self._last_fault = ""
         self._thread = threading.Thread(target=self._run, name="medagv-sim", daemon=True)
         self._inbox: list[Event] = []  # the simulation's events, drained by the sim thread
         self._plan: Replanned | None = None  # the latest replan: the path on show
@@ -204,31 +212,68 @@ class LiveApp:
         self.ready.set()
         next_tick = time.perf_counter()
         while not self._stop.is_set():
-            while True:
-                try:
-                    self._commands.get_nowait()()
-                except queue.Empty:
-                    break
-            # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
-            watched = bool(self.server.get_clients()) or self.foxglove is not None
-            if self.playing and watched:
-                self._due += self.panel.speed.value * TICK_S / self.config.dt
-                while self._due >= 1.0 and self.playing:
-                    self._due -= 1.0
-                    self._advance()
-            else:
-                assert self.simulation is not None
-                self.simulation.apply_pending()
-                self._drain_events()
-                if self.foxglove is not None:
-                    self.foxglove.publish(only_if_events=True)
-            self._render()
+            # Fault containment: an unexpected error in a command, a step or a frame is
+            # logged with its traceback, shown once in every browser, and the loop goes on.
+            try:
+                self._tick()
+            except Exception as exc:
+                self._contain(exc)
             next_tick += TICK_S
             delay = next_tick - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
             else:
                 next_tick = time.perf_counter()
+
+    def _tick(self) -> None:
+        """One frame: the queued commands (each contained on its own), the owed steps, the
+        drawing."""
+        while True:
+            try:
+                command = self._commands.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                command()
+            except Exception as exc:
+                self._contain(exc)
+        # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
+        watched = bool(self.server.get_clients()) or self.foxglove is not None
+        if self.playing and watched:
+            self._due += self._speed() * TICK_S / self.config.dt
+            while self._due >= 1.0 and self.playing:
+                self._due -= 1.0
+                self._advance()
+        else:
+            assert self.simulation is not None
+            self.simulation.apply_pending()
+            self._drain_events()
+            if self.foxglove is not None:
+                self.foxglove.publish(only_if_events=True)
+        self._render()
+
+    def _speed(self) -> float:
+        """The speed slider's value, clamped on the server: a browser can send anything
+        (NaN, 1e9), and the panel then shows the value in use."""
+        value = self.panel.speed.value
+        clamped = min(max(value, SPEED_MIN), SPEED_MAX) if math.isfinite(value) else 1.0
+        if clamped != value:
+            self.panel.speed.value = clamped
+            self.notify(
+                "Speed refused",
+                f"{value!r} is not in {SPEED_MIN:g}..{SPEED_MAX:g}; using {clamped:g}",
+                "red",
+            )
+        return clamped
+
+    def _contain(self, exc: Exception) -> None:
+        """Log an unexpected error with its traceback and tell every browser once."""
+        self.faults += 1
+        text = f"{type(exc).__name__}: {exc}"
+        _log.error("the simulation thread caught an error and goes on:\n%s", traceback.format_exc())
+        if text != self._last_fault:
+            self._last_fault = text
+            self.notify("Internal error (the simulation goes on)", text[:300], "red")
 
     def set_crowd(self, model: str) -> None:
         """Restart the run with another crowd model (oblivious or social)."""
