@@ -258,7 +258,7 @@ class LiveApp:
         value = self.panel.speed.value
         clamped = min(max(value, SPEED_MIN), SPEED_MAX) if math.isfinite(value) else 1.0
         if clamped != value:
-            self.panel.speed.value = clamped
+            self.panel.speed.value = clamped  # type: ignore[misc]
             self.notify(
                 "Speed refused",
                 f"{value!r} is not in {SPEED_MIN:g}..{SPEED_MAX:g}; using {clamped:g}",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from medagv_viz.cli._common import print_json
 from medagv_viz.ward import bundled_maps, load_ward
@@ -15,7 +16,7 @@ def add_maps_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run_maps(args: argparse.Namespace) -> int:
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name, path in bundled_maps().items():
         ward = load_ward(path)
         f = ward.frame

@@ -307,14 +307,15 @@ def load_session(path: str | os.PathLike[str]) -> Session:
         if end is not None:
             raise SessionFormatError(f"{where}: nothing may follow the 'end' line")
         if kind == "edit":
-            step, batch = obj.get("step"), obj.get("batch")
+            step: Any = obj.get("step")
+            batch: Any = obj.get("batch")
             if not (_step_number(step) and _step_number(batch)) or (step, batch) < last:
                 raise SessionFormatError(
                     f"{where}: 'step' and 'batch' must be whole numbers >= 0 that never "
                     f"decrease, got {_short(step)}, {_short(batch)}"
                 )
             try:
-                edit = edit_from_dict(obj.get("edit"))
+                edit = edit_from_dict(obj.get("edit"))  # type: ignore[arg-type]
             except (ValueError, TypeError) as exc:
                 raise SessionFormatError(f"{where}: bad edit: {exc}") from None
             edits.append((step, batch, edit))
