@@ -31,7 +31,7 @@ def test_a_failing_command_is_contained_and_the_sim_keeps_stepping() -> None:
             raise RuntimeError("injected fault")
 
         app.run_in_sim_thread(broken)
-        assert _wait(lambda: app.faults == 1, 10.0)
+        assert _wait(lambda: app.faults.count == 1, 10.0)
         assert app._thread.is_alive()
         before = app.simulation.time
         done = threading.Event()
@@ -40,11 +40,11 @@ def test_a_failing_command_is_contained_and_the_sim_keeps_stepping() -> None:
         app.run_in_sim_thread(done.set)
         assert done.wait(30.0)
         assert app.simulation.time > before  # the loop went on after the fault
-        assert app.faults == 1
+        assert app.faults.count == 1
         # a speed no slider allows, as a hostile websocket client could send it
         app.panel.speed.value = math.nan
-        assert _wait(lambda: app.panel.speed.value == 1.0, 10.0) or app._speed() == 1.0
+        assert _wait(lambda: app.panel.speed.value == 1.0, 10.0) or app.speed() == 1.0
         app.panel.speed.value = 1e9
-        assert app._speed() == 8.0 and app.panel.speed.value == 8.0
+        assert app.speed() == 8.0 and app.panel.speed.value == 8.0
     finally:
         app.stop()

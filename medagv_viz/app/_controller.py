@@ -1,9 +1,17 @@
 """The controller: turns GUI events (floor clicks, drags, buttons) into validated edits for the
 simulation and into commands for the simulation thread. It never touches the simulation
-itself: edits go through `Simulation.submit`, commands through `LiveApp.run_in_sim_thread`."""
+itself: edits go through `Simulation.submit`, commands through `LiveApp.run_in_sim_thread`.
+
+Callbacks run on viser's thread pool, concurrently with the simulation thread; whatever needs
+to read the world (which tool hits which person, how far a dragged person may go) runs as a
+command on the simulation thread. Every edit is judged again when applied, against the world
+it is applied to; a refusal then comes back as a `Refused` event, told to the browser that
+made the edit (`refused`).
+"""
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -14,6 +22,7 @@ from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD
 from medagv_viz.simulation import (
     Edit,
     EditRefused,
+    Refused,
     ReleasePedestrian,
     SetGoal,
 )
@@ -28,6 +37,9 @@ class Controller:
     def __init__(self, app: LiveApp) -> None:
         self.app = app
         self.goal_gizmo: viser.TransformControlsHandle | None = None
+        self._lock = threading.Lock()
+        # id(edit) -> (edit, client that made it, quiet): who hears of a refusal at apply time
+        self._origin: dict[int, tuple[Edit, viser.ClientHandle | None, bool]] = {}
 
     def wire(self) -> None:
         """Attach the callbacks of the panel and the scene (once, at start)."""
@@ -44,7 +56,8 @@ class Controller:
                 self.notify_client(event.client, "Outside the map", "Click on the floor.")
                 return
             app.clicked_at = time.perf_counter()
-            app.tools.click(event.client, *point)
+            client = event.client
+            app.run_in_sim_thread(lambda: app.tools.click(client, *point))
 
         @panel.play.on_click
         def _(_event: object) -> None:
@@ -67,8 +80,7 @@ class Controller:
             try:
                 edit = app.planner_panel.edit()
             except EditRefused as exc:
-                if event.client is not None:
-                    self.notify_client(event.client, "Refused", str(exc))
+                self._tell(event.client, "Planner settings refused", str(exc))
                 return
             if edit is None:
                 return  # nothing differs from the settings in use: the path stays
@@ -120,32 +132,64 @@ class Controller:
 
         @app.scene.on_pedestrian_drag
         def _(index: int, x: float, y: float, phase: str) -> None:
-            app.tools.drag_pedestrian(index, x, y, phase)
+            app.run_in_sim_thread(lambda: app.tools.drag_pedestrian(index, x, y, phase))
 
         @app.scene.on_floor_drag
         def _(client: viser.ClientHandle, x: float, y: float, phase: str) -> None:
-            app.tools.drag(client, x, y, phase)
+            app.run_in_sim_thread(lambda: app.tools.drag(client, x, y, phase))
 
     def submit(
         self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
     ) -> bool:
-        """Hand an edit to the simulation; a refusal becomes a notification."""
+        """Hand an edit to the simulation; a refusal becomes a notification (to `client`, or to
+        everyone without one; none if `quiet`).
+
+        On the simulation thread the edit is judged at once (False if refused); from any other
+        thread it is only queued (True), since the world may not be read there. Either way it
+        is judged again when applied, and a refusal then is a `Refused` event (`refused`).
+        """
         app = self.app
         sim = app.simulation
         if sim is None:
             return False
         if app.replayer is not None and not isinstance(edit, ReleasePedestrian):
-            app.run_in_sim_thread(app.sessions.take_over)
+            if app.in_sim_thread():
+                app.sessions.take_over()
+            else:
+                app.run_in_sim_thread(app.sessions.take_over)
+        with self._lock:
+            self._origin[id(edit)] = (edit, client, quiet)
         try:
-            sim.submit(edit)
+            sim.submit(edit, check=app.in_sim_thread())
             return True
         except EditRefused as exc:
+            with self._lock:
+                self._origin.pop(id(edit), None)
             if not quiet:
-                if client is not None:
-                    self.notify_client(client, "Edit refused", str(exc))
-                else:
-                    app.notify("Edit refused", str(exc), "red")
+                self._tell(client, "Edit refused", str(exc))
             return False
+
+    def refused(self, event: Refused) -> None:
+        """The simulation refused an edit as it applied it: tell whoever made it."""
+        with self._lock:
+            edit, client, quiet = self._origin.pop(id(event.edit), (event.edit, None, False))
+        if not quiet:
+            self._tell(client, "Edit refused", event.reason)
+
+    def forget(self) -> None:
+        """A new world: edits queued for the old one will never be applied or refused."""
+        with self._lock:
+            self._origin.clear()
+
+    def applied(self, edit: Edit) -> None:
+        with self._lock:
+            self._origin.pop(id(edit), None)
+
+    def _tell(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
+        if client is not None:
+            self.notify_client(client, title, body)
+        else:
+            self.app.notify(title, body, "red")
 
     @staticmethod
     def notify_client(client: viser.ClientHandle, title: str, body: str) -> None:
@@ -157,7 +201,7 @@ class Controller:
         def toggle(_event: object) -> None:
             visible = bool(app.panel.layers[label].value)
             app.scene.layers[LAYERS[label]].visible = visible
-            if label == "Threat heat map" and visible and app.simulation is not None:
-                app.scene.set_threat(app.simulation.field.threat)
+            if label == "Threat heat map" and visible:
+                app.run_in_sim_thread(app.show_threat)
 
         return toggle

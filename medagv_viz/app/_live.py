@@ -1,19 +1,18 @@
 """The live view: one simulation stepped by a background thread, one scene shared by every
 browser, and a panel through which anyone connected can steer it.
 
-Callbacks never touch the simulation: edits go through `Simulation.submit` (applied between
-steps) and panel commands through a queue that the simulation thread drains each tick. What the
-simulation does reaches the view through its event stream, drained on the same thread.
+Callbacks never touch the simulation: edits go through `Simulation.submit` (validated and
+applied between steps, on the simulation thread) and panel commands, clicks and drags through a
+queue that the simulation thread drains each tick. What the simulation does reaches the view
+through its event stream, drained on the same thread. Every piece of that thread's work is
+guarded (`Faults`): an exception is logged, shown once in every browser, and the loop goes on.
 """
 
 from __future__ import annotations
 
-import logging
-import math
 import queue
 import threading
 import time
-import traceback
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
+from medagv_viz.app._guard import Faults, guard_slider
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._port import check_port
@@ -53,9 +53,6 @@ from medagv_viz.simulation import (
     Simulation,
 )
 from medagv_viz.ward import Ward, load_ward
-
-_log = logging.getLogger(__name__)
-SPEED_MIN, SPEED_MAX = 0.25, 8.0  # the speed slider's range, enforced on the server
 
 NotificationColor = Literal["red", "green", "orange", "blue", "grape"]
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
@@ -116,11 +113,12 @@ class LiveApp:
         if not autoplay:
             self.panel.play.label = "Play"
             self.panel.play.icon = viser.Icon.PLAYER_PLAY
+        self.faults = Faults(self.notify)
+        self.speed = guard_slider(panel.speed, panel.speed.min, panel.speed.max, self._refused)
+        self.radius = guard_slider(panel.radius, panel.radius.min, panel.radius.max, self._refused)
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._stop = threading.Event()
         self.ready = threading.Event()
-        self.faults = 0  # unexpected errors the simulation thread contained
-        self._last_fault = ""
         self._thread = threading.Thread(target=self._run, name="medagv-sim", daemon=True)
         self._inbox: list[Event] = []  # the simulation's events, drained by the sim thread
         self._plan: Replanned | None = None  # the latest replan: the path on show
@@ -137,7 +135,9 @@ class LiveApp:
         self.views = ClientViews(
             self.server,
             fit=lambda client: self.scene.reset_camera(client),
-            on_clear_mine=lambda client: self.tools.clear_mine(client),
+            on_clear_mine=lambda client: self.run_in_sim_thread(
+                lambda: self.tools.clear_mine(client)
+            ),
             order=self.panel.status.order + 0.5,
         )
         self.tools = EditTools(
@@ -145,7 +145,7 @@ class LiveApp:
             self.submit,
             lambda: self.simulation,
             lambda: self.scene,
-            lambda: float(self.panel.radius.value),
+            self.radius,
         )
         self._followed: dict[int, tuple[float, float]] = {}  # client id -> AGV xy it centres
         self.controller.wire()
@@ -184,7 +184,22 @@ class LiveApp:
             self.foxglove.stop()
 
     def run_in_sim_thread(self, command: Callable[[], None]) -> None:
+        """Run `command` on the simulation thread at the start of its next tick, guarded."""
         self._commands.put(command)
+
+    def in_sim_thread(self) -> bool:
+        return threading.current_thread() is self._thread
+
+    @property
+    def alive(self) -> bool:
+        """Whether the simulation thread is running (it only ends on `stop()`)."""
+        return self._thread.is_alive()
+
+    def _refused(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
+        if client is not None:
+            self.controller.notify_client(client, title, body)
+        else:
+            self.notify(title, body, "red")
 
     @property
     def recording(self) -> Recording | None:
@@ -207,17 +222,25 @@ class LiveApp:
             "**Preparing the planner** (compiling once, ~15 s on the first start; the page "
             "stays live meanwhile)..."
         )
-        warm_up()  # logs the one compile notice, if numba compiles
-        self.reset()
+        guard = self.faults.guard
+        guard("preparing the planner", warm_up)  # logs the one compile notice, if numba compiles
+        if not guard("starting the simulation", self.reset) and self.replay_session is not None:
+            self.replay_session = None  # a replay that cannot start: run live instead
+            guard("starting the simulation", self.reset)
         self.ready.set()
         next_tick = time.perf_counter()
         while not self._stop.is_set():
-            # Fault containment: an unexpected error in a command, a step or a frame is
-            # logged with its traceback, shown once in every browser, and the loop goes on.
-            try:
-                self._tick()
-            except Exception as exc:
-                self._contain(exc)
+            if self.simulation is None:  # nothing to step until Reset builds a world
+                guard("starting the simulation", self.reset)
+            while True:
+                try:
+                    command = self._commands.get_nowait()
+                except queue.Empty:
+                    break
+                guard(_describe(command), command)
+            if self.simulation is not None:
+                guard("stepping the simulation", self._tick)
+                guard("drawing the scene", self._render)
             next_tick += TICK_S
             delay = next_tick - time.perf_counter()
             if delay > 0:
@@ -225,62 +248,30 @@ class LiveApp:
             else:
                 next_tick = time.perf_counter()
 
-    def _tick(self) -> None:
-        """One frame: the queued commands (each contained on its own), the owed steps, the
-        drawing."""
-        while True:
-            try:
-                command = self._commands.get_nowait()
-            except queue.Empty:
-                break
-            try:
-                command()
-            except Exception as exc:
-                self._contain(exc)
-        # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
-        watched = bool(self.server.get_clients()) or self.foxglove is not None
-        if self.playing and watched:
-            self._due += self._speed() * TICK_S / self.config.dt
-            while self._due >= 1.0 and self.playing:
-                self._due -= 1.0
-                self._advance()
-        else:
-            assert self.simulation is not None
-            self.simulation.apply_pending()
-            self._drain_events()
-            if self.foxglove is not None:
-                self.foxglove.publish(only_if_events=True)
-        self._render()
-
-    def _speed(self) -> float:
-        """The speed slider's value, clamped on the server: a browser can send anything
-        (NaN, 1e9), and the panel then shows the value in use."""
-        value = self.panel.speed.value
-        clamped = min(max(value, SPEED_MIN), SPEED_MAX) if math.isfinite(value) else 1.0
-        if clamped != value:
-            self.panel.speed.value = clamped  # type: ignore[misc]
-            self.notify(
-                "Speed refused",
-                f"{value!r} is not in {SPEED_MIN:g}..{SPEED_MAX:g}; using {clamped:g}",
-                "red",
-            )
-        return clamped
-
-    def _contain(self, exc: Exception) -> None:
-        """Log an unexpected error with its traceback and tell every browser once."""
-        self.faults += 1
-        text = f"{type(exc).__name__}: {exc}"
-        _log.error("the simulation thread caught an error and goes on:\n%s", traceback.format_exc())
-        if text != self._last_fault:
-            self._last_fault = text
-            self.notify("Internal error (the simulation goes on)", text[:300], "red")
-
     def set_crowd(self, model: str) -> None:
         """Restart the run with another crowd model (oblivious or social)."""
         if self.simulation is not None and model == self.simulation.crowd_model:
             return
         self.config = replace(self.config, pedestrians=model)  # type: ignore[arg-type]
         self.reset()
+
+    def _tick(self) -> None:
+        """One frame's worth of simulation: the steps the wall clock owes, or (paused, or no
+        viewer yet) just the edits waiting."""
+        # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
+        watched = bool(self.server.get_clients()) or self.foxglove is not None
+        if self.playing and watched:
+            self._due += self.speed() * TICK_S / self.config.dt
+            while self._due >= 1.0 and self.playing:
+                self._due -= 1.0
+                self._advance()
+        else:
+            self._due = 0.0
+            assert self.simulation is not None
+            self.simulation.apply_pending()
+            self._drain_events()
+            if self.foxglove is not None:
+                self.foxglove.publish(only_if_events=True)
 
     def reset(self) -> None:
         if self.recording is not None:
@@ -291,6 +282,7 @@ class LiveApp:
         self._circles_changed = True
         self._plot = []
         self.tools.forget()
+        self.controller.forget()
         if self.replay_session is not None:
             self.replayer = Replayer(self.replay_session, [self._inbox.append])
             self.simulation = self.replayer.simulation
@@ -333,11 +325,17 @@ class LiveApp:
                     self._show_wavefront(event)
                     self._plot.append((event.time, event.ms, self._heading_change()))
                 case EditApplied(edit=SetPlanner() as edit):
+                    self.controller.applied(edit)
                     self.planner_panel.applied(edit)
                 case EditApplied(edit=AddObstacle() | RemoveObstacle()):
+                    self.controller.applied(event.edit)
                     self._circles_changed = True
-                case Refused(reason=reason):
-                    self.notify("Edit refused", reason, "red")
+                case EditApplied():
+                    self.controller.applied(event.edit)
+                case Refused():
+                    self.controller.refused(event)
+                    if isinstance(event.edit, SetPlanner):  # the panel shows what is in use
+                        self.planner_panel.show(*self.planner_panel.in_use())
                 case Arrived(place=place):
                     self.notify("Stop reached", f"Reached {place}.", "blue")
                 case _ if type(event) in NOTIFY:
@@ -371,7 +369,10 @@ class LiveApp:
 
     def notify(self, title: str, body: str, color: NotificationColor = "blue") -> None:
         for client in self.server.get_clients().values():
-            client.add_notification(title, body, auto_close_seconds=4.0, color=color)
+            try:
+                client.add_notification(title, body, auto_close_seconds=4.0, color=color)
+            except Exception:  # noqa: BLE001 - a browser that just left
+                continue
 
     # ------------------------------------------------------------------ drawing
 
@@ -482,6 +483,10 @@ class LiveApp:
             self.toggle_play()
         self._advance()
 
+    def show_threat(self) -> None:
+        if self.simulation is not None:
+            self.scene.set_threat(self.simulation.field.threat)
+
     def replay_last_wavefront(self) -> None:
         self.scene.replay_wavefront(REPLAY_S)
 
@@ -510,3 +515,9 @@ class LiveApp:
     def frame_stats(self) -> dict[str, float]:
         ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)
         return {"p50_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}
+
+
+def _describe(command: Callable[[], None]) -> str:
+    """A readable name for a queued command, for the fault notice."""
+    name = getattr(command, "__name__", "a command")
+    return "a command" if name == "<lambda>" else name.replace("_", " ")

@@ -8,14 +8,15 @@ presets that use them. Apply is enabled only when something differs from what is
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import replace
 
 import viser
 
 from medagv_viz.planning import CostModel
-from medagv_viz.simulation import SetPlanner
-from medagv_viz.ward import PlannerDefaults
+from medagv_viz.simulation import MAX_WEIGHT, EditRefused, SetPlanner
+from medagv_viz.ward import PRESETS, PlannerDefaults
 
 _APPLY = "Apply planner settings"
 _APPLY_CHANGED = "Apply changed planner settings"
@@ -25,6 +26,16 @@ def planned_weights(preset: str, defaults: PlannerDefaults) -> tuple[float, floa
     """(a, b, c, d) that a preset plans with, given the map's (or the user's) defaults."""
     model = CostModel.preset(preset, defaults)  # type: ignore[arg-type]
     return (model.a, model.b, model.c, model.d)
+
+
+def check_weights(weights: tuple[float, ...]) -> None:
+    """Raise EditRefused unless (a, b, c, d) are finite, within [0, MAX_WEIGHT], and a > 0."""
+    names = ("a (cost so far)", "b (heuristic)", "c (turn)", "d (threat)")
+    for name, value in zip(names, weights, strict=True):
+        if not (math.isfinite(value) and 0 <= value <= MAX_WEIGHT):
+            raise EditRefused(f"{name} must be a number in [0, {MAX_WEIGHT:g}], got {value:g}")
+    if not weights[0] > 0:
+        raise EditRefused(f"a (cost so far) must be > 0 (it scales every step), got {weights[0]:g}")
 
 
 def _locked(preset: str) -> tuple[bool, ...]:
@@ -85,12 +96,22 @@ class PlannerPanel:
             self.show(edit.preset, _merged(defaults, edit))
 
     def edit(self) -> SetPlanner | None:
-        """The edit that makes the planner match the panel, or None if it already does."""
+        """The edit that makes the planner match the panel, or None if it already does.
+
+        Raises EditRefused for values the planner cannot use (a = 0, negative, NaN, huge,
+        an unknown preset or model: the GUI's limits are advice, a websocket client can send
+        anything), after putting the values in use back into the panel.
+        """
         with self._lock:
             preset, defaults = self._chosen()
             if (preset, defaults) == self._in_use:
                 return None
-            return SetPlanner(preset, defaults.weights, defaults.threat, defaults.turn)  # type: ignore[arg-type]
+            try:
+                check_weights(defaults.weights)
+                return SetPlanner(preset, defaults.weights, defaults.threat, defaults.turn)  # type: ignore[arg-type]
+            except EditRefused as exc:
+                self.show(*self._in_use)
+                raise EditRefused(f"{exc}; the panel shows the settings in use") from None
 
     def _chosen(self) -> tuple[str, PlannerDefaults]:
         """What the widgets ask for; a locked weight keeps the value the map gives it."""
@@ -121,6 +142,9 @@ class PlannerPanel:
         """Show the weights the newly chosen preset would plan with."""
         with self._lock:
             if self._showing:
+                return
+            if self.preset.value not in PRESETS:  # not one of the options: sent by hand
+                self.show(*self._in_use)
                 return
             _, defaults = self._chosen()
             self._showing = True

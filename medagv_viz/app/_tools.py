@@ -1,6 +1,8 @@
 """What a click or a drag across the floor does, under each browser's own tool.
 
 Tools only build edits and hand them to `submit`; the simulation applies them between steps.
+They run on the simulation thread (the controller queues them there), so reading the world to
+decide what a click hits or how far a dragged person may go never races a step.
 Obstacles are remembered per browser, so that "Clear my obstacles" removes only one's own.
 """
 

@@ -36,10 +36,11 @@ from medagv_viz.simulation._events import (
     event_record,
 )
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd, WallGuard
-from medagv_viz.simulation._world import Outcome, SimConfig, Simulation
+from medagv_viz.simulation._world import MAX_WEIGHT, Outcome, SimConfig, Simulation
 
 __all__ = [
     "EDIT_TYPES",
+    "MAX_WEIGHT",
     "AddObstacle",
     "AddPedestrian",
     "AgvState",

@@ -8,6 +8,7 @@ and are applied between steps, so a recording of (step, batch, edit) triples rep
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 import struct
 import threading
@@ -73,6 +74,10 @@ from medagv_viz.ward import (
     Stop,
     Ward,
 )
+
+log = logging.getLogger("medagv_viz.simulation")
+
+MAX_WEIGHT = 1e6  # a cost weight beyond this is a typo; it also keeps keys far from overflow
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
 
@@ -196,7 +201,10 @@ class Simulation:
             self.stream.subscribe(subscriber)
         self._pending: deque[Edit] = deque()
         self._batch = 0
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # guards the queue of pending edits
+        self.lock = threading.RLock()
+        """Held while the world changes (a step, a batch of edits): hold it to read the
+        world from another thread, or to validate an edit against it."""
         self._rng = np.random.default_rng(config.seed)
         self._defaults = config.planner or ward.planner
         self._preset: Preset = config.preset
@@ -261,7 +269,9 @@ class Simulation:
     def submit(self, edit: Edit, check: bool = True) -> None:
         """Queue an edit (thread-safe); it is applied at the start of the next step.
 
-        Raises EditRefused at once for an edit that can be judged now (off the map, on the AGV).
+        With `check`, raises EditRefused at once for an edit the world as it stands refuses
+        (off the map, on the AGV). Either way it is judged again when applied, against the
+        world it is applied to: a refusal then is a `Refused` event, never an exception.
         """
         if check:
             self.validate(edit)
@@ -269,19 +279,36 @@ class Simulation:
             self._pending.append(edit)
 
     def validate(self, edit: Edit) -> None:
+        """Raise EditRefused if the edit cannot be applied to the world as it stands now."""
+        with self.lock:
+            self._validate(edit)
+
+    def _validate(self, edit: Edit) -> None:
         frame = self.ward.frame
         placed = AddObstacle | AddPedestrian | SetGoal | MovePedestrian
-        if isinstance(edit, placed) and not frame.contains_point(edit.x, edit.y):
-            raise EditRefused(
-                f"({edit.x:.2f}, {edit.y:.2f}) lies outside the map "
-                f"({frame.width_m:g} m x {frame.height_m:g} m)"
-            )
+        if isinstance(edit, placed):
+            x, y = edit.x, edit.y
+            if not (_finite(x) and _finite(y)):
+                raise EditRefused(f"({x}, {y}) is not a point: coordinates must be finite")
+            if not frame.contains_point(x, y):
+                raise EditRefused(
+                    f"({x:.2f}, {y:.2f}) lies outside the map "
+                    f"({frame.width_m:g} m x {frame.height_m:g} m)"
+                )
         if isinstance(edit, AddObstacle):
-            if not edit.radius > 0:
-                raise EditRefused(f"obstacle radius must be > 0, got {edit.radius}")
+            if not (_finite(edit.radius) and edit.radius > 0):
+                raise EditRefused(f"obstacle radius must be a finite number > 0, got {edit.radius}")
             gap = math.hypot(edit.x - self.agv.x, edit.y - self.agv.y)
             if gap < edit.radius + self.ward.agv.radius + 0.05:
                 raise EditRefused("an obstacle there would overlap the AGV")
+        if isinstance(edit, RemoveObstacle) and not (
+            _finite(edit.x) and _finite(edit.y) and _finite(edit.reach) and edit.reach > 0
+        ):
+            raise EditRefused(f"remove: ({edit.x}, {edit.y}) within {edit.reach} m is not a place")
+        if isinstance(edit, AddPedestrian) and not (
+            _finite(edit.radius) and 0 < edit.radius <= 5 and _finite(edit.speed)
+        ):
+            raise EditRefused(f"a pedestrian needs a radius in (0, 5] m, got {edit.radius}")
         if isinstance(edit, AddPedestrian | MovePedestrian):
             radius = edit.radius if isinstance(edit, AddPedestrian) else self._radius_of(edit.name)
             gap = math.hypot(edit.x - self.agv.x, edit.y - self.agv.y)
@@ -294,6 +321,32 @@ class Simulation:
         named = MovePedestrian | ReleasePedestrian | RemovePedestrian
         if isinstance(edit, named) and edit.name not in self.crowd:
             raise EditRefused(f"no pedestrian named {edit.name!r}")
+        if isinstance(edit, SetPlanner):
+            self._planner_model(edit)
+
+    def _planner_model(self, edit: SetPlanner) -> tuple[PlannerDefaults, CostModel]:
+        """The defaults and cost model a planner edit asks for; EditRefused if invalid."""
+        defaults = self._defaults
+        if edit.weights is not None:
+            weights = tuple(edit.weights)
+            ok = len(weights) == 4 and all(_finite(w) and 0 <= w <= MAX_WEIGHT for w in weights)
+            if not ok:
+                raise EditRefused(
+                    f"weights must be four finite numbers in [0, {MAX_WEIGHT:g}], got {weights}"
+                )
+            if not weights[0] > 0:
+                raise EditRefused(f"weight a (cost so far) must be > 0, got {weights[0]:g}")
+            a, b, c, d = (float(w) for w in weights)
+            defaults = replace(defaults, weights=(a, b, c, d))
+        if edit.threat is not None:
+            defaults = replace(defaults, threat=edit.threat)
+        if edit.turn is not None:
+            defaults = replace(defaults, turn=edit.turn)
+        try:
+            model = CostModel.preset(edit.preset, defaults, self.ward.agv.radius)
+        except ValueError as exc:
+            raise EditRefused(str(exc)) from None
+        return defaults, model
 
     def _radius_of(self, name: str) -> float:
         return self.crowd[name].radius if name in self.crowd else 0.3
@@ -335,16 +388,10 @@ class Simulation:
                 self._switch_planner(edit)
 
     def _switch_planner(self, edit: SetPlanner) -> None:
-        defaults = self._defaults
-        if edit.weights is not None:
-            defaults = replace(defaults, weights=edit.weights)
-        if edit.threat is not None:
-            defaults = replace(defaults, threat=edit.threat)
-        if edit.turn is not None:
-            defaults = replace(defaults, turn=edit.turn)
+        defaults, model = self._planner_model(edit)  # before anything changes
         self._defaults = defaults
         self._preset = edit.preset
-        self.model = CostModel.preset(self._preset, defaults, self.ward.agv.radius)
+        self.model = model
         self.obstacles.rebuild(self.model)
         self.planner = self._make_planner()
         self._plan_from_scratch("planner")
@@ -367,33 +414,41 @@ class Simulation:
             self._pending.clear()
         if not edits:
             return
-        for edit in edits:
-            try:
-                # Judged against the world it is applied to: the AGV, the obstacles and the
-                # crowd may have changed since it was submitted (or since it was recorded).
-                self.validate(edit)
-                self._apply(edit)
+        with self.lock:
+            for edit in edits:
+                try:
+                    self._validate(edit)  # against the world it is applied to, now
+                    self._apply(edit)
+                except EditRefused as exc:
+                    self._emit(Refused, edit=edit, reason=str(exc))
+                    continue
+                except Exception as exc:  # a bug must not take the world down with it
+                    log.exception("applying %r failed", edit)
+                    reason = f"internal error ({type(exc).__name__}: {exc}); see the terminal"
+                    self._emit(Refused, edit=edit, reason=reason)
+                    continue
                 self._emit(EditApplied, edit=edit)
-            except EditRefused as exc:
-                self._emit(Refused, edit=edit, reason=str(exc))
-        if self._needs_replan and self.mode not in ("done", "dwelling"):
-            self._replan("edit")
-        self._batch += 1
+            if self._needs_replan and self.mode not in ("done", "dwelling"):
+                self._replan("edit")
+            self._batch += 1
 
     def step(self) -> None:
         """Advance one time step; what happens is published on the event stream."""
         dt = self.config.dt
-        self.apply_pending()
-        self._step_pedestrians(dt)
-        self._sense()
-        if self.mode not in ("done", "dwelling") and (self._needs_replan or self._retry_due(dt)):
-            self._replan()
-        self._drive(dt)
-        self.time = round(self.time + dt, 9)
-        self._track_progress()
-        self.steps += 1
-        self._batch = 0
-        self._record_trajectory()
+        with self.lock:
+            self.apply_pending()
+            self._step_pedestrians(dt)
+            self._sense()
+            if self.mode not in ("done", "dwelling") and (
+                self._needs_replan or self._retry_due(dt)
+            ):
+                self._replan()
+            self._drive(dt)
+            self.time = round(self.time + dt, 9)
+            self._track_progress()
+            self.steps += 1
+            self._batch = 0
+            self._record_trajectory()
 
     def run(self, until: float, stop_when_done: bool = True) -> Outcome:
         """Step until `until` s (or the mission is done); with `until = inf`, also stop once
@@ -702,3 +757,7 @@ class Simulation:
 
     def removable_obstacles(self) -> list[Circle]:
         return self.obstacles.removable()
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
