@@ -103,13 +103,13 @@ class PlannerPanel:
         anything), after putting the values in use back into the panel.
         """
         with self._lock:
-            preset, defaults = self._chosen()
-            if (preset, defaults) == self._in_use:
-                return None
             try:
-                check_weights(defaults.weights)
+                check_weights(tuple(float(box.value) for box in self.weights))
+                preset, defaults = self._chosen()
+                if (preset, defaults) == self._in_use:
+                    return None
                 return SetPlanner(preset, defaults.weights, defaults.threat, defaults.turn)  # type: ignore[arg-type]
-            except EditRefused as exc:
+            except ValueError as exc:  # EditRefused, or the map's settings refusing a value
                 self.show(*self._in_use)
                 raise EditRefused(f"{exc}; the panel shows the settings in use") from None
 
@@ -158,7 +158,10 @@ class PlannerPanel:
         with self._lock:
             if self._showing:
                 return
-            dirty = self._chosen() != self._in_use
+            try:
+                dirty = self._chosen() != self._in_use
+            except ValueError:  # a value the planner cannot use: Apply will say why
+                dirty = True
             self.apply.label = _APPLY_CHANGED if dirty else _APPLY
             self.apply.color = "orange" if dirty else None
             self.apply.disabled = not dirty
