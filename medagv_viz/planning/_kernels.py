@@ -51,19 +51,19 @@ POT_REACH, POT_SLACK = 1.25, 64.0
 CLOSED = -2
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def quantize(x: float) -> float:
     """`x` rounded to the nearest multiple of 2^-20 (halves upwards)."""
     return np.floor(x * QUANTUM + 0.5) / QUANTUM
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _state_shift(ip):
     """log2(heads): a state is `cell << shift | heading`."""
     return 3 if ip[IP_HEADS] == 8 else 0
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _model(ip, fp):
     """The parameters `edge_cost` needs, as scalars read once per kernel call.
 
@@ -78,20 +78,20 @@ def _model(ip, fp):
 # ---------------------------------------------------------------- edge costs
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _deviation(k, dr, dc):
     """Angle (rad) between move `k` and the bearing (dr, dc) to the goal (eq. 4)."""
     bearing = math.atan2(dr, dc)
     return abs((bearing - k * (math.pi / 4.0) + math.pi) % (2.0 * math.pi) - math.pi)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _on_map(rows, cols, r, c):
     """Whether cell (r, c) lies on the map."""
     return 0 <= r < rows and 0 <= c < cols
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def edge_cost(mult, emask, cols, r, c, head, k, model):
     """Cost of leaving cell (r, c), arrived with `head`, by move `k`; +inf if there is no edge.
 
@@ -133,7 +133,7 @@ def edge_cost(mult, emask, cols, r, c, head, k, model):
     return quantize(cost)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _octile(r0, c0, r1, c1, qdiag, w):
     """Eq. (8) between two cells, times the heuristic weight `w` = b/a (then quantized).
 
@@ -147,7 +147,7 @@ def _octile(r0, c0, r1, c1, qdiag, w):
     return h if w == 1.0 else quantize(w * h)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def heuristic(a_cell, b_cell, cols, fp):
     """The search heuristic between two flat cells."""
     ar = a_cell // cols
@@ -160,13 +160,13 @@ def heuristic(a_cell, b_cell, cols, fp):
 # ---------------------------------------------------------------- indexed binary heap
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _before(a1, a2, b1, b2):
     """Whether key (a1, a2) sorts strictly before key (b1, b2) (branch-free)."""
     return (a1 < b1) | ((a1 == b1) & (a2 < b2))
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     """Put `node` with key (k1, k2) into the free slot `i` of a heap of `n` elements.
 
@@ -221,7 +221,7 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     hpos[node] = i
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     """Insert `node` with key (k1, k2), or move it there if it is queued already."""
     i = hpos[node]
@@ -233,7 +233,7 @@ def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
     """Take the queued `node` out of the heap; the last element fills its slot.
 
@@ -249,7 +249,7 @@ def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
 # ---------------------------------------------------------------- D* Lite
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _predecessor(rows, cols, r, c, head, k, hmask):
     """The k-th edge into a state at cell (r, c) entered with `head`.
 
@@ -265,7 +265,7 @@ def _predecessor(rows, cols, r, c, head, k, hmask):
     return r0, c0, k & hmask, move
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
     """min over the edges out of the state at cell (r, c) with `head` of cost + g(successor)."""
     best = INF
@@ -281,7 +281,7 @@ def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
     return best
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _key_params(start, km, cols, ip, fp, pot, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
     whether the potential is the heuristic, the potential, cols, the anchor's heading, the
@@ -295,7 +295,7 @@ def _key_params(start, km, cols, ip, fp, pot, shift):
     )  # fmt: skip
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _h(r, c, head, key_params):
     """The heuristic of the state at cell (r, c) entered with `head`: octile distance from
     the start, or the potential.
@@ -319,7 +319,7 @@ def _h(r, c, head, key_params):
     return _octile(sr, sc, r, c, qdiag, w)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _key_at(s, r, c, g, rhs, key_params):
     """D* Lite's key of state `s` at cell (r, c).
 
@@ -336,7 +336,7 @@ def _key_at(s, r, c, g, rhs, key_params):
     return k1, k2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def key(s, g, rhs, start, km, cols, ip, fp, pot):
     """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
     shift = _state_shift(ip)
@@ -345,7 +345,7 @@ def key(s, g, rhs, start, km, cols, ip, fp, pot):
     return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, ip, fp, pot, shift))
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
     """D* Lite's UpdateVertex: queue state `s` (at cell (r, c)) if inconsistent, else unqueue it."""
     if g[s] != rhs[s]:
@@ -355,7 +355,7 @@ def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
         heap_remove(hk1, hk2, hnode, hpos, cnt, s)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dstar_update_sources(
     mult, emask, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 ):
@@ -383,7 +383,7 @@ def dstar_update_sources(
             _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dstar_notify(
     mult, emask, rows, cols, cells, pot_ready, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip,
     fp, pot,
@@ -417,7 +417,7 @@ def dstar_notify(
     dstar_update_sources(mult, emask, rows, cols, sources, *state)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dstar_compute(
     mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
 ):
@@ -496,7 +496,7 @@ def dstar_compute(
 # ---------------------------------------------------------------- potential (heuristic)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _plain(model):
     """The plain-grid version of `model`: the same steps and multipliers, no turn term.
 
@@ -506,7 +506,7 @@ def _plain(model):
     return (1, corner, TURN_NONE, gr, gc, diag, 0.0)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _lazy_push(keys, items, n, key, item):
     """Push onto a binary heap of (key, item) that allows duplicates; grows by doubling."""
     if n == keys.shape[0]:
@@ -529,7 +529,7 @@ def _lazy_push(keys, items, n, key, item):
     return keys, items, n + 1
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _lazy_pop(keys, items, n):
     """Remove the least (key, item); returns it and the new size."""
     key = keys[0]
@@ -554,7 +554,7 @@ def _lazy_pop(keys, items, n):
     return key, item, n
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar):
     """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can; the
     queued D* Lite states of every lowered cell get their new keys (`dstar` = g, rhs, hk1,
@@ -587,7 +587,7 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
     return lowered
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     """Fill `pot` with min(plain-grid cost from cell `anchor`, cap); returns the cap.
 
@@ -632,7 +632,7 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     return limit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def potential_lower(
     mult, emask, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
 ):
@@ -667,7 +667,7 @@ def potential_lower(
     return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot):
     """Give every queued state its key under the current heuristic (after a new potential)."""
     shift = _state_shift(ip)
@@ -685,7 +685,7 @@ def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
         heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
 
 
-@njit(cache=True, forceinline=True)
+@njit(cache=True, nogil=True, forceinline=True)
 def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
     """The move the greedy descent takes from (r, c, head): least edge cost + g, orthogonal
     first on ties (strict "<" over ORDER); -1 when every move is blocked."""
@@ -706,7 +706,7 @@ def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
     return best_k
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def first_divergence(mult, emask, rows, cols, g, states, indices, ip, fp):
     """The first of `indices` (ascending positions in `states`) where the greedy descent
     would now leave the cached path differently; -1 when it follows it everywhere."""
@@ -731,7 +731,7 @@ def first_divergence(mult, emask, rows, cols, g, states, indices, ip, fp):
     return -1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cached_divergence(mult, emask, rows, cols, g, states, sorted_cells, order, changed, ip, fp):
     """`first_divergence` over the path positions a change can affect: those beside a
     changed cell (its multiplier prices the edges into it and the diagonals past it) and
@@ -756,7 +756,7 @@ def cached_divergence(mult, emask, rows, cols, g, states, sorted_cells, order, c
     return first_divergence(mult, emask, rows, cols, g, states, np.nonzero(flag)[0], ip, fp)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def extract_path(mult, emask, rows, cols, g, start, ip, fp):
     """Greedy descent from `start`: the state sequence of the planned path (orthogonal on ties).
 
@@ -796,7 +796,7 @@ def extract_path(mult, emask, rows, cols, g, start, ip, fp):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def path_cost(mult, emask, rows, cols, states, ip, fp):
     """Sum of edge costs along a state sequence (inf if any edge is missing)."""
     model = _model(ip, fp)
@@ -823,7 +823,7 @@ def path_cost(mult, emask, rows, cols, states, ip, fp):
 # ---------------------------------------------------------------- A*
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def astar(mult, emask, rows, cols, start, ip, fp, log):
     """Forward A* from state `start` to any state of the goal cell.
 
