@@ -88,7 +88,7 @@ def test_serve_rejects_a_busy_foxglove_port_in_one_line(capsys) -> None:
         port = busy.getsockname()[1]
         assert main(["serve", "--port", "0", "--foxglove", str(port)]) == 2
     err = capsys.readouterr().err
-    assert f"Foxglove port {port}" in err and "--foxglove N" in err
+    assert f"--foxglove {port}: port {port}" in err and "busy" in err and "--foxglove N" in err
     assert err.count("\n") == 1
 
 
