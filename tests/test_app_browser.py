@@ -357,6 +357,24 @@ def test_time_waits_for_the_first_browser(tmp_path: Path, page: Page) -> None:
         live.stop()
 
 
+def test_a_headless_app_runs_without_a_browser_when_asked() -> None:
+    """`wait_for_browser=False` (headless recording): the clock runs with nobody watching."""
+    live = LiveApp(
+        load_ward(MAPS / "paper_100.toml"),
+        port=0,
+        config=SimConfig(seed=0),
+        autoplay=True,
+        wait_for_browser=False,
+    )
+    live.start()
+    try:
+        assert live.ready.wait(120), "the planner did not get ready"
+        assert not live.server.get_clients()
+        wait_for(lambda: live.simulation.time > 0.3, 15.0, "time to run with no browser")
+    finally:
+        live.stop()
+
+
 def test_map_switch_refits_the_view_and_shows_the_maps_planner(
     app: LiveApp, browser: Browser
 ) -> None:

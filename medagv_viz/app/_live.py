@@ -80,11 +80,14 @@ class LiveApp:
         record_dir: Path | None = None,
         replay: Session | None = None,
         autoplay: bool = True,
+        wait_for_browser: bool = True,
         record_on_start: bool | None = None,
         foxglove_port: int | None = None,
     ) -> None:
         """`record_dir` alone also starts a recording at once (`record_on_start` None);
-        `foxglove_port` also serves the run to Foxglove (a WebSocket server on `host`)."""
+        `foxglove_port` also serves the run to Foxglove (a WebSocket server on `host`).
+        `wait_for_browser` keeps the clock at 0 until a browser connects (unless Foxglove
+        serves the run), so a page opened later does not find minutes gone."""
         check_port(host, port)
         self.foxglove = foxglove_server(foxglove_port, host) if foxglove_port is not None else None
         self.ward = ward
@@ -109,6 +112,8 @@ class LiveApp:
         )
         self.controller = Controller(self)
         self.playing = autoplay
+        # Hold the clock until a browser watches (a Foxglove viewer may watch instead).
+        self.wait_for_browser = wait_for_browser and foxglove_port is None
         self._due = 0.0  # simulation steps owed to the wall clock
         if not autoplay:
             self.panel.play.label = "Play"
@@ -258,9 +263,8 @@ class LiveApp:
     def _tick(self) -> None:
         """One frame's worth of simulation: the steps the wall clock owes, or (paused, or no
         viewer yet) just the edits waiting."""
-        # No viewer yet: time waits (with --foxglove, a Foxglove viewer may be the one).
-        watched = bool(self.server.get_clients()) or self.foxglove is not None
-        if self.playing and watched:
+        watched = not self.wait_for_browser or bool(self.server.get_clients())
+        if self.playing and watched:  # by default time waits for the first browser
             self._due += self.speed() * TICK_S / self.config.dt
             while self._due >= 1.0 and self.playing:
                 self._due -= 1.0
