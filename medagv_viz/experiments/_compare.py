@@ -250,11 +250,6 @@ def simulate_run(
     return Run(row, traj, placed, [met[i] for i in sorted(met)], outcome)
 
 
-def compare_row(ward: Ward, planner: str, count: int, **options: Any) -> dict[str, Any]:
-    """One compare simulation's row (see `simulate_run` for the options)."""
-    return simulate_run(ward, planner, count, **options).row
-
-
 def compare_runs(
     ward: Ward,
     counts: Sequence[int],
@@ -286,18 +281,6 @@ def compare_runs(
         for planner in PLANNERS
         for smoothing in ("none", readings.smoothing)
     ]
-
-
-def compare(
-    ward: Ward,
-    counts: Sequence[int],
-    seed: int = 0,
-    until: float = 300.0,
-    readings: Readings = Readings(),
-    pedestrians: CrowdModel | None = None,
-) -> list[dict[str, Any]]:
-    """The rows of `compare_runs`."""
-    return [run.row for run in compare_runs(ward, counts, seed, until, readings, pedestrians)]
 
 
 def claim_holds(rows: list[dict[str, Any]], count: int, path: str) -> dict[str, bool]:
@@ -372,7 +355,7 @@ def random_map_rows(
         ward = paper_like_ward(seed)
         for count in counts:
             for planner in planners:
-                row = compare_row(
+                run = simulate_run(
                     ward,
                     planner,
                     count,
@@ -381,7 +364,7 @@ def random_map_rows(
                     smoothing=readings.smoothing,
                     readings=readings,
                 )
-                rows.append({"map_seed": seed, **row})
+                rows.append({"map_seed": seed, **run.row})
     return rows
 
 

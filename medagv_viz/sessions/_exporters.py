@@ -31,6 +31,17 @@ class ExportError(ValueError):
     """An output that cannot be written; the message is one line naming it and the fix."""
 
 
+def _missing_extra(exc: ImportError, what: str) -> ExportError:
+    """The one-line error for an optional library that is not installed; an import error
+    inside medagv_viz itself is a bug and propagates."""
+    if (exc.name or "").startswith("medagv_viz"):
+        raise exc
+    return ExportError(
+        f"{what} needs the export extra ({exc.name} is missing); "
+        f'run pip install "medagv-viz[export]"'
+    )
+
+
 @dataclass(frozen=True)
 class ExportResult:
     path: Path
@@ -111,12 +122,7 @@ def export_session(
 
             write = functools.partial(write_video, fps=fps)
     except ImportError as exc:
-        if (exc.name or "").startswith("medagv_viz"):
-            raise
-        raise ExportError(
-            f"{out}: writing {fmt} needs the export extra ({exc.name} is missing); "
-            f'run pip install "medagv-viz[export]"'
-        ) from None
+        raise _missing_extra(exc, f"{out}: writing {fmt}") from None
     started = time.perf_counter()
     run = SessionRun(session)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
@@ -153,10 +159,5 @@ def foxglove_server(port: int, host: str = "127.0.0.1") -> FoxgloveLive:
     try:
         from medagv_viz.sessions._mcap import FoxgloveLive
     except ImportError as exc:
-        if (exc.name or "").startswith("medagv_viz"):
-            raise
-        raise ExportError(
-            f"--foxglove needs the export extra ({exc.name} is missing); "
-            f'run pip install "medagv-viz[export]"'
-        ) from None
+        raise _missing_extra(exc, "--foxglove") from None
     return FoxgloveLive(port, host)
