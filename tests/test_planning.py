@@ -22,7 +22,17 @@ def _q(x: np.ndarray) -> np.ndarray:
 
 
 def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 0) -> float:
-    """Shortest path cost (m) by scipy's Dijkstra over a graph built here from the model's text.
+    """Shortest path cost (m) by scipy's Dijkstra over `oracle_graph`."""
+    heads = 8 if model.uses_lattice else 1
+    cols = field.frame.cols
+    s = (start[0] * cols + start[1]) * heads + (heading if heads == 8 else 0)
+    dist = dijkstra(oracle_graph(field, model, goal), indices=s)
+    g0 = (goal[0] * cols + goal[1]) * heads
+    return float(dist[g0 : g0 + heads].min())
+
+
+def oracle_graph(field: CostField, model: CostModel, goal) -> csr_matrix:
+    """The model's search graph (costs in m), built here from the model's text.
 
     States are cells (plain grid) or (cell, arrival heading) on the lattice; an edge enters a
     free cell, a diagonal needs both orthogonal neighbours free unless corners may be cut, and
@@ -67,11 +77,7 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
     n = rows * cols * heads
     w = np.concatenate(wts)
     # csgraph treats explicit zeros as missing edges; every edge here costs >= res
-    graph = csr_matrix((w, (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
-    s = (start[0] * cols + start[1]) * heads + (heading if lattice else 0)
-    dist = dijkstra(graph, indices=s)
-    g0 = (goal[0] * cols + goal[1]) * heads
-    return float(dist[g0 : g0 + heads].min())
+    return csr_matrix((w, (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
 
 
 def random_world(rng: np.random.Generator, size: int, n_circles: int, res: float = 1.0):
@@ -95,6 +101,18 @@ def free_cell(field: CostField, rng: np.random.Generator):
     return tuple(int(v) for v in free[rng.integers(len(free))])
 
 
+def random_query(rng: np.random.Generator, model: CostModel, max_size: int, max_circles: int):
+    """A random field of 1, 0.5 or 0.25 m cells with a free start and goal; None if the map
+    has fewer than two free cells."""
+    size = int(rng.integers(8, max_size))
+    res = float(rng.choice([1.0, 0.5, 0.25]))
+    frame, occupied, circles = random_world(rng, size, int(rng.integers(0, max_circles)), res)
+    field = CostField(frame, occupied, model, circles)
+    if (~field.blocked).sum() < 2:
+        return None
+    return field, free_cell(field, rng), free_cell(field, rng)
+
+
 MODELS = {
     "plain": CostModel(),
     "traditional": CostModel(corner_cutting=True),
@@ -113,13 +131,10 @@ def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
     n_maps = 50
     reachable = 0
     for _ in range(n_maps):
-        size = int(rng.integers(8, 30))
-        res = float(rng.choice([1.0, 0.5, 0.25]))
-        frame, occupied, circles = random_world(rng, size, int(rng.integers(0, 12)), res)
-        field = CostField(frame, occupied, model, circles)
-        if (~field.blocked).sum() < 2:
+        query = random_query(rng, model, 30, 12)
+        if query is None:
             continue
-        start, goal = free_cell(field, rng), free_cell(field, rng)
+        field, start, goal = query
         heading = int(rng.integers(8))
         expected = oracle_cost(field, model, start, goal, heading)
         for planner in (DStarLite(field), AStar(field)):
@@ -133,6 +148,29 @@ def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
                     expected, abs=1e-9
                 )
     assert reachable >= n_maps  # most queries are reachable, so the comparison means something
+
+
+def test_lattice_potential_is_the_capped_plain_dijkstra() -> None:
+    """The lattice heuristic's potential: plain-grid cost from the start (scipy's Dijkstra on
+    the same model without turns), capped where the kernel stops settling cells."""
+    model = MODELS["lattice"]
+    plain = CostModel(d=model.d, robot_radius=model.robot_radius)
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(30):
+        query = random_query(rng, model, 40, 15)
+        if query is None:
+            continue
+        field, start, goal = query
+        planner = DStarLite(field)
+        planner.plan(start, goal)
+        cols = field.frame.cols
+        s = start[0] * cols + start[1]
+        expected = dijkstra(oracle_graph(field, plain, goal), indices=s) / field.frame.resolution
+        cap = expected[goal[0] * cols + goal[1]] * 1.25 + 64.0
+        np.testing.assert_allclose(planner._pot, np.minimum(expected, cap), rtol=1e-12)
+        checked += math.isfinite(cap)
+    assert checked >= 20
 
 
 def test_incremental_replans_equal_fresh_plans() -> None:

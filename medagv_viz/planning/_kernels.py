@@ -587,6 +587,30 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
     return lowered
 
 
+@njit(cache=True, nogil=True, forceinline=True)
+def _bucket_link(head, nxt, prv, b, v):
+    """Put cell `v` first in bucket `b` of a bucket queue of doubly linked lists."""
+    first = head[b]
+    nxt[v] = first
+    prv[v] = -1
+    if first >= 0:
+        prv[first] = v
+    head[b] = v
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _bucket_unlink(head, nxt, prv, b, v):
+    """Take cell `v` out of bucket `b`."""
+    after = nxt[v]
+    before = prv[v]
+    if before >= 0:
+        nxt[before] = after
+    else:
+        head[b] = after
+    if after >= 0:
+        prv[after] = before
+
+
 @njit(cache=True, nogil=True)
 def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     """Fill `pot` with min(plain-grid cost from cell `anchor`, cap); returns the cap.
@@ -596,21 +620,43 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     below that, so a goal nearby costs little. min(P, cap) is still a consistent lower
     bound (cells not settled cost at least the cap). The cap is +inf when the goal is not
     reachable.
+
+    Its queue is Dinitz's buckets of the least edge cost (1: a step costs its length, at
+    least 1, times a multiplier of at least 1): a cell in the lowest bucket is settled, since
+    its cheapest predecessor lies a whole bucket lower, so the cells of one bucket go in any
+    order, and pushing or moving a cell takes O(1). Buckets are kept modulo a power of two
+    above the dearest edge.
     """
     model = _plain(_model(ip, fp))
     goal = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
+    n_cells = rows * cols
+    dearest = 1.0
+    for i in range(n_cells):
+        if mult[i] < INF and mult[i] > dearest:
+            dearest = mult[i]
+    dearest *= max(fp[FP_DIAG], 1.0)
+    n_buckets = 2
+    while n_buckets < dearest + 3.0:
+        n_buckets *= 2
+    wrap = n_buckets - 1
+    head = np.full(n_buckets, -1, dtype=np.int32)
+    nxt = np.empty(n_cells, dtype=np.int32)
+    prv = np.empty(n_cells, dtype=np.int32)
     pot[:] = INF
     pot[anchor] = 0.0
-    keys = np.empty(1024, dtype=np.float64)
-    items = np.empty(1024, dtype=np.int64)
-    keys, items, n = _lazy_push(keys, items, 0, 0.0, anchor)
+    _bucket_link(head, nxt, prv, 0, anchor)
+    queued = 1
+    level = 0
     limit = INF
-    while n > 0:
-        key, u, n = _lazy_pop(keys, items, n)
-        if key > pot[u]:
+    while queued > 0 and level <= limit:
+        b = level & wrap
+        u = head[b]
+        if u < 0:
+            level += 1
             continue
-        if key > limit:
-            break
+        _bucket_unlink(head, nxt, prv, b, u)
+        queued -= 1
+        key = pot[u]
         if u == goal:
             limit = key * POT_REACH + POT_SLACK
         r = u // cols
@@ -622,11 +668,16 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
                 continue
             nv = key + edge_cost(mult, emask, cols, r, c, 0, k, model)
             v = nr * cols + nc
-            if nv < pot[v]:
+            old = pot[v]
+            if nv < old:
+                if old < INF:
+                    _bucket_unlink(head, nxt, prv, np.int64(old) & wrap, v)
+                else:
+                    queued += 1
                 pot[v] = nv
-                keys, items, n = _lazy_push(keys, items, n, nv, v)
+                _bucket_link(head, nxt, prv, np.int64(nv) & wrap, v)
     if limit < INF:
-        for i in range(pot.shape[0]):
+        for i in range(n_cells):
             if pot[i] > limit:
                 pot[i] = limit
     return limit

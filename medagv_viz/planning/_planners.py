@@ -315,6 +315,7 @@ class DStarLite(_GridSearch):
         self._ip[k.IP_POT] = int(use_pot)
         self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
         self._pot_ready = False
+        self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
 
     @property
     def bytes_per_cell(self) -> float:
@@ -326,9 +327,11 @@ class DStarLite(_GridSearch):
         """A new goal invalidates every cost-to-goal: the search starts afresh."""
         goal = self._check(goal, "goal")
         self._set_goal_params(goal)
-        self._g.fill(np.inf)
-        self._rhs.fill(np.inf)
-        self._hpos.fill(-1)
+        if not self._fresh:  # a new planner's first goal need not clear what it just filled
+            self._g.fill(np.inf)
+            self._rhs.fill(np.inf)
+            self._hpos.fill(-1)
+        self._fresh = False
         self._cnt[:] = 0
         self._km = 0.0
         self._path = None
