@@ -64,36 +64,16 @@ def form_astar(mult, emask, threat, rows, cols, start, ip, fp, nw, turn_model, l
     wt = nw[NW_TURN]
     wd = nw[NW_THREAT]
     euclid = nw[NW_EUCLID] > 0
-    g = np.empty(n_states)
-    parent = np.empty(n_states, dtype=np.int64)
-    hk1 = np.empty(n_states)
-    hk2 = np.empty(n_states)
-    hnode = np.empty(n_states, dtype=np.int32)
-    hpos = np.full(n_states, -1, dtype=np.int32)
-    cnt = np.zeros(3, dtype=np.int64)
-    cap = log.shape[0]
-    g[start] = 0.0
-    parent[start] = -1
     scell = start >> shift
     sr = scell // cols
     h0 = w * _heuristic(sr, scell - sr * cols, gr, gc, qdiag, euclid)
-    k.heap_set(hk1, hk2, hnode, hpos, cnt, start, h0, 0.0)
-    expansions = 0
+    g, parent, hk1, hk2, hnode, hpos, cnt = k.forward_arrays(n_states, start, h0)
     found = -1
     while cnt[k.C_HEAP] > 0:
-        u = int(hnode[0])
-        k.heap_remove(hk1, hk2, hnode, hpos, cnt, u)
-        hpos[u] = k.CLOSED
-        expansions += 1
-        cell = u >> shift
-        if cnt[k.C_LOG] < cap:
-            log[cnt[k.C_LOG]] = cell
-            cnt[k.C_LOG] += 1
-        if cell == goal_cell:
+        u, r, c = k.pop_closed(hk1, hk2, hnode, hpos, cnt, log, shift, cols)
+        if u >> shift == goal_cell:
             found = u
             break
-        r = cell // cols
-        c = cell - r * cols
         head = u & hmask
         g_u = g[u]
         for i in range(8):
@@ -125,18 +105,8 @@ def form_astar(mult, emask, threat, rows, cols, start, ip, fp, nw, turn_model, l
                 f = nv + w * _heuristic(nr, nc, gr, gc, qdiag, euclid) + node
                 k.heap_set(hk1, hk2, hnode, hpos, cnt, v, f, -nv)
     if found < 0:
-        return np.empty(0, dtype=np.int64), k.INF, expansions, cnt[k.C_LOG]
-    length = 1
-    s = found
-    while parent[s] >= 0:
-        s = parent[s]
-        length += 1
-    states = np.empty(length, dtype=np.int64)
-    s = found
-    for i in range(length - 1, -1, -1):
-        states[i] = s
-        s = parent[s]
-    return states, g[found], expansions, cnt[k.C_LOG]
+        return np.empty(0, dtype=np.int64), k.INF, cnt[k.C_EXP], cnt[k.C_LOG]
+    return k.trace(parent, found), g[found], cnt[k.C_EXP], cnt[k.C_LOG]
 
 
 class FormSearch(_GridSearch):

@@ -167,6 +167,16 @@ def _before(a1, a2, b1, b2):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
+def _fill_slot(hk1, hk2, hnode, hpos, i, j, k1, k2):
+    """Move the node of slot `j` (its keys k1, k2) into slot `i` (one level of a sift)."""
+    hk1[i] = k1
+    hk2[i] = k2
+    moved = hnode[j]
+    hnode[i] = moved
+    hpos[moved] = i
+
+
+@njit(cache=True, nogil=True, forceinline=True)
 def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     """Put `node` with key (k1, k2) into the free slot `i` of a heap of `n` elements.
 
@@ -186,11 +196,7 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
             pk2 = hk2[p]
             if not _before(k1, k2, pk1, pk2):
                 break
-            hk1[i] = pk1
-            hk2[i] = pk2
-            moved = hnode[p]
-            hnode[i] = moved
-            hpos[moved] = i
+            _fill_slot(hk1, hk2, hnode, hpos, i, p, pk1, pk2)
             i = p
     else:
         while True:
@@ -209,11 +215,7 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
                     bk2 = rk2
             if not _before(bk1, bk2, k1, k2):
                 break
-            hk1[i] = bk1
-            hk2[i] = bk2
-            moved = hnode[best]
-            hnode[i] = moved
-            hpos[moved] = i
+            _fill_slot(hk1, hk2, hnode, hpos, i, best, bk1, bk2)
             i = best
     hk1[i] = k1
     hk2[i] = k2
@@ -875,6 +877,55 @@ def path_cost(mult, emask, rows, cols, states, ip, fp):
 
 
 @njit(cache=True, nogil=True)
+def forward_arrays(n_states, start, h0):
+    """The arrays of a search from scratch (g, parent, the heap's keys, nodes and slots,
+    counters) with `start` queued at key (h0, 0). Only `hpos` is initialised in full."""
+    g = np.empty(n_states)
+    parent = np.empty(n_states, dtype=np.int64)
+    hk1 = np.empty(n_states)
+    hk2 = np.empty(n_states)
+    hnode = np.empty(n_states, dtype=np.int32)
+    hpos = np.full(n_states, -1, dtype=np.int32)
+    cnt = np.zeros(3, dtype=np.int64)
+    g[start] = 0.0
+    parent[start] = -1
+    heap_set(hk1, hk2, hnode, hpos, cnt, start, h0, 0.0)
+    return g, parent, hk1, hk2, hnode, hpos, cnt
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def pop_closed(hk1, hk2, hnode, hpos, cnt, log, shift, cols):
+    """Take the least state off the heap, mark it CLOSED, count the expansion and log its
+    cell (while the log has room); returns the state and its cell's row and column."""
+    u = int(hnode[0])
+    heap_remove(hk1, hk2, hnode, hpos, cnt, u)
+    hpos[u] = CLOSED
+    cnt[C_EXP] += 1
+    cell = u >> shift
+    if cnt[C_LOG] < log.shape[0]:
+        log[cnt[C_LOG]] = cell
+        cnt[C_LOG] += 1
+    r = cell // cols
+    return u, r, cell - r * cols
+
+
+@njit(cache=True, nogil=True)
+def trace(parent, found):
+    """The states from the search's start to `found`, following `parent` back."""
+    length = 1
+    s = found
+    while parent[s] >= 0:
+        s = parent[s]
+        length += 1
+    states = np.empty(length, dtype=np.int64)
+    s = found
+    for i in range(length - 1, -1, -1):
+        states[i] = s
+        s = parent[s]
+    return states
+
+
+@njit(cache=True, nogil=True)
 def astar(mult, emask, rows, cols, start, ip, fp, log):
     """Forward A* from state `start` to any state of the goal cell.
 
@@ -892,36 +943,16 @@ def astar(mult, emask, rows, cols, start, ip, fp, log):
     goal_cell = gr * cols + gc
     qdiag = quantize(fp[FP_DIAG])
     w = fp[FP_HEUR_W]
-    g = np.empty(n_states)
-    parent = np.empty(n_states, dtype=np.int64)
-    hk1 = np.empty(n_states)
-    hk2 = np.empty(n_states)
-    hnode = np.empty(n_states, dtype=np.int32)
-    hpos = np.full(n_states, -1, dtype=np.int32)
-    cnt = np.zeros(3, dtype=np.int64)
-    cap = log.shape[0]
-    g[start] = 0.0
-    parent[start] = -1
     scell = start >> shift
     sr = scell // cols
     h0 = _octile(sr, scell - sr * cols, gr, gc, qdiag, w)
-    heap_set(hk1, hk2, hnode, hpos, cnt, start, h0, 0.0)
-    expansions = 0
+    g, parent, hk1, hk2, hnode, hpos, cnt = forward_arrays(n_states, start, h0)
     found = -1
     while cnt[C_HEAP] > 0:
-        u = int(hnode[0])
-        heap_remove(hk1, hk2, hnode, hpos, cnt, u)
-        hpos[u] = CLOSED
-        expansions += 1
-        cell = u >> shift
-        if cnt[C_LOG] < cap:
-            log[cnt[C_LOG]] = cell
-            cnt[C_LOG] += 1
-        if cell == goal_cell:
+        u, r, c = pop_closed(hk1, hk2, hnode, hpos, cnt, log, shift, cols)
+        if u >> shift == goal_cell:
             found = u
             break
-        r = cell // cols
-        c = cell - r * cols
         head = u & hmask
         g_u = g[u]
         for i in range(8):
@@ -944,15 +975,5 @@ def astar(mult, emask, rows, cols, start, ip, fp, log):
                 f = nv + _octile(nr, nc, gr, gc, qdiag, w)
                 heap_set(hk1, hk2, hnode, hpos, cnt, v, f, -nv)
     if found < 0:
-        return np.empty(0, dtype=np.int64), INF, expansions, cnt[C_LOG]
-    length = 1
-    s = found
-    while parent[s] >= 0:
-        s = parent[s]
-        length += 1
-    states = np.empty(length, dtype=np.int64)
-    s = found
-    for i in range(length - 1, -1, -1):
-        states[i] = s
-        s = parent[s]
-    return states, g[found], expansions, cnt[C_LOG]
+        return np.empty(0, dtype=np.int64), INF, cnt[C_EXP], cnt[C_LOG]
+    return trace(parent, found), g[found], cnt[C_EXP], cnt[C_LOG]
