@@ -284,6 +284,49 @@ def test_paint_drag_adds_a_line_of_obstacles_and_clear_mine_removes_them(
     wait_for(lambda: len(app.simulation.user_obstacles) == 0, 10.0, "my obstacles cleared")
 
 
+def _wrap(angle: float) -> float:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def test_pose_and_nav_goal_drags_and_the_measure_tool(app: LiveApp, page: Page) -> None:
+    """RViz's 2D Pose Estimate and 2D Nav Goal by dragging on the floor, then a measurement
+    between two clicks, all in one browser."""
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    view = app.views.view(client.client_id)
+    sim = app.simulation
+    start, end = (17.0, 3.0), (19.0, 5.0)  # the lower room's empty floor
+    clear = sim.truth.surface_distance(np.array([start[0]]), np.array([start[1]]))[0]
+    assert clear > app.ward.agv.radius + 0.3
+    view.tool.value = "2D Pose Estimate (drag)"
+    drag_world(page, client, (*start, 0.0), (*end, 0.0), steps=4)
+
+    def posed() -> bool:
+        agv = app.simulation.agv
+        return bool(np.hypot(agv.x - start[0], agv.y - start[1]) < 0.15)
+
+    wait_for(posed, 15.0, "the AGV at the drag's start")
+    assert abs(_wrap(app.simulation.agv.yaw - np.pi / 4)) < 0.1  # heading: the drag's direction
+    frame = app.ward.frame
+    cell = frame.world_to_cell(app.simulation.agv.x, app.simulation.agv.y)
+    wait_for(lambda: tuple(app.simulation.result.cells[0]) == cell, 10.0, "a plan from there")
+
+    view.tool.value = "2D Nav Goal (drag)"
+    gx, gy = app.ward.places["lab"]
+    drag_world(page, client, (gx, gy, 0.0), (gx - 1.5, gy, 0.0), steps=4)
+    wait_for(lambda: np.hypot(*np.subtract(app.simulation.goal, (gx, gy))) < 0.15, 10.0, "goal")
+    assert abs(_wrap(app.simulation.goal_yaw - np.pi)) < 0.1  # dragged west
+
+    view.tool.value = "Measure"
+    a, b = (17.0, 3.0), (21.0, 6.0)
+    click_world(page, client, *a)
+    wait_for(lambda: "second point" in view.measure.content, 10.0, "the first point")
+    click_world(page, client, *b)
+    wait_for(lambda: " m**" in view.measure.content, 10.0, "the distance")
+    shown = float(view.measure.content.split("**")[1].split()[0])
+    assert abs(shown - 5.0) < 0.1
+    wait_for(lambda: f"{shown:.2f} m" in page.inner_text("body"), 10.0, "the page's readout")
+
+
 def _weight_boxes(page: Page) -> list[str]:
     """The a, b, c, d boxes as the page shows them: the four inputs after the preset's."""
     values = page.evaluate(_INPUT_VALUES)

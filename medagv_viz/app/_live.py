@@ -410,7 +410,7 @@ class LiveApp:
                 self.scene.set_paths(raw, smooth)
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
-                self.scene.set_goal(*plan.goal)
+                self.scene.set_goal(*plan.goal, sim.goal_yaw)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
             self.scene.tick()

@@ -329,6 +329,7 @@ class WardScene:
     _circle_halos: dict[CircleKind, _Batch]
     _agv: viser.FrameHandle
     _goal: viser.FrameHandle
+    _goal_heading: viser.MeshHandle
     _ped_bodies: _Batch
     _ped_heads: _Batch
     _ped_discs: _Batch
@@ -544,18 +545,24 @@ class WardScene:
         )
         # A heading arrow sized to the ward, so the AGV reads at the default zoom.
         size = max(2.2 * radius, max(self.frame.width_m, self.frame.height_m) / 45)
+        self._add_arrow("/agv/pose/arrow", size, AGV_RGB)
+
+    def _add_arrow(
+        self, name: str, size: float, rgb: RGB, visible: bool = True
+    ) -> viser.MeshHandle:
+        """A flat arrowhead pointing along the node's +x, `size` m from its centre to its tip."""
         arrow = np.array([[size, 0.0, 0.0], [-0.6 * size, 0.6 * size, 0.0], [-0.3 * size, 0, 0]])
-        arrow = np.vstack((arrow, arrow[1:] * (1.0, -1.0, 1.0)))
-        scene.add_mesh_simple(
-            "/agv/pose/arrow",
-            arrow,
+        return self.server.scene.add_mesh_simple(
+            name,
+            np.vstack((arrow, arrow[1:] * (1.0, -1.0, 1.0))),
             np.array([[0, 1, 2], [0, 4, 3]]),
-            color=AGV_RGB,
+            color=rgb,
             opacity=0.85,
             side="double",
             cast_shadow=False,
             receive_shadow=False,
             position=(0.0, 0.0, _Z_AGV_ARROW),
+            visible=visible,
         )
 
     def set_agv(self, x: float, y: float, yaw: float) -> None:
@@ -732,11 +739,17 @@ class WardScene:
             anchor="top-center",
             font_screen_scale=0.9,
         )
+        # A 2D Nav Goal's heading: an arrow from the pin to the ring's edge and beyond.
+        self._goal_heading = self._add_arrow("/goal/heading", ring, GOAL_RGB, visible=False)
 
-    def set_goal(self, x: float, y: float) -> None:
-        with self._lock:
+    def set_goal(self, x: float, y: float, yaw: float | None = None) -> None:
+        """Move the goal marker; with `yaw` (rad) an arrow shows the heading to face there."""
+        with self._lock, self.server.atomic():
             self._goal.position = (x, y, 0.0)
             self._goal.visible = True
+            self._goal_heading.visible = yaw is not None
+            if yaw is not None:
+                self._goal_heading.wxyz = planar_wxyz(yaw)
 
     def _add_places(self) -> None:
         """Named places as green pins; "goal" is drawn by its own marker, which moves."""
@@ -836,12 +849,21 @@ class WardScene:
         return callback
 
     async def _on_floor_drag(self, event: viser.SceneNodeDragEvent) -> None:
+        """A drag's points off the map are dropped, except its end, which is moved onto the
+        map's edge: the tools that act at the end (pose, goal) must hear of it."""
         camera = np.asarray(event.client.camera.position, dtype=np.float64)
         hit = _ray_to_plane(camera, np.asarray(event.end_position) - camera, 0.0)
-        if hit is None or not self.frame.contains_point(float(hit[0]), float(hit[1])):
+        if hit is None:
             return
+        x, y = float(hit[0]), float(hit[1])
+        if not self.frame.contains_point(x, y):
+            if event.phase != "end":
+                return
+            f, inset = self.frame, 1e-6
+            x = min(max(x, f.origin[0] + inset), f.origin[0] + f.width_m - inset)
+            y = min(max(y, f.origin[1] + inset), f.origin[1] + f.height_m - inset)
         for callback in self._floor_callbacks:
-            callback(event.client, float(hit[0]), float(hit[1]), event.phase)
+            callback(event.client, x, y, event.phase)
 
     def floor_point(
         self, ray_origin: ArrayLike, ray_direction: ArrayLike

@@ -24,10 +24,16 @@ from medagv_viz.simulation import (
     ReleasePedestrian,
     RemoveObstacle,
     RemovePedestrian,
+    SetAgvPose,
     SetGoal,
     Simulation,
 )
 from medagv_viz.ward import Circle
+
+POSE_TOOL = "2D Pose Estimate (drag)"
+NAV_GOAL_TOOL = "2D Nav Goal (drag)"
+MEASURE_TOOL = "Measure"
+_MIN_HEADING_DRAG_M = 0.2  # a shorter drag is a click: it sets no heading
 
 Submit = Callable[[Edit, viser.ClientHandle | None, bool], bool]
 """`submit(edit, client, quiet)`: hand an edit to the simulation; False if it was refused."""
@@ -54,6 +60,8 @@ class EditTools:
         self._last_paint: dict[int, tuple[float, float]] = {}
         self._erased: set[Circle] = set()  # removals submitted, not to be submitted twice
         self._held: dict[str, tuple[float, float]] = {}  # dragged person -> last free spot
+        self._anchor: dict[int, tuple[float, float]] = {}  # where a pose/goal/measure drag began
+        self._measure_from: dict[int, tuple[float, float]] = {}  # a measurement's first click
 
     def forget(self) -> None:
         """A new world (Reset, map switch): nobody owns an obstacle any more."""
@@ -62,6 +70,7 @@ class EditTools:
             self._last_paint.clear()
             self._erased.clear()
             self._held.clear()
+            self._anchor.clear()
 
     def owned(self, client_id: int) -> list[Circle]:
         with self._lock:
@@ -72,6 +81,13 @@ class EditTools:
         sim = self._simulation()
         if sim is not None:
             self.views.show_readout(client.client_id, cell_readout(sim, x, y))
+        if tool == MEASURE_TOOL:
+            with self._lock:
+                first = self._measure_from.pop(client.client_id, None)
+                if first is None:
+                    self._measure_from[client.client_id] = (x, y)
+            self.views.show_measure(client.client_id, first or (x, y), (x, y) if first else None)
+            return
         scene = self._scene()
         person = scene.pick_pedestrian(x, y, tolerance=0.3)
         if tool == "Remove pedestrian":
@@ -90,15 +106,24 @@ class EditTools:
             self._submit(RemoveObstacle(x, y, reach=max(1.0, radius)), client, False)
         elif tool == "Add pedestrian":
             self._submit(AddPedestrian(x, y, mode="manual"), client, False)
-        elif tool == "Set goal":
+        elif tool in ("Set goal", NAV_GOAL_TOOL):
             self._submit(SetGoal(x, y), client, False)
+        elif tool == POSE_TOOL and sim is not None:
+            self._submit(SetAgvPose(x, y, sim.agv.yaw), client, False)
 
     def drag(self, client: viser.ClientHandle, x: float, y: float, phase: str) -> None:
-        """Paint a line of obstacles, or erase the obstacles the cursor passes over."""
+        """Paint a line of obstacles, erase the obstacles the cursor passes over, or set a pose,
+        a goal or a measurement from where the drag began to where it ends. The readout
+        follows the cursor while it drags (viser reports no cursor moves otherwise)."""
         tool = self.views.tool(client.client_id)
         key = client.client_id
         radius = self._radius()
-        if tool == "Paint obstacles (drag)":
+        sim = self._simulation()
+        if sim is not None:
+            self.views.show_readout(key, cell_readout(sim, x, y))
+        if tool in (POSE_TOOL, NAV_GOAL_TOOL, MEASURE_TOOL):
+            self._drag_segment(client, tool, x, y, phase)
+        elif tool == "Paint obstacles (drag)":
             with self._lock:
                 last = self._last_paint.get(key) if phase != "start" else None
             if last is None:
@@ -120,6 +145,30 @@ class EditTools:
                     self._last_paint[key] = last
         elif tool == "Erase obstacles (drag)":
             self._erase_near(client, x, y, max(radius, 0.3))
+
+    def _drag_segment(
+        self, client: viser.ClientHandle, tool: str, x: float, y: float, phase: str
+    ) -> None:
+        """RViz's 2D Pose Estimate / 2D Nav Goal: the drag's start is the position, its
+        direction the heading; the measure tool shows the drag's length as it goes."""
+        key = client.client_id
+        with self._lock:
+            if phase == "start" or key not in self._anchor:
+                self._anchor[key] = (x, y)
+            x0, y0 = self._anchor.pop(key) if phase == "end" else self._anchor[key]
+        if tool == MEASURE_TOOL:
+            self.views.show_measure(key, (x0, y0), (x, y))
+            return
+        if phase != "end":
+            return
+        long = math.hypot(x - x0, y - y0) >= _MIN_HEADING_DRAG_M
+        yaw = math.atan2(y - y0, x - x0) if long else None
+        if tool == NAV_GOAL_TOOL:
+            self._submit(SetGoal(x0, y0, yaw), client, False)
+            return
+        sim = self._simulation()
+        if sim is not None:
+            self._submit(SetAgvPose(x0, y0, sim.agv.yaw if yaw is None else yaw), client, False)
 
     def drag_pedestrian(self, index: int, x: float, y: float, phase: str) -> None:
         """Move a dragged person toward the cursor, but never into a wall or obstacle: the

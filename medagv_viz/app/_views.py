@@ -7,10 +7,12 @@ here keyed by client id, and is dropped when the browser disconnects.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import viser
 
 TOOLS = (
@@ -21,8 +23,15 @@ TOOLS = (
     "Add pedestrian",
     "Remove pedestrian",
     "Set goal",
+    "2D Pose Estimate (drag)",
+    "2D Nav Goal (drag)",
+    "Measure",
 )
 DEFAULT_TOOL = TOOLS[0]
+MEASURE_RGB = (20, 20, 24)
+_Z_MEASURE = 0.07  # above the paths
+
+Point = tuple[float, float]
 
 
 @dataclass
@@ -35,6 +44,7 @@ class ClientView:
     reset_view: viser.GuiButtonHandle
     clear_mine: viser.GuiButtonHandle
     readout: viser.GuiMarkdownHandle
+    measure: viser.GuiMarkdownHandle
 
 
 class ClientViews:
@@ -67,8 +77,12 @@ class ClientViews:
             clear_mine = gui.add_button("Clear my obstacles", icon=viser.Icon.ERASER)
             reset_view = gui.add_button("Reset view", icon=viser.Icon.ZOOM_RESET)
             follow = gui.add_checkbox("Follow AGV", initial_value=False)
-            readout = gui.add_markdown("*Click the floor: its x, y, cost and threat show here.*")
-        view = ClientView(client, tool, follow, reset_view, clear_mine, readout)
+            readout = gui.add_markdown(
+                "*Click or drag on the floor: the x, y, cost and threat under the cursor show"
+                " here (viser reports the cursor only on clicks and drags).*"
+            )
+            measure = gui.add_markdown("", visible=False)
+        view = ClientView(client, tool, follow, reset_view, clear_mine, readout, measure)
 
         @reset_view.on_click
         def _(_event: object) -> None:
@@ -103,6 +117,42 @@ class ClientViews:
         view = self.view(client_id)
         if view is not None:
             view.readout.content = text
+
+    def show_measure(self, client_id: int, a: Point, b: Point | None) -> None:
+        """This browser's measurement from `a` to `b` (None: `a` is its first click): a line on
+        its own floor (client scene, unseen by others) and the distance in the folder."""
+        view = self.view(client_id)
+        if view is None:
+            return
+        scene = view.client.scene
+        end = b if b is not None else a
+        points = np.array([[[*a, 0.0], [*end, 0.0]]], dtype=np.float32)
+        scene.add_line_segments(
+            "/measure/line", points, MEASURE_RGB, thickness=0.06, position=(0, 0, _Z_MEASURE)
+        )
+        scene.add_point_cloud(
+            "/measure/ends",
+            points.reshape(-1, 3),
+            MEASURE_RGB,
+            point_size=0.25,
+            point_shape="circle",
+            precision="float32",
+            position=(0, 0, _Z_MEASURE),
+        )
+        if b is None:
+            text = f"Measure: from x {a[0]:.2f}, y {a[1]:.2f}; click the second point"
+            scene.add_label("/measure/label", "", visible=False)
+        else:
+            dx, dy = b[0] - a[0], b[1] - a[1]
+            length = math.hypot(dx, dy)
+            text = (
+                f"Measure: **{length:.2f} m** (dx {dx:+.2f}, dy {dy:+.2f}) from "
+                f"({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f})"
+            )
+            middle = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, 0.3)
+            scene.add_label("/measure/label", f"{length:.2f} m", position=middle)
+        view.measure.content = text
+        view.measure.visible = True
 
     def followers(self) -> list[viser.ClientHandle]:
         """The browsers whose camera follows the AGV."""

@@ -137,16 +137,42 @@ class RemovePedestrian:
         _name(self)
 
 
+def _yaw(edit: object, name: str = "yaw") -> None:
+    """A finite heading (rad), stored wrapped to [-pi, pi) so that logs and replays agree."""
+    _finite(edit, name)
+    value = getattr(edit, name)
+    object.__setattr__(edit, name, (value + math.pi) % (2 * math.pi) - math.pi)
+
+
 @dataclass(frozen=True)
 class SetGoal:
-    """Drive to (x, y) instead of the rest of the mission."""
+    """Drive to (x, y) instead of the rest of the mission; with `yaw` (rad, as RViz's 2D Nav
+    Goal), turn in place to face it on arrival."""
 
     x: float
     y: float
+    yaw: float | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "x")
         _finite(self, "y")
+        if self.yaw is not None:
+            _yaw(self)
+
+
+@dataclass(frozen=True)
+class SetAgvPose:
+    """Put the AGV, at rest, at (x, y) facing `yaw` (rad), as RViz's 2D Pose Estimate does;
+    the planner replans from there."""
+
+    x: float
+    y: float
+    yaw: float
+
+    def __post_init__(self) -> None:
+        _finite(self, "x")
+        _finite(self, "y")
+        _yaw(self)
 
 
 @dataclass(frozen=True)
@@ -190,6 +216,7 @@ Edit = (
     | ReleasePedestrian
     | RemovePedestrian
     | SetGoal
+    | SetAgvPose
     | SetPlanner
 )
 EDIT_TYPES: dict[str, type] = {
@@ -202,6 +229,7 @@ EDIT_TYPES: dict[str, type] = {
         ReleasePedestrian,
         RemovePedestrian,
         SetGoal,
+        SetAgvPose,
         SetPlanner,
     )
 }

@@ -38,6 +38,7 @@ from medagv_viz.simulation._edits import (
     ReleasePedestrian,
     RemoveObstacle,
     RemovePedestrian,
+    SetAgvPose,
     SetGoal,
     SetPlanner,
 )
@@ -248,6 +249,7 @@ class Simulation:
         self._since_retry = 0.0
         self._needs_replan = False
         self.goal = self._place(self.mission[0].place)
+        self.goal_yaw: float | None = None  # a 2D Nav Goal's heading, faced on arrival
 
         self.planner: Planner = self._make_planner()
         self.result: PlanResult | None = None
@@ -285,7 +287,7 @@ class Simulation:
 
     def _validate(self, edit: Edit) -> None:
         frame = self.ward.frame
-        placed = AddObstacle | AddPedestrian | SetGoal | MovePedestrian
+        placed = AddObstacle | AddPedestrian | SetGoal | MovePedestrian | SetAgvPose
         if isinstance(edit, placed):
             x, y = edit.x, edit.y
             if not (_finite(x) and _finite(y)):
@@ -318,6 +320,8 @@ class Simulation:
                 raise EditRefused(f"({edit.x:.2f}, {edit.y:.2f}) is inside a wall or obstacle")
         if isinstance(edit, SetGoal) and self.field.blocked[frame.world_to_cell(edit.x, edit.y)]:
             raise EditRefused(f"goal ({edit.x:.2f}, {edit.y:.2f}) lies inside an obstacle")
+        if isinstance(edit, SetAgvPose):
+            self._validate_pose(edit)
         named = MovePedestrian | ReleasePedestrian | RemovePedestrian
         if isinstance(edit, named) and edit.name not in self.crowd:
             raise EditRefused(f"no pedestrian named {edit.name!r}")
@@ -347,6 +351,21 @@ class Simulation:
         except ValueError as exc:
             raise EditRefused(str(exc)) from None
         return defaults, model
+
+    def _validate_pose(self, edit: SetAgvPose) -> None:
+        """The AGV's body at the new pose must touch no wall, obstacle or person."""
+        radius = self.ward.agv.radius
+        x, y = np.array([edit.x]), np.array([edit.y])
+        if self.obstacles.truth.surface_distance(x, y)[0] < radius:
+            raise EditRefused(
+                f"the AGV at ({edit.x:.2f}, {edit.y:.2f}) would be inside a wall or obstacle"
+            )
+        for agent in self.crowd:
+            px, py = agent.position
+            if math.hypot(px - edit.x, py - edit.y) < agent.radius + radius:
+                raise EditRefused(
+                    f"the AGV at ({edit.x:.2f}, {edit.y:.2f}) would overlap {agent.name}"
+                )
 
     def _radius_of(self, name: str) -> float:
         return self.crowd[name].radius if name in self.crowd else 0.3
@@ -379,13 +398,27 @@ class Simulation:
                 changed = self.obstacles.untrack(name)
                 if changed is not None:
                     self._changed(changed, force=True)
-            case SetGoal(x=x, y=y):
+            case SetGoal(x=x, y=y, yaw=yaw):
                 self.mission = self.mission[: self.stop_index] + [Stop(f"goal@{x:.2f},{y:.2f}")]
                 self.goal = (x, y)
+                self.goal_yaw = yaw
                 self.mode = "driving"
                 self._plan_from_scratch("goal")
+            case SetAgvPose(x=x, y=y, yaw=yaw):
+                self._set_pose(x, y, yaw)
             case SetPlanner():
                 self._switch_planner(edit)
+
+    def _set_pose(self, x: float, y: float, yaw: float) -> None:
+        """2D Pose Estimate: the AGV stands at rest at the new pose and, unless it is dwelling
+        or done, replans from there (D* Lite repairs its search for the moved start)."""
+        self.agv = AgvState(x=x, y=y, yaw=yaw)
+        self.follower.clear()
+        self._progress_anchor, self._progress_at = (x, y), self.time
+        if self.mode in ("e-stop", "waiting"):
+            self.mode = "driving"
+            self._clear_for = self._stopped_for = 0.0
+        self._needs_replan = True
 
     def _switch_planner(self, edit: SetPlanner) -> None:
         defaults, model = self._planner_model(edit)  # before anything changes
@@ -688,8 +721,19 @@ class Simulation:
             # diagonal from a goal that is not itself a cell centre.
             reach = max(0.2, spec.radius) + self.ward.frame.resolution * math.sqrt(0.5)
             gx, gy = self.goal
-            if math.hypot(self.agv.x - gx, self.agv.y - gy) <= reach:
+            if math.hypot(self.agv.x - gx, self.agv.y - gy) <= reach and self._face_goal(dt):
                 self._arrive()
+
+    def _face_goal(self, dt: float) -> bool:
+        """Turn in place (at the AGV's yaw-rate limit) toward a 2D Nav Goal's heading;
+        True once facing it, or at once for a goal without one."""
+        if self.goal_yaw is None:
+            return True
+        error = (self.goal_yaw - self.agv.yaw + math.pi) % (2 * math.pi) - math.pi
+        turn = math.copysign(min(abs(error), self.ward.agv.max_yaw_rate * dt), error)
+        if abs(error) > 1e-6:
+            self.agv = replace(self.agv, yaw=self.agv.yaw + turn, speed=0.0, yaw_rate=turn / dt)
+        return abs(error - turn) <= 1e-6
 
     def _arrive(self) -> None:
         stop = self.mission[self.stop_index]
@@ -709,6 +753,7 @@ class Simulation:
             self._emit(MissionDone)
             return
         self.goal = self._place(self.mission[self.stop_index].place)
+        self.goal_yaw = None
         self.mode = "driving"
         self._plan_from_scratch("next-stop")
 
