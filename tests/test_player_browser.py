@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from browser import canvas_pixels, open_viser, wait_for
+from browser import canvas_box, canvas_pixels, open_viser, wait_for
 from playwright.sync_api import Page
 
 from medagv_viz.app import LiveApp
@@ -61,6 +61,19 @@ def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
     time.sleep(3.0)
     later = canvas_pixels(page).astype(int)
     assert np.abs(later - first).sum() > 1000, "the playback did not advance"
+    # Beside the scene: the run's metrics (as the session log's outcome has them) and a plot.
+    outcome = load_session(log).end_outcome
+    report = page.locator("#medagv-report")
+    text = report.inner_text()
+    assert f"{outcome['distance_m']:.2f} m" in text and f"{outcome['sim_time']:.1f} s" in text
+    assert "Replans" in text and "Contacts" in text and "Least clearance" in text
+    lines = report.locator("svg.plot polyline")
+    assert lines.count() >= 2  # speed, and clearance to walls and obstacles
+    speed = [tuple(map(float, p.split(","))) for p in lines.first.get_attribute("points").split()]
+    assert len(speed) > 20 and len({y for _, y in speed}) > 2  # it moved: not a flat line
+    side, scene = report.bounding_box(), canvas_box(page)
+    assert side["width"] > 200 and scene["x"] + scene["width"] <= side["x"] + 1  # side by side
+    assert scene["width"] > 400
 
 
 def test_serve_replay_plays_the_session_live(tmp_path: Path, page: Page) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import viser
 
-from medagv_viz.sessions import Session, SessionRecorder
+from medagv_viz.sessions import RunSeries, Session, SessionRecorder, report_html, with_report
 from medagv_viz.simulation import Outcome, Simulation
 
 _EMBED_MARK = 'window.__VISER_EMBED_DATA__="'
@@ -33,7 +33,7 @@ def write_atomically(path: Path, data: bytes) -> None:
 class Recording:
     """One recording in progress: the session log follows the simulation's event stream (see
     `SessionRecorder.attach`), scene messages go to viser's serializer; `frame(dt)` advances
-    the recording's clock.
+    the recording's clock and samples the run for the plot beside the HTML player.
 
     The session log always replays from step 0 (it starts with the edits made before the
     Record button was pressed); the `.viser` scene recording shows from the press onwards.
@@ -50,12 +50,16 @@ class Recording:
         self._recorder = SessionRecorder.attach(directory, simulation, parent)
         self.stem = self._recorder.stem
         self._serializer = server.get_scene_serializer()
+        self._series = RunSeries(simulation)
+        self._title = f"{simulation.ward.name}: {self.stem.name}"
 
     def frame(self, dt: float) -> None:
         self._serializer.insert_sleep(dt)
+        self._series.sample()
 
     def finish(self, outcome: Outcome) -> list[Path]:
-        """Close the log and write the `.viser` and `.html` files; returns the paths."""
+        """Close the log and write the `.viser` and `.html` files (the player with the run's
+        metrics and plot beside the scene); returns the paths."""
         log_path = self._recorder.close(outcome)
         viser_path = self.stem.with_suffix(".viser")
         html_path = self.stem.with_suffix(".html")
@@ -63,5 +67,6 @@ class Recording:
         html = self._serializer.as_html()
         embedded = html.split(_EMBED_MARK, 1)[1].split('"', 1)[0]
         write_atomically(viser_path, base64.b64decode(embedded))
-        write_atomically(html_path, html.encode("utf-8"))
+        page = with_report(html, report_html(outcome, self._series, self._title))
+        write_atomically(html_path, page.encode("utf-8"))
         return [log_path, viser_path, html_path]

@@ -22,6 +22,7 @@ from medagv_viz.sessions._log import (
     load_session,
     unique_stem,
 )
+from medagv_viz.sessions._report import RunSeries, metrics_rows, report_html, with_report
 from medagv_viz.sessions._trajectory import TrajectoryTable
 
 __all__ = [
@@ -37,6 +38,10 @@ __all__ = [
     "SessionLog",
     "SessionRecorder",
     "SessionRun",
+    "RunSeries",
+    "metrics_rows",
+    "report_html",
+    "with_report",
     "export_commands",
     "export_format",
     "export_session",
