@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 from collections.abc import Iterator
 
@@ -20,7 +21,8 @@ from browser import (
 )
 from playwright.sync_api import Page
 
-from medagv_viz.app._scene import WardScene, occupied_boxes, wall_mesh
+from medagv_viz.app._legend import threat_scale_html
+from medagv_viz.app._scene import WardScene, occupied_boxes, threat_image, wall_mesh
 from medagv_viz.app._wavefront import SLICES, WAVE_LOWERED_RGB, WAVE_RAISED_RGB, label_boxes
 from medagv_viz.ward import Circle, GridFrame, Ward
 
@@ -227,3 +229,60 @@ def test_fitted_camera_puts_the_whole_map_left_of_the_panel(size: tuple[int, int
             u = width / 2 + focal * (x - position[0]) / position[2]
             v = height / 2 - focal * (y - position[1]) / position[2]
             assert 0 < u < free and 0 < v < height, (x, y, u, v)
+
+
+def test_layer_opacity_fades_the_threat_map_and_the_paths_on_screen(
+    page: Page, scene: WardScene
+) -> None:
+    """Opacity 0 leaves the floor as it is without the layer; opacity 1 shows it."""
+    client = open_viser(page, scene.server.get_port(), scene.server)
+    assert client is not None
+    wait_for(lambda: not canvas_is_blank(page), 10.0, "the first frame")
+
+    def patch(x: float, y: float, half: int = 4) -> np.ndarray:
+        u, v = world_to_canvas(client, page, x, y)
+        pixels = canvas_pixels(page).astype(np.int16)
+        return pixels[int(v) - half : int(v) + half, int(u) - half : int(u) + half]
+
+    def settled(x: float, y: float, like: np.ndarray, close: bool) -> bool:
+        diff = float(np.abs(patch(x, y, len(like) // 2) - like).max(axis=2).mean())
+        return diff < 6 if close else diff > 25
+
+    bare = patch(6.0, 9.0)  # open floor: no path, no circle
+    threat = np.zeros(scene.frame.shape)
+    threat[80:100, 50:70] = 15.0  # a 2 m x 2 m block of high threat around (6, 9)
+    scene.set_threat(threat)
+    scene.layers["threat"].visible = True
+    wait_for(lambda: settled(6.0, 9.0, bare, close=False), 10.0, "the threat block")
+    scene.set_layer_opacity("threat", 0.0)
+    wait_for(lambda: settled(6.0, 9.0, bare, close=True), 10.0, "the threat faded out")
+    scene.set_layer_opacity("threat", 1.0)
+    wait_for(lambda: settled(6.0, 9.0, bare, close=False), 10.0, "the threat back")
+
+    floor = patch(10.0, 3.0, half=2)  # open floor, like the path's surroundings
+    on_path = patch(10.0, 6.0, half=2)
+    assert np.abs(on_path - floor).max(axis=2).mean() > 25  # the path shows
+    scene.set_layer_opacity("paths", 0.0)
+    wait_for(lambda: settled(10.0, 6.0, floor, close=True), 10.0, "the paths faded out")
+
+
+def test_threat_scale_in_the_legend_is_the_maps_own_colours() -> None:
+    """The gradient's right end is the colour of the map's largest J, its text reads that J."""
+    threat = np.array([[0.0, 3.0, 7.5, np.inf]])
+    image = threat_image(threat).astype(int)
+    html = threat_scale_html(7.5)
+    stops = [
+        tuple(float(v) for v in m)
+        for m in re.findall(r"rgba\(([\d.]+),([\d.]+),([\d.]+),([\d.]+)\)", html)
+    ]
+    right, inside = stops[5], stops[6]
+    assert (
+        np.allclose(right[:3], image[0, 2, :3], atol=1)
+        and abs(right[3] - image[0, 2, 3] / 255) < 0.01
+    )
+    assert np.allclose(inside[:3], image[0, 3, :3], atol=1)
+    assert image[0, 0, 3] == 0  # J = 0 is clear
+    assert "threat J: 0 " in html and "</span> 7.5 " in html
+    half = threat_image(threat, opacity=0.5).astype(int)
+    assert np.all(np.abs(half[..., 3] - image[..., 3] * 0.5) <= 1)
+    assert np.array_equal(half[..., :3], image[..., :3])

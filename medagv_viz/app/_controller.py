@@ -97,9 +97,8 @@ class Controller:
         def _(_event: object) -> None:
             app.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
 
-        @panel.wavefront_opacity.on_update
-        def _(_event: object) -> None:
-            app.scene.wavefront.set_opacity(float(panel.wavefront_opacity.value))
+        for layer, slider in panel.opacity.items():
+            slider.on_update(self._opacity_slider(layer))
 
         @panel.map_picker.on_update
         def _(_event: object) -> None:
@@ -194,6 +193,15 @@ class Controller:
     @staticmethod
     def notify_client(client: viser.ClientHandle, title: str, body: str) -> None:
         client.add_notification(title, body, auto_close_seconds=4.0, color="red")
+
+    def _opacity_slider(self, layer: str) -> Callable[[object], None]:
+        app = self.app
+
+        def update(_event: object) -> None:
+            value = float(app.panel.opacity[layer].value)
+            app.run_in_sim_thread(lambda: app.scene.set_layer_opacity(layer, value))
+
+        return update
 
     def _layer_toggle(self, label: str) -> Callable[[object], None]:
         app = self.app

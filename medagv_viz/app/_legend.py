@@ -6,6 +6,8 @@ right above the controls, and stays open by default.
 
 from __future__ import annotations
 
+import numpy as np
+
 from medagv_viz.app._scene import (
     AGV_RGB,
     CIRCLE_RGB,
@@ -15,7 +17,9 @@ from medagv_viz.app._scene import (
     RAW_PATH_RGB,
     RGB,
     SMOOTH_PATH_RGB,
+    THREAT_INSIDE_RGBA,
     WALL_RGB,
+    threat_rgba,
 )
 
 # Lit meshes show lighter than their colour; these are the wavefront as it appears (measured
@@ -47,8 +51,31 @@ def _ring(rgb: RGB) -> str:
     )
 
 
-def legend_html() -> str:
-    """The legend as one HTML block (two columns of swatches and a threat colour scale)."""
+def _rgba(rgba: tuple[float, ...] | np.ndarray) -> str:
+    r, g, b, a = (float(v) for v in rgba)
+    return f"rgba({r:.0f},{g:.0f},{b:.0f},{a / 255:.2f})"
+
+
+def threat_scale_html(top: float | None) -> str:
+    """The threat map's colour scale: a gradient drawn from the map's own colour function,
+    J just above 0 at its left end and the largest finite J (`top`) at its right."""
+    stops = ",".join(_rgba(c) for c in threat_rgba(np.linspace(0.02, 1.0, 6)))
+    high = f"{top:.3g}" if top is not None and top > 0 else "max"
+    inside = _rgba(THREAT_INSIDE_RGBA)
+    return (
+        '<div style="margin-top:6px;white-space:nowrap">threat J: 0 '
+        '<span data-testid="threat-scale" style="display:inline-block;width:80px;height:10px;'
+        f"vertical-align:middle;background:linear-gradient(90deg,{stops});"
+        f'border:1px solid #0002"></span> {high} '
+        f'<span style="display:inline-block;width:10px;height:10px;background:{inside};'
+        'vertical-align:middle;border:1px solid #0002"></span> &infin; (no entry); '
+        "step cost &times;(1 + d&middot;J)</div>"
+    )
+
+
+def legend_html(threat_top: float | None = None) -> str:
+    """The legend as one HTML block (two columns of swatches and the threat colour scale,
+    whose right end reads `threat_top`, the largest finite J on the map)."""
     items = [
         (_swatch(AGV_RGB), "AGV (arrow: heading)"),
         (_swatch(PLACE_RGB, "disc"), "start and places"),
@@ -70,13 +97,8 @@ def legend_html() -> str:
         f'<div style="white-space:nowrap;overflow:hidden;text-overflow:ellipsis">{icon}{text}</div>'
         for icon, text in items
     )
-    scale = (
-        '<div style="margin-top:6px">threat: '
-        '<span style="display:inline-block;width:60px;height:10px;vertical-align:middle;'
-        'background:linear-gradient(90deg,#ffe25a55,#d62828dd);border:1px solid #0002"></span>'
-        " low &rarr; high</div>"
-    )
     return (
         '<div style="font-size:0.78em;line-height:1.55;display:grid;'
-        f'grid-template-columns:1fr 1fr;column-gap:6px">{cells}</div>{scale}'
+        f'grid-template-columns:1fr 1fr;column-gap:6px">{cells}</div>'
+        f'<div style="font-size:0.78em">{threat_scale_html(threat_top)}</div>'
     )

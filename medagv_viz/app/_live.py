@@ -23,11 +23,12 @@ import viser
 
 from medagv_viz.app._controller import Controller
 from medagv_viz.app._guard import Faults, guard_slider
+from medagv_viz.app._legend import legend_html
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._port import check_port
 from medagv_viz.app._recording import Recording
-from medagv_viz.app._scene import WardScene
+from medagv_viz.app._scene import WardScene, threat_top
 from medagv_viz.app._sessions import SessionControl
 from medagv_viz.app._tools import EditTools
 from medagv_viz.app._views import ClientViews
@@ -115,6 +116,7 @@ class LiveApp:
         # Hold the clock until a browser watches (a Foxglove viewer may watch instead).
         self.wait_for_browser = wait_for_browser and foxglove_port is None
         self._due = 0.0  # simulation steps owed to the wall clock
+        self._threat_top: float | None = None  # the J at the top of the legend's scale
         if not autoplay:
             self.panel.play.label = "Play"
             self.panel.play.icon = viser.Icon.PLAYER_PLAY
@@ -413,6 +415,7 @@ class LiveApp:
                 self.scene.set_goal(*plan.goal, sim.goal_yaw)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
+                self._show_threat_scale(threat_top(sim.field.threat))
             self.scene.tick()
         if self.recording is not None:
             self.recording.frame(TICK_S)
@@ -489,7 +492,13 @@ class LiveApp:
 
     def show_threat(self) -> None:
         if self.simulation is not None:
-            self.scene.set_threat(self.simulation.field.threat)
+            self._show_threat_scale(self.scene.set_threat(self.simulation.field.threat))
+
+    def _show_threat_scale(self, top: float) -> None:
+        """The legend's threat scale ends at the map's largest J, which edits change."""
+        if top != self._threat_top:
+            self._threat_top = top
+            self.panel.legend.content = legend_html(top)
 
     def replay_last_wavefront(self) -> None:
         self.scene.replay_wavefront(REPLAY_S)
@@ -511,7 +520,8 @@ class LiveApp:
         self.server.scene.reset()
         self.scene = WardScene(self.server, ward)
         self.scene.wavefront.hold = WAVEFRONT_HOLD[self.panel.wavefront_hold.value]
-        self.scene.wavefront.opacity = float(self.panel.wavefront_opacity.value)
+        for layer, slider in self.panel.opacity.items():
+            self.scene.set_layer_opacity(layer, float(slider.value))
         self.controller.wire_scene()
         self.views.fit_all()
         self.reset()

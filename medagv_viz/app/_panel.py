@@ -31,6 +31,14 @@ LAYERS = {
     "Threat heat map": "threat",
 }
 
+OPACITY = {  # slider label -> (WardScene opacity layer, initial value)
+    "Threat map opacity": ("threat", 1.0),
+    "Wavefront opacity": ("wavefront", 0.8),
+    "Path opacity": ("paths", 1.0),
+    "Halo opacity": ("inflation", 1.0),
+    "Conservative disc opacity": ("conservative", 1.0),
+}
+
 WAVEFRONT_HOLD = {"until the next replan": math.inf, "3 s": 3.0, "10 s": 10.0}
 """How long a replan's wavefront stays before it fades."""
 
@@ -52,7 +60,8 @@ class Panel:
     layers: dict[str, viser.GuiCheckboxHandle]
     replay_wavefront: viser.GuiButtonHandle
     wavefront_hold: viser.GuiDropdownHandle
-    wavefront_opacity: viser.GuiSliderHandle
+    opacity: dict[str, viser.GuiSliderHandle]  # scene layer -> its opacity slider
+    legend: viser.GuiHtmlHandle
     metrics: viser.GuiMarkdownHandle
     plot: viser.GuiUplotHandle
     map_picker: viser.GuiDropdownHandle
@@ -71,7 +80,7 @@ def build_panel(
     gui.configure_theme(control_width="medium")
     status = gui.add_markdown("**Starting...**")
     with gui.add_folder("Legend"):
-        gui.add_html(legend_html())
+        legend = gui.add_html(legend_html())
     with gui.add_folder("Run"):
         play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
@@ -103,9 +112,10 @@ def build_panel(
             label: gui.add_checkbox(label, initial_value=label != "Threat heat map")
             for label in LAYERS
         }
-        wavefront_opacity = gui.add_slider(
-            "Wavefront opacity", min=0.1, max=1.0, step=0.05, initial_value=0.8
-        )
+        opacity = {
+            layer: gui.add_slider(label, min=0.0, max=1.0, step=0.05, initial_value=value)
+            for label, (layer, value) in OPACITY.items()
+        }
     with gui.add_folder("Metrics"):
         metrics = gui.add_markdown("")
         plot = gui.add_uplot(
@@ -150,7 +160,8 @@ def build_panel(
         layers=layers,
         replay_wavefront=replay_wavefront,
         wavefront_hold=wavefront_hold,
-        wavefront_opacity=wavefront_opacity,
+        opacity=opacity,
+        legend=legend,
         metrics=metrics,
         plot=plot,
         map_picker=map_picker,

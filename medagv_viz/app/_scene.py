@@ -66,6 +66,11 @@ _Z_SMOOTH_PATH = 0.04
 _Z_AGV_DISC = 0.02
 _Z_AGV_ARROW = 0.05
 
+_HALO_OPACITY = 0.22
+_DISC_OPACITY = 0.2
+OPACITY_LAYERS = ("threat", "wavefront", "paths", "inflation", "conservative")
+"""The layers whose opacity can be set (`WardScene.set_layer_opacity`)."""
+
 CAMERA_FOV = math.radians(16.0)
 """Narrow vertical fov: viser has no orthographic camera, so look down from high above."""
 _VIEW_MARGIN = 1.06
@@ -186,16 +191,39 @@ def floor_image(frame: GridFrame, occupied: NDArray[np.bool_]) -> NDArray[np.uin
     return big
 
 
-def threat_image(threat: NDArray[np.floating]) -> NDArray[np.uint8]:
-    """Threat as RGBA: clear where 0, yellow to red with rising opacity, dark red where infinite."""
+THREAT_LOW_RGB: RGB = (255, 226, 90)
+THREAT_HIGH_RGB: RGB = (214, 40, 40)
+THREAT_INSIDE_RGBA = (140, 20, 30, 120)
+"""Cells the AGV cannot enter (infinite threat)."""
+
+
+def threat_rgba(t: NDArray[np.floating]) -> NDArray[np.float64]:
+    """The threat colour scale: RGBA (0-255) for t = J / max J in (0, 1], yellow and faint to
+    red and dense. The map and the legend's gradient both come from here."""
+    t = np.asarray(t, dtype=np.float64)[..., None]
+    rgba = np.empty((*t.shape[:-1], 4), dtype=np.float64)
+    rgba[..., :3] = (1 - t) * np.array(THREAT_LOW_RGB) + t * np.array(THREAT_HIGH_RGB)
+    rgba[..., 3] = 50 + 150 * t[..., 0]
+    return rgba
+
+
+def threat_top(threat: NDArray[np.floating]) -> float:
+    """The largest finite threat J: the top of the colour scale."""
+    finite = np.isfinite(threat)
+    return float(threat[finite].max()) if finite.any() else 0.0
+
+
+def threat_image(threat: NDArray[np.floating], opacity: float = 1.0) -> NDArray[np.uint8]:
+    """Threat as RGBA: clear where 0, the `threat_rgba` scale up to the largest finite J, dark
+    red where infinite; `opacity` scales every alpha (images have no opacity of their own)."""
     threat = np.asarray(threat, dtype=np.float64)
     finite = np.isfinite(threat)
-    top = float(threat[finite].max()) if finite.any() else 0.0
-    t = np.where(finite & (threat > 0), threat / top if top > 0 else 0.0, 0.0)[..., None]
-    rgba = np.empty((*threat.shape, 4), dtype=np.float64)
-    rgba[..., :3] = (1 - t) * np.array([255, 226, 90]) + t * np.array([214, 40, 40])
-    rgba[..., 3] = np.where(t[..., 0] > 0, 50 + 150 * t[..., 0], 0)
-    rgba[~finite] = (140, 20, 30, 120)
+    top = threat_top(threat)
+    t = np.where(finite & (threat > 0), threat / top if top > 0 else 0.0, 0.0)
+    rgba = threat_rgba(t)
+    rgba[t <= 0, 3] = 0
+    rgba[~finite] = THREAT_INSIDE_RGBA
+    rgba[..., 3] *= opacity
     return rgba.astype(np.uint8)
 
 
@@ -290,6 +318,12 @@ class _Batch:
             handle.on_drag(callback)
         return handle
 
+    def set_opacity(self, opacity: float) -> None:
+        """The layer's opacity, kept for when a count change re-creates the node."""
+        vertices, faces, rgb, _, z = self._mesh
+        self._mesh = (vertices, faces, rgb, opacity, z)
+        self.handle.opacity = opacity
+
     def on_drag(self, callback: Callable[..., Any]) -> None:
         """Register a drag callback that survives re-creation."""
         self._drag_callbacks.append(callback)
@@ -375,6 +409,13 @@ class WardScene:
             )
         }
         self.layers["threat"].visible = False
+        self.opacity: dict[str, float] = dict.fromkeys(OPACITY_LAYERS, 1.0)
+        self.opacity["wavefront"] = 0.8
+        self._threat_values: NDArray[np.floating] | None = None
+        self._path_xy: tuple[NDArray[np.floating], NDArray[np.floating]] = (
+            np.empty((0, 2)),
+            np.empty((0, 2)),
+        )
         self._set_initial_camera()
         self._set_lighting()
         self._add_map(wall_height)
@@ -479,15 +520,40 @@ class WardScene:
             receive_shadow=False,
         )
 
-    def set_threat(self, threat: NDArray[np.floating]) -> None:
-        """Repaint the threat heat map from a `[row, col]` array (inf = blocked).
+    def set_threat(self, threat: NDArray[np.floating]) -> float:
+        """Repaint the threat heat map from a `[row, col]` array (inf = blocked); returns the
+        largest finite J, the top of its colour scale.
 
         Costs tens of ms on a 400 x 250 grid (colouring plus PNG): call it when the field
         changes, not every frame. The layer starts hidden: `layers["threat"].visible = True`.
         """
         if threat.shape != self.frame.shape:
             raise ValueError(f"threat has shape {threat.shape}, the map is {self.frame.shape}")
-        self._threat.image = threat_image(threat)
+        with self._lock:
+            self._threat_values = threat
+            self._threat.image = threat_image(threat, self.opacity["threat"])
+        return threat_top(threat)
+
+    def set_layer_opacity(self, layer: str, opacity: float) -> None:
+        """Opacity (0-1) of one of `OPACITY_LAYERS`, for every browser. Each layer is drawn
+        differently, so each takes it its own way: meshes by their opacity, the threat image
+        by its alpha (re-sent), the path lines by blending toward the floor's colour."""
+        if layer not in self.opacity:
+            raise ValueError(f"no opacity for layer {layer!r}; one of {', '.join(self.opacity)}")
+        opacity = float(np.clip(opacity, 0.0, 1.0))
+        with self._lock, self.server.atomic():
+            self.opacity[layer] = opacity
+            if layer == "threat" and self._threat_values is not None:
+                self._threat.image = threat_image(self._threat_values, opacity)
+            elif layer == "inflation":
+                for batch in self._circle_halos.values():
+                    batch.set_opacity(_HALO_OPACITY * opacity)
+            elif layer == "conservative":
+                self._ped_discs.set_opacity(_DISC_OPACITY * opacity)
+            elif layer == "wavefront":
+                self.wavefront.set_opacity(opacity)
+            elif layer == "paths":
+                self.set_paths(*self._path_xy)
 
     # -- circles -----------------------------------------------------------------------
 
@@ -502,7 +568,13 @@ class WardScene:
                 self.server, f"/obstacles/{kind}", cylinder.vertices, cylinder.faces, rgb
             )
             self._circle_halos[kind] = _Batch(
-                self.server, f"/inflation/{kind}", disc_v, disc_f, rgb, z=_Z_HALO, opacity=0.22
+                self.server,
+                f"/inflation/{kind}",
+                disc_v,
+                disc_f,
+                rgb,
+                z=_Z_HALO,
+                opacity=_HALO_OPACITY,
             )
         self.set_circles("map", self.ward.static_obstacles)
 
@@ -592,7 +664,7 @@ class WardScene:
             disc_f,
             PEDESTRIAN_RGB,
             z=_Z_CONSERVATIVE,
-            opacity=0.2,
+            opacity=_DISC_OPACITY,
         )
         self._ped_xy = np.empty((0, 2))
         self._ped_names = []
@@ -796,14 +868,23 @@ class WardScene:
 
     def set_paths(self, raw_xy: NDArray[np.floating], smoothed_xy: NDArray[np.floating]) -> None:
         """The planner's raw cell path and the smoothed curve, each `(N, 2)` world points."""
+        alpha = self.opacity["paths"]
         with self._lock, self.server.atomic():
-            for handle, xy in ((self._raw_path, raw_xy), (self._smooth_path, smoothed_xy)):
+            self._path_xy = (raw_xy, smoothed_xy)
+            for handle, xy, rgb in (
+                (self._raw_path, raw_xy, RAW_PATH_RGB),
+                (self._smooth_path, smoothed_xy, SMOOTH_PATH_RGB),
+            ):
                 xy = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
-                if len(xy) < 2:
+                if len(xy) < 2 or alpha <= 0.0:
                     handle.visible = False
                     continue
                 xyz = np.column_stack((xy, np.zeros(len(xy), dtype=np.float32)))
                 handle.points = np.stack((xyz[:-1], xyz[1:]), axis=1)
+                # Lines have no opacity in viser: blend toward the floor they lie on (which
+                # renders a little darker under the lights: at 0 the lines are hidden).
+                shade = np.round(alpha * np.array(rgb) + (1 - alpha) * np.array(FLOOR_RGB))
+                handle.colors = np.broadcast_to(shade.astype(np.uint8), (len(xy) - 1, 2, 3))
                 handle.visible = True
 
     # -- wavefront ---------------------------------------------------------------------
