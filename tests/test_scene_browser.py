@@ -150,7 +150,7 @@ def test_wavefront_replays_slice_by_slice_holds_then_fades(scene: WardScene) -> 
     raised = np.arange(60) % 3 == 0
     layer = scene.wavefront
     layer.hold, layer.fade = 5.0, 1.0
-    scene.set_wavefront(cells, raised, np.array([[41, 30], [41, 31]]), replay=3.0, now=100.0)
+    scene.wavefront.show(cells, raised, np.array([[41, 30], [41, 31]]), replay=3.0, now=100.0)
     assert layer.cells == 60
     assert layer._visible[0] and not any(layer._visible[1:])  # the first slice only
     scene.tick(101.6)
@@ -163,7 +163,7 @@ def test_wavefront_replays_slice_by_slice_holds_then_fades(scene: WardScene) -> 
     assert all(0 < n.opacity < layer.opacity for nodes in layer._nodes for n in nodes)
     scene.tick(109.2)
     assert not layer.showing
-    scene.replay_wavefront(2.0, now=200.0)
+    scene.wavefront.replay(2.0, now=200.0)
     assert layer._visible[0] and not layer._visible[SLICES]
 
 
@@ -173,7 +173,7 @@ def test_wavefront_meshes_cover_exactly_the_expanded_cells(scene: WardScene) -> 
     frame = scene.frame
     cells = rng.integers(0, frame.rows * frame.cols, 3000)
     raised = rng.random(3000) < 0.3
-    scene.set_wavefront(cells, raised)
+    scene.wavefront.show(cells, raised)
     drawn: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
     for nodes in scene.wavefront._nodes:
         for node in nodes:

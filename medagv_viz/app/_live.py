@@ -356,7 +356,7 @@ class LiveApp:
             return
         path = event.result.cells if event.reachable else None
         replay = REPLAY_S if not self.playing and event.reason == "edit" else 0.0
-        self.scene.set_wavefront(wavefront.cells, wavefront.raised, path, replay=replay)
+        self.scene.wavefront.show(wavefront.cells, wavefront.raised, path, replay=replay)
 
     def _path_metrics(self) -> PathMetrics | None:
         """Metrics of the path on show, computed once per path."""
@@ -501,7 +501,7 @@ class LiveApp:
             self.panel.legend.content = legend_html(top)
 
     def replay_last_wavefront(self) -> None:
-        self.scene.replay_wavefront(REPLAY_S)
+        self.scene.wavefront.replay(REPLAY_S)
 
     def switch_map(self) -> None:
         chosen = next((p for p in self.maps if p.name == self.panel.map_picker.value), None)

@@ -604,20 +604,24 @@ class WardScene:
         scene = self.server.scene
         self._agv = scene.add_frame("/agv/pose", show_axes=False, visible=False)
         scene.add_glb("/agv/pose/body", agv_glb_bytes(), scale=radius / FOOTPRINT_RADIUS)
-        disc_v, disc_f = _unit_disc()
-        scene.add_mesh_simple(
-            "/agv/pose/footprint",
-            disc_v * (radius, radius, 1.0),
-            disc_f,
-            color=_AGV_DISC_RGB,
-            opacity=0.25,
-            cast_shadow=False,
-            receive_shadow=False,
-            position=(0.0, 0.0, _Z_AGV_DISC),
-        )
+        self._add_flat_disc("/agv/pose/footprint", radius, _AGV_DISC_RGB, 0.25, _Z_AGV_DISC)
         # A heading arrow sized to the ward, so the AGV reads at the default zoom.
         size = max(2.2 * radius, max(self.frame.width_m, self.frame.height_m) / 45)
         self._add_arrow("/agv/pose/arrow", size, AGV_RGB)
+
+    def _add_flat_disc(self, name: str, radius: float, rgb: RGB, opacity: float, z: float) -> None:
+        """A translucent disc lying on the floor at height `z` (a footprint, a ring)."""
+        disc_v, disc_f = _unit_disc()
+        self.server.scene.add_mesh_simple(
+            name,
+            disc_v * (radius, radius, 1.0),
+            disc_f,
+            color=rgb,
+            opacity=opacity,
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, z),
+        )
 
     def _add_arrow(
         self, name: str, size: float, rgb: RGB, visible: bool = True
@@ -792,18 +796,8 @@ class WardScene:
         pin.apply_transform(trimesh.transformations.rotation_matrix(math.pi, (1.0, 0.0, 0.0)))
         pin.apply_translation((0.0, 0.0, 0.7))
         scene.add_mesh_simple("/goal/pin", pin.vertices, pin.faces, color=GOAL_RGB)
-        disc_v, disc_f = _unit_disc()
         ring = max(0.5, max(self.frame.width_m, self.frame.height_m) / 70)
-        scene.add_mesh_simple(
-            "/goal/ring",
-            disc_v * (ring, ring, 1.0),
-            disc_f,
-            color=GOAL_RGB,
-            opacity=0.35,
-            cast_shadow=False,
-            receive_shadow=False,
-            position=(0.0, 0.0, _Z_RAW_PATH - 0.005),
-        )
+        self._add_flat_disc("/goal/ring", ring, GOAL_RGB, 0.35, _Z_RAW_PATH - 0.005)
         scene.add_label(
             "/goal/label",
             "goal",
@@ -888,33 +882,6 @@ class WardScene:
                 handle.visible = True
 
     # -- wavefront ---------------------------------------------------------------------
-
-    def set_wavefront(
-        self,
-        cells: NDArray[np.integer],
-        raised: NDArray[np.bool_],
-        path_cells: NDArray[np.integer] | None = None,
-        *,
-        replay: float = 0.0,
-        now: float | None = None,
-    ) -> None:
-        """Show a replan's expanded flat cells (`row * cols + col`, expansion order), which
-        of them rose in cost, and the new path's cells `(N, 2)` as rows and columns. The layer
-        stays until the next replan (or `wavefront.hold` s); `replay` > 0 reveals it slowly.
-        """
-        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
-        raised = np.asarray(raised, dtype=bool).reshape(-1)
-        if len(raised) != len(cells):
-            raise ValueError(f"{len(cells)} cells but {len(raised)} raised flags")
-        flat = None
-        if path_cells is not None:
-            rc = np.asarray(path_cells, dtype=np.int64).reshape(-1, 2)
-            flat = rc[:, 0] * self.frame.cols + rc[:, 1]
-        self.wavefront.show(cells, raised, flat, replay=replay, now=now)
-
-    def replay_wavefront(self, duration: float = 3.0, now: float | None = None) -> None:
-        """Replay the last wavefront in expansion order over `duration` s (slow motion)."""
-        self.wavefront.replay(duration, now)
 
     def tick(self, now: float | None = None) -> None:
         """Advance the wavefront's replay and fade: a few small messages, whatever its size."""

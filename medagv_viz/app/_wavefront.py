@@ -121,6 +121,9 @@ class WavefrontLayer:
         self.fade = fade
         self._lock = threading.RLock()
         self._nodes: list[list[viser.MeshHandle]] = [[] for _ in range(SLICES + 1)]
+        # Every (slice, colour) mesh ever made, reused by later replans: creating a viser
+        # handle costs ~1 ms (it reads its type hints), updating one's arrays far less.
+        self._pool: dict[tuple[int, int], viser.MeshHandle] = {}
         self._visible = [False] * (SLICES + 1)
         self._shown_opacity = opacity
         self._t0: float | None = None  # when the layer (or its replay) started
@@ -141,10 +144,20 @@ class WavefrontLayer:
         replay: float = 0.0,
         now: float | None = None,
     ) -> None:
-        """Replace the layer with one replan's expanded flat cells (expansion order) and the
-        new path's flat cells; `replay` > 0 reveals them over that many seconds."""
+        """Replace the layer with one replan's expanded flat cells (`row * cols + col`,
+        expansion order), which of them rose in cost, and the new path's cells `(N, 2)` as
+        rows and columns. It stays until the next replan (or `hold` s); `replay` > 0 reveals
+        it slice by slice over that many seconds."""
         frame = self.frame
-        labels = wavefront_labels(frame.shape, cells, raised, path_cells)
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+        raised = np.asarray(raised, dtype=bool).reshape(-1)
+        if len(raised) != len(cells):
+            raise ValueError(f"{len(cells)} cells but {len(raised)} raised flags")
+        flat = None
+        if path_cells is not None:
+            rc = np.asarray(path_cells, dtype=np.int64).reshape(-1, 2)
+            flat = rc[:, 0] * frame.cols + rc[:, 1]
+        labels = wavefront_labels(frame.shape, cells, raised, flat)
         boxes, lab = label_boxes(labels)
         res, (ox, oy) = frame.resolution, frame.origin
         x0, y0 = ox + boxes[:, 2] * res, oy + boxes[:, 0] * res
@@ -163,28 +176,32 @@ class WavefrontLayer:
             self._t0 = time.monotonic() if now is None else now
             self._replay = replay
             self._shown_opacity = self.opacity
-            self.cells, self.boxes = int(len(np.unique(cells))), len(boxes)
+            expanded = np.zeros(frame.rows * frame.cols, dtype=bool)
+            expanded[cells] = True
+            self.cells, self.boxes = int(np.count_nonzero(expanded)), len(boxes)
             for g in range(SLICES + 1):
-                for node in self._nodes[g]:
-                    node.remove()
                 self._nodes[g] = []
                 self._visible[g] = replay <= 0
                 for colour, rgb in enumerate(
                     (WAVE_PATH_RGB,) if g == SLICES else (WAVE_LOWERED_RGB, WAVE_RAISED_RGB)
                 ):
                     mine = lab == 1 + 2 * g + colour
+                    node = self._pool.get((g, colour))
                     if not mine.any():
+                        if node is not None:
+                            node.visible = False
                         continue
                     quads = corners[mine]
                     faces = (
                         _QUAD_F[None, :, :]
                         + 4 * np.arange(len(quads), dtype=np.uint32)[:, None, None]
                     )
-                    self._nodes[g].append(
-                        self.server.scene.add_mesh_simple(
+                    vertices, faces = quads.reshape(-1, 3), faces.reshape(-1, 3)
+                    if node is None:
+                        node = self.server.scene.add_mesh_simple(
                             f"{self.root}/slice_{g:02d}_{colour}",
-                            quads.reshape(-1, 3),
-                            faces.reshape(-1, 3),
+                            vertices,
+                            faces,
                             color=rgb,
                             opacity=self.opacity,
                             flat_shading=True,
@@ -193,7 +210,11 @@ class WavefrontLayer:
                             position=(0.0, 0.0, self.z),
                             visible=replay <= 0,
                         )
-                    )
+                        self._pool[(g, colour)] = node
+                    else:  # one atomic batch: the client never pairs new faces with old vertices
+                        node.vertices, node.faces = vertices, faces
+                        node.opacity, node.visible = self.opacity, replay <= 0
+                    self._nodes[g].append(node)
         self.tick(self._t0)
 
     def replay(self, duration: float, now: float | None = None) -> None:
@@ -219,7 +240,7 @@ class WavefrontLayer:
         with self._lock, self.server.atomic():
             for g, nodes in enumerate(self._nodes):
                 for node in nodes:
-                    node.remove()
+                    node.visible = False
                 self._nodes[g] = []
                 self._visible[g] = False
             self._t0 = None
