@@ -1,0 +1,77 @@
+"""Retake the README's screenshots of the live view (first view, a paused edit with its
+wavefront, the legend) in headless Chromium, 1600 x 950, hospital ward, seed 0.
+
+Run from the repository root: `python docs/screenshots.py` (needs the test extra: playwright
+and /usr/bin/chromium, as the browser tests do)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from browser import canvas_is_blank, click_world, launch_browser, open_viser, wait_for
+from playwright.sync_api import sync_playwright
+
+from medagv_viz.app import LiveApp
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import bundled_maps_dir, load_ward
+
+DOCS = Path(__file__).resolve().parent
+_PANEL_BOX = """() => {
+  const r = document.querySelector('[data-testid=floating-panel]').getBoundingClientRect();
+  return {x: r.x, y: r.y, width: r.width, height: r.height};
+}"""
+
+
+def main() -> None:
+    maps = bundled_maps_dir()
+    app = LiveApp(
+        load_ward(maps / "hospital_ward.toml"),
+        port=0,
+        config=SimConfig(seed=0),
+        maps_dir=maps,
+        autoplay=False,
+    )
+    app.start()
+    assert app.ready.wait(120), "the planner did not get ready"
+    try:
+        with sync_playwright() as p:
+            browser = launch_browser(p)
+            page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
+            client = open_viser(page, app.port, app.server, collapse_panel=False)
+            wait_for(lambda: not canvas_is_blank(page), 20, "the ward")
+            time.sleep(2)
+            page.add_style_tag(content=".mantine-Notifications-root{visibility:hidden !important}")
+            time.sleep(0.5)
+            page.screenshot(path=DOCS / "first_view.png")
+            panel = page.evaluate(_PANEL_BOX)
+            top = page.get_by_text("AGV (arrow: heading)").bounding_box()
+            bottom = page.get_by_text("threat J:").bounding_box()
+            y0 = top["y"] - 36  # the folder's title
+            page.screenshot(
+                path=DOCS / "legend.png",
+                clip={
+                    "x": panel["x"],
+                    "y": y0,
+                    "width": panel["width"],
+                    "height": bottom["y"] + bottom["height"] + 8 - y0,
+                },
+            )
+            points = app.simulation.result.points
+            x, y = (float(v) for v in points[len(points) // 2])
+            replans = len(app.simulation.replan_log)
+            app.panel.radius.value = 0.8
+            click_world(page, client, x, y)
+            wait_for(lambda: len(app.simulation.replan_log) > replans, 10, "the replan")
+            time.sleep(5.0)  # the slow-motion replay (3 s) is over
+            page.screenshot(path=DOCS / "paused_edit_wavefront.png")
+            browser.close()
+    finally:
+        app.stop()
+
+
+if __name__ == "__main__":
+    main()
