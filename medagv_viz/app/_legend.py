@@ -63,13 +63,13 @@ def threat_scale_html(top: float | None) -> str:
     high = f"{top:.3g}" if top is not None and top > 0 else "max"
     inside = _rgba(THREAT_INSIDE_RGBA)
     return (
-        '<div style="margin-top:6px;white-space:nowrap">threat J: 0 '
+        '<div style="margin-top:6px">threat J: 0 '
         '<span data-testid="threat-scale" style="display:inline-block;width:80px;height:10px;'
         f"vertical-align:middle;background:linear-gradient(90deg,{stops});"
         f'border:1px solid #0002"></span> {high} '
         f'<span style="display:inline-block;width:10px;height:10px;background:{inside};'
-        'vertical-align:middle;border:1px solid #0002"></span> &infin; (no entry); '
-        "step cost &times;(1 + d&middot;J)</div>"
+        'vertical-align:middle;border:1px solid #0002"></span> &infin; (no entry)<br>'
+        "a step costs &times;(1 + d&middot;J)</div>"
     )
 
 
