@@ -397,9 +397,12 @@ def test_turn_angle_lattice_by_hand() -> None:
 
 
 def test_state_is_at_most_40_bytes_per_cell() -> None:
+    """g, rhs and the heap slot per state, plus the heap entries of what a plan queued."""
     frame = GridFrame(50, 50, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
-    assert DStarLite(field).bytes_per_cell <= 40
+    planner = DStarLite(field)
+    planner.plan((0, 0), (49, 49))
+    assert 20 < planner.bytes_per_cell <= 40
 
 
 def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:

@@ -597,14 +597,15 @@ def process_memory_mb(cells: int) -> dict[str, float]:
 def floor_figures(
     bmap: BenchMap, repeat: int, check: CostCheck, memory: bool = True
 ) -> dict[str, Any]:
-    """The improved initial plan on a large floor, beside A*, with its memory per cell."""
+    """The improved initial plan on a large floor, beside A*, with its memory per cell after
+    a plan (plain and lattice)."""
     model = bmap.models[IMPROVED]
     out = initial_plan_figures(bmap, model, repeat, check, f"{bmap.name} {IMPROVED}")
-    plain = bmap.models[PLAIN]
-    space = bmap.field(plain)
-    out["plain_bytes_per_cell"] = planner_bytes_per_cell(DStarLite(space, plain))
-    lattice = DStarLite(bmap.field(model), model)
-    out["lattice_bytes_per_cell"] = planner_bytes_per_cell(lattice)
+    for label in (PLAIN, IMPROVED):  # after a plan: the heap holds what the search queued
+        planner = DStarLite(bmap.field(bmap.models[label]), bmap.models[label])
+        planner.plan(bmap.start, bmap.goal, bmap.heading)
+        key = "plain_bytes_per_cell" if label == PLAIN else "lattice_bytes_per_cell"
+        out[key] = planner_bytes_per_cell(planner)
     out["map"] = bmap.describe()
     out["process"] = process_memory_mb(bmap.frame.rows * bmap.frame.cols) if memory else None
     return out

@@ -425,6 +425,10 @@ def dstar_compute(
 ):
     """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
 
+    Returns False, with the search consistent so far, when the heap arrays may not hold the
+    next expansion's states: the caller grows them and calls again (the heap is sized to
+    what the search queues, not to every state). Expansions are counted on in cnt.
+
     An expansion lowers g to rhs (over-consistent state) or raises it to +inf
     (under-consistent) and then updates the predecessors whose rhs may follow: after a
     lowering, those it now offers a cheaper edge; after a raise, those whose rhs came
@@ -439,8 +443,10 @@ def dstar_compute(
     sr = scell // cols
     h_start = _h(sr, scell - sr * cols, start & ((1 << shift) - 1), key_params)
     cap = log.shape[0]
-    cnt[C_EXP] = 0
+    room = hnode.shape[0] if hnode.shape[0] < g.shape[0] else g.shape[0] + 8
     while cnt[C_HEAP] > 0:
+        if cnt[C_HEAP] + 8 > room:
+            return False  # an expansion queues at most 8 states: the caller grows the heap
         ms = min(g[start], rhs[start])
         sk1 = ms + h_start + km
         sk2 = -ms
@@ -493,6 +499,7 @@ def dstar_compute(
             else:
                 continue
             _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+    return True
 
 
 # ---------------------------------------------------------------- potential (heuristic)

@@ -22,6 +22,7 @@ from medagv_viz.planning._model import CostModel
 
 Cell = tuple[int, int]
 LOG_CAPACITY = 1 << 20
+HEAP_START = 256  # D* Lite's first heap capacity (states); it doubles as the search needs
 COMPILE_NOTICE = "compiling the planner's kernels once (about 15 s; cached afterwards)"
 log = logging.getLogger(__name__)
 
@@ -288,9 +289,10 @@ class DStarLite(_GridSearch):
     Plan once with `plan(start, goal)`; afterwards tell it that the robot moved
     (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
     changed) and call `replan()`: only the affected part of the search is repaired.
-    State per cell on the plain grid: g and rhs (float64), the heap slot (int32), and the
-    heap's two keys and node (float64, float64, int32) = 40 bytes; on the lattice 8 states
-    per cell plus the potential (float64 per cell) = 328 bytes.
+    State per cell on the plain grid: g and rhs (float64) and the heap slot (int32) = 20
+    bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 168
+    bytes. The heap's two keys and node (float64, float64, int32: 20 bytes) are held per
+    queued state only: its arrays grow as the search queues more.
     """
 
     def __init__(self, field: CostField, model: CostModel | None = None) -> None:
@@ -299,9 +301,11 @@ class DStarLite(_GridSearch):
         self._g = np.full(n, np.inf)
         self._rhs = np.full(n, np.inf)
         self._hpos = np.full(n, -1, dtype=np.int32)
-        self._hk1 = np.empty(n)
-        self._hk2 = np.empty(n)
-        self._hnode = np.empty(n, dtype=np.int32)
+        # the heap: keys and nodes of the queued states, grown as the search needs
+        cap = min(HEAP_START, n)
+        self._hk1 = np.empty(cap)
+        self._hk2 = np.empty(cap)
+        self._hnode = np.empty(cap, dtype=np.int32)
         self._cnt = np.zeros(3, dtype=np.int64)
         self._km = 0.0
         self._last_start: int | None = None
@@ -361,6 +365,7 @@ class DStarLite(_GridSearch):
             return
         if self._path is not None:
             self._touched.append(cells)
+        self._reserve(9 * cells.size * self.heads)  # each cell re-queues at most 9 cells' states
         k.dstar_notify(
             self._mult,
             self._emask,
@@ -441,6 +446,19 @@ class DStarLite(_GridSearch):
         self._remember(start, repaired)
         return repaired
 
+    def _reserve(self, extra: int) -> None:
+        """Grow the heap arrays (doubling, at most one slot per state) to hold `extra` more."""
+        cap, need = self._hnode.shape[0], int(self._cnt[k.C_HEAP]) + extra
+        if need <= cap or cap == self.n_states:
+            return
+        size = min(max(2 * cap, need), self.n_states)
+        used = int(self._cnt[k.C_HEAP])
+        for name in ("_hk1", "_hk2", "_hnode"):
+            old = getattr(self, name)
+            grown = np.empty(size, dtype=old.dtype)
+            grown[:used] = old[:used]
+            setattr(self, name, grown)
+
     def _search_state(self, start: int) -> tuple:
         """The kernels' search arguments, in their order: g, rhs, heap, counters, key terms."""
         return (
@@ -480,9 +498,11 @@ class DStarLite(_GridSearch):
         self._cnt[k.C_LOG] = 0
         start = self._start_state()
         self._refresh_potential(start)
-        k.dstar_compute(
+        self._cnt[k.C_EXP] = 0
+        while not k.dstar_compute(
             self._mult, self._emask, self._rows, self._cols, *self._search_state(start), self._log
-        )
+        ):
+            self._reserve(8)
         states = self._cached_descent(start)
         if states is None:
             states = k.extract_path(
@@ -500,6 +520,7 @@ class DStarLite(_GridSearch):
         return float(self._g[base : base + self.heads].min()) * self._res
 
     def _queue(self, s: int) -> None:
+        self._reserve(1)
         start = self._start_state() if self.start is not None else s
         k1, k2 = k.key(
             s, self._g, self._rhs, start, self._km, self._cols, self._ip, self._fp, self._pot
