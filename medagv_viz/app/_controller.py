@@ -127,7 +127,11 @@ class Controller:
             if event.phase != "end":
                 return
             x, y = float(gizmo.position[0]), float(gizmo.position[1])
-            self.submit(SetGoal(x, y))
+
+            def move_goal() -> None:  # keeps its 2D Nav Goal heading, read on the sim thread
+                self.submit(SetGoal(x, y, app.goal_yaw()))
+
+            app.run_in_sim_thread(move_goal)
 
         @app.scene.on_pedestrian_drag
         def _(index: int, x: float, y: float, phase: str) -> None:

@@ -21,6 +21,7 @@ from medagv_viz.app._scene import (
     WALL_RGB,
     threat_rgba,
 )
+from medagv_viz.app._views import MEASURE_RGB
 
 # Lit meshes show lighter than their colour; these are the wavefront as it appears (measured
 # in a screenshot), so the swatches match what people see.
@@ -80,6 +81,7 @@ def legend_html(threat_top: float | None = None) -> str:
         (_swatch(AGV_RGB), "AGV (arrow: heading)"),
         (_swatch(PLACE_RGB, "disc"), "start and places"),
         (_swatch(GOAL_RGB, "disc"), "goal (drag the gizmo)"),
+        (_swatch(GOAL_RGB), "goal heading (2D Nav Goal)"),
         (_swatch(PEDESTRIAN_RGB, "disc"), "pedestrian, named"),
         (_ring(PEDESTRIAN_RGB), "conservative disc"),
         (_swatch(CIRCLE_RGB["static"], "disc"), "your obstacle"),
@@ -92,6 +94,7 @@ def legend_html(threat_top: float | None = None) -> str:
         (_swatch(_SHOWN_LOWERED), "wavefront: cost fell"),
         (_swatch(_SHOWN_RAISED), "wavefront: cost rose"),
         (_swatch(_SHOWN_PATH), "wavefront: new path"),
+        (_swatch(MEASURE_RGB, "line"), "your measurement"),
     ]
     cells = "".join(
         f'<div style="white-space:nowrap;overflow:hidden;text-overflow:ellipsis">{icon}{text}</div>'

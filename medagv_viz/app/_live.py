@@ -490,6 +490,10 @@ class LiveApp:
             self.toggle_play()
         self._advance()
 
+    def goal_yaw(self) -> float | None:
+        """The heading the AGV is to face at its goal (None: any); on the sim thread."""
+        return self.simulation.goal_yaw if self.simulation is not None else None
+
     def show_threat(self) -> None:
         if self.simulation is not None:
             self._show_threat_scale(self.scene.set_threat(self.simulation.field.threat))
