@@ -308,14 +308,16 @@ class LiveApp:
     def _advance(self) -> None:
         sim = self.simulation
         assert sim is not None
-        if self.replayer is not None:
-            self.replayer.step()
+        replayer = self.replayer
+        before_end = replayer is not None and not replayer.finished
+        if replayer is not None:
+            replayer.step()
         else:
             sim.step()
         self._drain_events()
         if self.foxglove is not None:
             self.foxglove.publish()
-        if self.replayer is not None and self.replayer.finished:
+        if before_end and replayer is not None and replayer.finished:  # pause once, at the end
             self.playing = False
             self.panel.play.label = "Play"
             self.notify("Replay finished", "Press Play to continue live; edits branch off.")
