@@ -303,3 +303,40 @@ def test_record_after_an_obstacle_and_take_over_a_replay_after_an_edit(
     sha = branched.end_outcome["trajectory_sha256"]  # type: ignore[index]
     assert Replayer(branched).run().trajectory_sha256 == sha
     assert replace(branched.config) == session.config
+
+
+# ------------------------------------------------------------ an edit queued at Reset
+
+
+def test_an_edit_queued_before_reset_is_refused_and_one_after_meets_the_new_world(
+    live: tuple[LiveApp, RawClient],
+) -> None:
+    """Reset replaces the world: an edit already queued for the old one is refused (an event
+    and a notification), not dropped; one made after the Reset is judged by the new world."""
+    app, client = live
+    app.run_in_sim_thread(app.toggle_play)
+    settle(app)
+    events = events_of(app)  # the old world's events
+    old = app.simulation
+    before = path_point(app, 0.5)
+
+    def edit_then_reset() -> None:  # the edit reaches the old world's queue, then Reset
+        assert app.submit(AddObstacle(*before, 1.0))
+        app.reset()
+
+    app.run_in_sim_thread(edit_then_reset)
+    settle(app)
+    (refused,) = [e for e in events if isinstance(e, Refused)]
+    assert isinstance(refused.edit, AddObstacle) and "reset" in refused.reason
+    assert wait_for(lambda: notes(client, "was reset before this edit"))
+    assert app.simulation is not old and not app.simulation.user_obstacles
+
+    gate = threading.Event()
+    app.run_in_sim_thread(lambda: gate.wait(20.0))  # hold the sim thread: both queue up
+    app.run_in_sim_thread(app.reset)
+    assert app.submit(AddObstacle(*before, 1.0))  # from another thread: after the Reset
+    gate.set()
+    settle(app)
+    assert app.simulation is not None and len(app.simulation.user_obstacles) == 1
+    app.run_in_sim_thread(app.toggle_play)
+    assert app.alive and time_advances(app)

@@ -11,7 +11,6 @@ made the edit (`refused`).
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -37,8 +36,8 @@ class Controller:
     def __init__(self, app: LiveApp) -> None:
         self.app = app
         self.goal_gizmo: viser.TransformControlsHandle | None = None
-        self._lock = threading.Lock()
         # id(edit) -> (edit, client that made it, quiet): who hears of a refusal at apply time
+        # (read and written on the simulation thread only)
         self._origin: dict[int, tuple[Edit, viser.ClientHandle | None, bool]] = {}
 
     def wire(self) -> None:
@@ -147,46 +146,50 @@ class Controller:
         """Hand an edit to the simulation; a refusal becomes a notification (to `client`, or to
         everyone without one; none if `quiet`).
 
-        On the simulation thread the edit is judged at once (False if refused); from any other
-        thread it is only queued (True), since the world may not be read there. Either way it
-        is judged again when applied, and a refusal then is a `Refused` event (`refused`).
+        On the simulation thread the edit is judged at once (False if refused). From any other
+        thread it is queued as a command (True), so that it meets whichever world the
+        simulation thread holds when it gets there (a Reset queued before it is done first).
+        Either way it is judged again when applied, and a refusal then is a `Refused` event
+        (`refused`).
         """
+        app = self.app
+        if not app.in_sim_thread():
+            app.run_in_sim_thread(lambda: self._submit(edit, client, quiet, check=False))
+            return True
+        return self._submit(edit, client, quiet, check=True)
+
+    def _submit(
+        self, edit: Edit, client: viser.ClientHandle | None, quiet: bool, check: bool
+    ) -> bool:
+        """`submit` on the simulation thread: `check` judges the edit now, not only later."""
         app = self.app
         sim = app.simulation
         if sim is None:
             return False
         if app.replayer is not None and not isinstance(edit, ReleasePedestrian):
-            if app.in_sim_thread():
-                app.sessions.take_over()
-            else:
-                app.run_in_sim_thread(app.sessions.take_over)
-        with self._lock:
-            self._origin[id(edit)] = (edit, client, quiet)
+            app.sessions.take_over()
+        self._origin[id(edit)] = (edit, client, quiet)
         try:
-            sim.submit(edit, check=app.in_sim_thread())
+            sim.submit(edit, check=check)
             return True
         except EditRefused as exc:
-            with self._lock:
-                self._origin.pop(id(edit), None)
+            self._origin.pop(id(edit), None)
             if not quiet:
                 self._tell(client, "Edit refused", str(exc))
             return False
 
     def refused(self, event: Refused) -> None:
         """The simulation refused an edit as it applied it: tell whoever made it."""
-        with self._lock:
-            edit, client, quiet = self._origin.pop(id(event.edit), (event.edit, None, False))
+        edit, client, quiet = self._origin.pop(id(event.edit), (event.edit, None, False))
         if not quiet:
             self._tell(client, "Edit refused", event.reason)
 
     def forget(self) -> None:
-        """A new world: edits queued for the old one will never be applied or refused."""
-        with self._lock:
-            self._origin.clear()
+        """A new world: the old one's queued edits were refused (`LiveApp.reset`) already."""
+        self._origin.clear()
 
     def applied(self, edit: Edit) -> None:
-        with self._lock:
-            self._origin.pop(id(edit), None)
+        self._origin.pop(id(edit), None)
 
     def _tell(self, client: viser.ClientHandle | None, title: str, body: str) -> None:
         if client is not None:

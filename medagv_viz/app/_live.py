@@ -58,6 +58,7 @@ from medagv_viz.ward import Ward, load_ward
 NotificationColor = Literal["red", "green", "orange", "blue", "grape"]
 TICK_S = 1.0 / 30.0  # frames per second of the live view (and of its recordings)
 REPLAY_S = 3.0  # a wavefront's slow-motion replay (after a paused edit, or on request)
+RESET_REFUSAL = "the world was reset before this edit was applied; make it again"
 NOTIFY: dict[type, tuple[str, str, NotificationColor]] = {
     NoPath: ("No path", "The AGV waits; it retries as the world changes.", "red"),
     PathFound: ("Path found", "The AGV drives on.", "green"),
@@ -280,6 +281,11 @@ class LiveApp:
                 self.foxglove.publish(only_if_events=True)
 
     def reset(self) -> None:
+        """A fresh world (also after a crowd change or a map switch). Edits queued for the old
+        one are refused, each told to the browser that made it; later ones meet the new one."""
+        if self.simulation is not None:
+            self.simulation.refuse_pending(RESET_REFUSAL)
+            self._drain_events()
         if self.recording is not None:
             self.sessions.finish()
         self._inbox = []

@@ -465,6 +465,15 @@ class Simulation:
                 self._replan("edit")
             self._batch += 1
 
+    def refuse_pending(self, reason: str) -> None:
+        """Refuse the queued edits unapplied, each as a Refused event: the world they were
+        meant for is being replaced (Reset, a map switch), so none is dropped unheard."""
+        with self._lock:
+            edits = list(self._pending)
+            self._pending.clear()
+        for edit in edits:
+            self._emit(Refused, edit=edit, reason=reason)
+
     def step(self) -> None:
         """Advance one time step; what happens is published on the event stream."""
         dt = self.config.dt
