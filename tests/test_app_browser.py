@@ -423,6 +423,7 @@ def test_map_switch_refits_the_view_and_shows_the_maps_planner(
 ) -> None:
     page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
     client = open_viser(page, app.port, app.server, collapse_panel=False)
+    app.views.show_measure(client.client_id, (17.0, 3.0), (21.0, 3.0))  # on the old floor
     app.panel.map_picker.value = "paper_100.toml"  # as choosing it in the Session folder does
 
     def switched() -> bool:
@@ -430,6 +431,8 @@ def test_map_switch_refits_the_view_and_shows_the_maps_planner(
 
     wait_for(switched, 60.0, "the switch")
     wait_for(lambda: app.planner_panel.in_use()[1] == app.ward.planner, 10.0, "its planner")
+    view = app.views.view(client.client_id)
+    assert not view.measure_nodes and not view.measure.visible  # the old floor's measurement
     assert tuple(float(w.value) for w in app.panel.weights) == app.ward.planner.weights
     panel = page.evaluate(_PANEL_BOX)
     frame = app.ward.frame

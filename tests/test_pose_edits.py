@@ -122,5 +122,9 @@ def test_pose_and_goal_headings_round_trip_through_the_session_log(tmp_path: Pat
     session = load_session(path)
     assert [e for _, _, e in session.edits] == [pose, goal]
     assert edit_from_dict(edit_to_dict(goal)) == goal
+    for yaw in np.linspace(-3.2, 3.2, 257):  # headings as a drag gives them: kept exactly
+        edit = SetAgvPose(1.0, 2.0, float(yaw))
+        assert edit.yaw == float(yaw) or abs(yaw) > math.pi
+        assert edit_from_dict(edit_to_dict(edit)) == edit
     assert edit_from_dict({"type": "SetGoal", "x": 1.0, "y": 2.0}).yaw is None  # older logs
     assert Replayer(session).run().trajectory_sha256 == sim.outcome().trajectory_sha256

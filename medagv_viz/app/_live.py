@@ -536,6 +536,7 @@ class LiveApp:
             self.scene.set_layer_opacity(layer, float(slider.value))
         self.controller.wire_scene()
         self.views.fit_all()
+        self.views.clear_measures()
         self.reset()
 
     def frame_stats(self) -> dict[str, float]:

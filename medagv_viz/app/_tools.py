@@ -71,6 +71,7 @@ class EditTools:
             self._erased.clear()
             self._held.clear()
             self._anchor.clear()
+            self._measure_from.clear()
 
     def owned(self, client_id: int) -> list[Circle]:
         with self._lock:

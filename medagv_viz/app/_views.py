@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import viser
@@ -45,6 +45,7 @@ class ClientView:
     clear_mine: viser.GuiButtonHandle
     readout: viser.GuiMarkdownHandle
     measure: viser.GuiMarkdownHandle
+    measure_nodes: list[viser.SceneNodeHandle] = field(default_factory=list)
 
 
 class ClientViews:
@@ -127,10 +128,10 @@ class ClientViews:
         scene = view.client.scene
         end = b if b is not None else a
         points = np.array([[[*a, 0.0], [*end, 0.0]]], dtype=np.float32)
-        scene.add_line_segments(
+        line = scene.add_line_segments(
             "/measure/line", points, MEASURE_RGB, thickness=0.06, position=(0, 0, _Z_MEASURE)
         )
-        scene.add_point_cloud(
+        ends = scene.add_point_cloud(
             "/measure/ends",
             points.reshape(-1, 3),
             MEASURE_RGB,
@@ -141,7 +142,7 @@ class ClientViews:
         )
         if b is None:
             text = f"Measure: from x {a[0]:.2f}, y {a[1]:.2f}; click the second point"
-            scene.add_label("/measure/label", "", visible=False)
+            label = scene.add_label("/measure/label", "", visible=False)
         else:
             dx, dy = b[0] - a[0], b[1] - a[1]
             length = math.hypot(dx, dy)
@@ -150,9 +151,20 @@ class ClientViews:
                 f"({a[0]:.2f}, {a[1]:.2f}) to ({b[0]:.2f}, {b[1]:.2f})"
             )
             middle = ((a[0] + b[0]) / 2, (a[1] + b[1]) / 2, 0.3)
-            scene.add_label("/measure/label", f"{length:.2f} m", position=middle)
+            label = scene.add_label("/measure/label", f"{length:.2f} m", position=middle)
+        view.measure_nodes = [line, ends, label]
         view.measure.content = text
         view.measure.visible = True
+
+    def clear_measures(self) -> None:
+        """Forget every browser's measurement (a map switch: it was on the old floor)."""
+        with self._lock:
+            views = list(self._views.values())
+        for view in views:
+            for node in view.measure_nodes:
+                node.remove()
+            view.measure_nodes = []
+            view.measure.visible = False
 
     def followers(self) -> list[viser.ClientHandle]:
         """The browsers whose camera follows the AGV."""

@@ -138,10 +138,13 @@ class RemovePedestrian:
 
 
 def _yaw(edit: object, name: str = "yaw") -> None:
-    """A finite heading (rad), stored wrapped to [-pi, pi) so that logs and replays agree."""
+    """A finite heading (rad), wrapped into [-pi, pi] only when outside it: wrapping an angle
+    already inside would change its last digits, and a replayed log must rebuild the edit
+    exactly."""
     _finite(edit, name)
     value = getattr(edit, name)
-    object.__setattr__(edit, name, (value + math.pi) % (2 * math.pi) - math.pi)
+    if not -math.pi <= value <= math.pi:
+        object.__setattr__(edit, name, (value + math.pi) % (2 * math.pi) - math.pi)
 
 
 @dataclass(frozen=True)
