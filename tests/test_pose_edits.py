@@ -128,3 +128,20 @@ def test_pose_and_goal_headings_round_trip_through_the_session_log(tmp_path: Pat
         assert edit_from_dict(edit_to_dict(edit)) == edit
     assert edit_from_dict({"type": "SetGoal", "x": 1.0, "y": 2.0}).yaw is None  # older logs
     assert Replayer(session).run().trajectory_sha256 == sim.outcome().trajectory_sha256
+
+
+def test_a_pose_set_while_driving_is_driven_on_from_to_the_goal() -> None:
+    sim = Simulation(load_ward(MAPS / "paper_100.toml"), SimConfig(seed=2, dynamic_count=0))
+    for _ in range(100):
+        sim.step()
+    assert sim.agv.speed > 0.1
+    x, y = _free_point(sim, 60.0, 40.0)
+    sim.submit(SetAgvPose(x, y, -math.pi / 2))  # facing away from the goal
+    sim.step()
+    assert math.hypot(sim.agv.x - x, sim.agv.y - y) < 0.1
+    assert tuple(sim.result.cells[0]) == sim.ward.frame.world_to_cell(x, y)
+    outcome = sim.run(200.0)
+    assert outcome.done and outcome.collisions == 0
+    gx, gy = sim.goal
+    assert math.hypot(sim.agv.x - gx, sim.agv.y - gy) < 1.0
+    assert sim.trajectory[101][:2] == pytest.approx((x, y), abs=0.1)  # one step on from there
