@@ -154,7 +154,11 @@ class Controller:
         """
         app = self.app
         if not app.in_sim_thread():
-            app.run_in_sim_thread(lambda: self._submit(edit, client, quiet, check=False))
+
+            def judged_when_applied() -> None:
+                self._submit(edit, client, quiet, check=False)
+
+            app.run_in_sim_thread(judged_when_applied)
             return True
         return self._submit(edit, client, quiet, check=True)
 
