@@ -11,13 +11,12 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from ws_client import RawClient
+from ws_client import RawClient, settle, wait_for, watched_app
 
 from medagv_viz.app import LiveApp
 from medagv_viz.sessions import Replayer, load_session
@@ -27,20 +26,11 @@ from medagv_viz.simulation import (
     Refused,
     SetGoal,
     SetPlanner,
-    SimConfig,
     Simulation,
 )
-from medagv_viz.ward import bundled_maps_dir, load_ward
+from medagv_viz.ward import bundled_maps_dir
 
 MAPS = bundled_maps_dir()
-
-
-def settle(app: LiveApp, ticks: int = 2) -> None:
-    """Wait until the sim thread has run `ticks` more ticks (queued work is done)."""
-    for _ in range(ticks):
-        done = threading.Event()
-        app.run_in_sim_thread(done.set)
-        assert done.wait(60.0), "the simulation thread stopped"
 
 
 def sim_time(app: LiveApp) -> float:
@@ -48,15 +38,6 @@ def sim_time(app: LiveApp) -> float:
     assert sim is not None
     with sim.lock:
         return sim.time
-
-
-def wait_for(condition: Callable[[], bool], seconds: float = 20.0) -> bool:
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return condition()
 
 
 def time_advances(app: LiveApp, seconds: float = 1.5) -> bool:
@@ -84,21 +65,8 @@ def path_point(app: LiveApp, fraction: float) -> tuple[float, float]:
 @pytest.fixture
 def live(tmp_path: Path) -> Iterator[tuple[LiveApp, RawClient]]:
     """A playing app on the paper map with one websocket client connected."""
-    ward = load_ward(MAPS / "paper_100.toml")
-    config = SimConfig(seed=1, preset=ward.planner.preset, planner=ward.planner)
-    app = LiveApp(ward, port=0, config=config, record_dir=tmp_path, record_on_start=False)
-    app.start()
-    client: RawClient | None = None
-    try:
-        assert app.ready.wait(180), "the planner did not get ready"
-        client = RawClient(app.port)
-        assert wait_for(lambda: len(app.server.get_clients()) == 1)
-        settle(app)
-        yield app, client
-    finally:
-        if client is not None:
-            client.close()
-        app.stop()
+    with watched_app(tmp_path) as live:
+        yield live
 
 
 def events_of(app: LiveApp) -> list[Event]:
@@ -287,7 +255,7 @@ def test_record_after_an_obstacle_and_take_over_a_replay_after_an_edit(
         assert wait_for(lambda: len(replay.server.get_clients()) == 1)
         settle(replay)
         assert replay.submit(AddObstacle(*path_point(replay, 0.8), 0.8))
-        settle(replay, 3)
+        settle(replay)
         assert replay.replayer is None and replay.recording is not None
         assert time_advances(replay)
         replay.run_in_sim_thread(replay.toggle_recording)

@@ -1,18 +1,26 @@
 """A raw viser websocket client for tests: connects as a browser would (same subprotocol), drains
 what the server sends, and can send any GUI message, including values no GUI would allow
-(NaN, 1e9), and time websocket pings (the server's event loop answers them)."""
+(NaN, 1e9), and time websocket pings (the server's event loop answers them). Also a playing
+`LiveApp` on the paper map watched by one such client (`watched_app`)."""
 
 from __future__ import annotations
 
 import asyncio
 import threading
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import msgspec.msgpack
 import viser
 import zstandard
 from websockets.asyncio.client import ClientConnection, connect
+
+from medagv_viz.app import LiveApp
+from medagv_viz.simulation import SimConfig
+from medagv_viz.ward import load_ward
 
 
 class RawClient:
@@ -99,3 +107,45 @@ class RawClient:
         finally:
             self._loop.call_soon_threadsafe(self._loop.stop)
             self._thread.join(timeout=5.0)
+
+
+def settle(app: LiveApp, ticks: int = 3) -> None:
+    """Wait until the sim thread has run `ticks` more ticks: work queued before is done, and
+    (playing at speed >= 1) an edit submitted before has met a step, which applies it."""
+    for _ in range(ticks):
+        done = threading.Event()
+        app.run_in_sim_thread(done.set)
+        assert done.wait(60.0), "the simulation thread stopped"
+
+
+def wait_for(condition: Callable[[], object], seconds: float = 20.0) -> bool:
+    """Poll `condition` until it holds (True) or `seconds` pass (its last answer)."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(0.02)
+    return bool(condition())
+
+
+@contextmanager
+def watched_app(record_dir: Path, **options: Any) -> Iterator[tuple[LiveApp, RawClient]]:
+    """A playing app on the paper map (seed 1) with one websocket client connected, so that
+    time runs; `options` go to `LiveApp`."""
+    ward = load_ward("paper_100")
+    config = SimConfig(seed=1, preset=ward.planner.preset, planner=ward.planner)
+    app = LiveApp(
+        ward, port=0, config=config, record_dir=record_dir, record_on_start=False, **options
+    )
+    app.start()
+    client: RawClient | None = None
+    try:
+        assert app.ready.wait(180), "the planner did not get ready"
+        client = RawClient(app.port)
+        assert wait_for(lambda: len(app.server.get_clients()) == 1)
+        settle(app)
+        yield app, client
+    finally:
+        if client is not None:
+            client.close()
+        app.stop()

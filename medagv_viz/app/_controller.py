@@ -11,10 +11,12 @@ made the edit (`refused`).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import numpy as np
 import viser
 
 from medagv_viz.app._panel import LAYERS, WAVEFRONT_HOLD
@@ -50,6 +52,9 @@ class Controller:
         def _(event: viser.SceneClickEvent) -> None:
             if event.ray_origin is None or event.ray_direction is None:
                 return
+            if not np.isfinite([*event.ray_origin, *event.ray_direction]).all():
+                self.notify_client(event.client, "Outside the map", "Click on the floor.")
+                return
             point = app.scene.floor_point(event.ray_origin, event.ray_direction)
             if point is None:
                 self.notify_client(event.client, "Outside the map", "Click on the floor.")
@@ -58,21 +63,19 @@ class Controller:
             client = event.client
             app.run_in_sim_thread(lambda: app.tools.click(client, *point))
 
-        @panel.play.on_click
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.toggle_play)
-
-        @panel.step.on_click
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.step_once)
-
-        @panel.reset.on_click
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.reset)
+        for button, command in (
+            (panel.play, app.toggle_play),
+            (panel.step, app.step_once),
+            (panel.reset, app.reset),
+            (panel.replay_wavefront, app.replay_last_wavefront),
+            (panel.record, app.toggle_recording),
+        ):
+            button.on_click(self._queued(command))
+        panel.map_picker.on_update(self._queued(app.switch_map))
 
         @panel.pedestrians.on_update
         def _(_event: object) -> None:
-            app.run_in_sim_thread(lambda: app.set_crowd(panel.pedestrians.value))
+            app.run_in_sim_thread(lambda: app.set_crowd(app.crowd_choice()))
 
         @panel.apply_planner.on_click
         def _(event: viser.GuiEvent) -> None:
@@ -88,24 +91,12 @@ class Controller:
         for label, checkbox in panel.layers.items():
             checkbox.on_update(self._layer_toggle(label))
 
-        @panel.replay_wavefront.on_click
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.replay_last_wavefront)
-
         @panel.wavefront_hold.on_update
         def _(_event: object) -> None:
-            app.scene.wavefront.hold = WAVEFRONT_HOLD[panel.wavefront_hold.value]
+            app.scene.wavefront.hold = WAVEFRONT_HOLD[app.hold_choice()]
 
         for layer, slider in panel.opacity.items():
             slider.on_update(self._opacity_slider(layer))
-
-        @panel.map_picker.on_update
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.switch_map)
-
-        @panel.record.on_click
-        def _(_event: object) -> None:
-            app.run_in_sim_thread(app.toggle_recording)
 
     def wire_scene(self) -> None:
         """Attach what lives in the scene (again after a map switch cleared it)."""
@@ -126,19 +117,40 @@ class Controller:
             if event.phase != "end":
                 return
             x, y = float(gizmo.position[0]), float(gizmo.position[1])
+            client = event.client
 
             def move_goal() -> None:  # keeps its 2D Nav Goal heading, read on the sim thread
-                self.submit(SetGoal(x, y, app.goal_yaw()))
+                try:
+                    edit = SetGoal(x, y, app.goal_yaw())
+                except ValueError as exc:  # NaN or far off: sent by hand, not by a drag
+                    self._tell(client, "Edit refused", str(exc))
+                    if app.simulation is not None:
+                        gizmo.position = (*app.simulation.goal, 0.05)
+                    return
+                self.submit(edit, client)
 
             app.run_in_sim_thread(move_goal)
 
         @app.scene.on_pedestrian_drag
         def _(index: int, x: float, y: float, phase: str) -> None:
-            app.run_in_sim_thread(lambda: app.tools.drag_pedestrian(index, x, y, phase))
+            point = self._onto_map(x, y)
+            if point is not None:
+                app.run_in_sim_thread(lambda: app.tools.drag_pedestrian(index, *point, phase))
 
         @app.scene.on_floor_drag
         def _(client: viser.ClientHandle, x: float, y: float, phase: str) -> None:
-            app.run_in_sim_thread(lambda: app.tools.drag(client, x, y, phase))
+            point = self._onto_map(x, y)
+            if point is not None:
+                app.run_in_sim_thread(lambda: app.tools.drag(client, *point, phase))
+
+    def _onto_map(self, x: float, y: float) -> tuple[float, float] | None:
+        """A dragged point moved onto the map, None if it is not a point (NaN): what a
+        websocket client sends is not bounded by the floor a browser drags across."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return None
+        frame = self.app.ward.frame
+        x0, y0 = frame.origin
+        return min(max(x, x0), x0 + frame.width_m), min(max(y, y0), y0 + frame.height_m)
 
     def submit(
         self, edit: Edit, client: viser.ClientHandle | None = None, quiet: bool = False
@@ -205,11 +217,15 @@ class Controller:
     def notify_client(client: viser.ClientHandle, title: str, body: str) -> None:
         client.add_notification(title, body, auto_close_seconds=4.0, color="red")
 
+    def _queued(self, command: Callable[[], None]) -> Callable[[object], None]:
+        """A callback that runs `command` on the simulation thread."""
+        return lambda _event: self.app.run_in_sim_thread(command)
+
     def _opacity_slider(self, layer: str) -> Callable[[object], None]:
         app = self.app
 
         def update(_event: object) -> None:
-            value = float(app.panel.opacity[layer].value)
+            value = app.opacity[layer]()
             app.run_in_sim_thread(lambda: app.scene.set_layer_opacity(layer, value))
 
         return update

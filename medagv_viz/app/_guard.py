@@ -77,8 +77,12 @@ def clamped(value: object, low: float, high: float, fallback: float) -> float:
     return min(max(float(value), low), high)
 
 
+Refuse = Callable[[viser.ClientHandle | None, str, str], None]
+"""`refuse(client, title, body)`: tell the browser that sent a refused value (everyone if None)."""
+
+
 def guard_slider(
-    handle: viser.GuiSliderHandle, low: float, high: float, notify: Callable[..., None]
+    handle: viser.GuiSliderHandle, low: float, high: float, notify: Refuse
 ) -> Callable[[], float]:
     """Keep a slider's value a finite number within [low, high] on the server.
 
@@ -107,5 +111,36 @@ def guard_slider(
 
     def read() -> float:
         return clamped(handle.value, low, high, last[0])
+
+    return read
+
+
+def guard_choice(handle: viser.GuiDropdownHandle, notify: Refuse) -> Callable[[], str]:
+    """Keep a dropdown's value one of its options on the server.
+
+    viser turns whatever a websocket client sends into a string (NaN becomes "nan"), so any
+    value may arrive. One that is not an option is replaced by the last good one and the
+    browser that sent it is told. Returns a reader that is always an option, even in the
+    moment before this check replaces a bad value (callbacks run concurrently).
+    """
+    first = str(handle.value)
+    last = [first if first in handle.options else str(handle.options[0])]
+
+    @handle.on_update
+    def _(event: viser.GuiEvent) -> None:
+        value = handle.value
+        if value in handle.options:
+            last[0] = str(value)
+            return
+        handle.value = last[0]
+        notify(
+            event.client,
+            f"{handle.label}: value refused",
+            f"{str(value)[:60]!r} is not one of its options; using {last[0]!r}.",
+        )
+
+    def read() -> str:
+        value = str(handle.value)
+        return value if value in handle.options else last[0]
 
     return read

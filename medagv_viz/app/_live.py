@@ -22,7 +22,7 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
-from medagv_viz.app._guard import Faults, guard_slider
+from medagv_viz.app._guard import Faults, guard_choice, guard_slider
 from medagv_viz.app._legend import legend_html
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
@@ -122,8 +122,21 @@ class LiveApp:
             self.panel.play.label = "Play"
             self.panel.play.icon = viser.Icon.PLAYER_PLAY
         self.faults = Faults(self.notify)
-        self.speed = guard_slider(panel.speed, panel.speed.min, panel.speed.max, self._refused)
-        self.radius = guard_slider(panel.radius, panel.radius.min, panel.radius.max, self._refused)
+        # Every value a browser can set is checked here (the GUI's limits are advice); the
+        # readers below are what the app uses, always in range. Planner weights are checked
+        # when Apply is pressed (PlannerPanel.edit); checkboxes are booleans whatever arrives.
+        refuse = self._refused
+        self.speed = guard_slider(panel.speed, panel.speed.min, panel.speed.max, refuse)
+        self.radius = guard_slider(panel.radius, panel.radius.min, panel.radius.max, refuse)
+        self.opacity = {
+            layer: guard_slider(slider, slider.min, slider.max, refuse)
+            for layer, slider in panel.opacity.items()
+        }
+        self.crowd_choice = guard_choice(panel.pedestrians, refuse)
+        self.hold_choice = guard_choice(panel.wavefront_hold, refuse)
+        self.map_choice = guard_choice(panel.map_picker, refuse)
+        for planner_choice in (panel.preset, panel.threat, panel.turn):
+            guard_choice(planner_choice, refuse)  # the Planner panel reads them at Apply
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
         self._stop = threading.Event()
         self.ready = threading.Event()
@@ -516,7 +529,7 @@ class LiveApp:
         self.scene.wavefront.replay(REPLAY_S)
 
     def switch_map(self) -> None:
-        chosen = next((p for p in self.maps if p.name == self.panel.map_picker.value), None)
+        chosen = next((p for p in self.maps if p.name == self.map_choice()), None)
         if chosen is None or chosen == self.ward.source:
             return
         try:
@@ -531,9 +544,9 @@ class LiveApp:
         self.replay_session = None
         self.server.scene.reset()
         self.scene = WardScene(self.server, ward)
-        self.scene.wavefront.hold = WAVEFRONT_HOLD[self.panel.wavefront_hold.value]
-        for layer, slider in self.panel.opacity.items():
-            self.scene.set_layer_opacity(layer, float(slider.value))
+        self.scene.wavefront.hold = WAVEFRONT_HOLD[self.hold_choice()]
+        for layer, opacity in self.opacity.items():
+            self.scene.set_layer_opacity(layer, opacity())
         self.controller.wire_scene()
         self.views.fit_all()
         self.views.clear_measures()

@@ -143,8 +143,7 @@ class PlannerPanel:
         with self._lock:
             if self._showing:
                 return
-            if self.preset.value not in PRESETS:  # not one of the options: sent by hand
-                self.show(*self._in_use)
+            if self.preset.value not in PRESETS:  # sent by hand: guard_choice puts one back
                 return
             _, defaults = self._chosen()
             self._showing = True

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import viser
 
+from medagv_viz.app._guard import guard_choice
+
 TOOLS = (
     "Add obstacle",
     "Paint obstacles (drag)",
@@ -84,6 +86,7 @@ class ClientViews:
             )
             measure = gui.add_markdown("", visible=False)
         view = ClientView(client, tool, follow, reset_view, clear_mine, readout, measure)
+        guard_choice(tool, lambda _sender, title, body: _refuse(client, title, body))
 
         @reset_view.on_click
         def _(_event: object) -> None:
@@ -177,3 +180,8 @@ class ClientViews:
             clients = [v.client for v in self._views.values()]
         for client in clients:
             self._fit(client)
+
+
+def _refuse(client: viser.ClientHandle, title: str, body: str) -> None:
+    """A value this browser's own tools refused, told to this browser."""
+    client.add_notification(title, body, auto_close_seconds=4.0, color="red")

@@ -1,0 +1,125 @@
+"""Every widget a browser can change is checked on the server (issue 10: the GUI's min/max are
+advice only). A raw websocket client sends each one what no GUI would (NaN, +-inf, huge,
+negative, a string, a list); afterwards the widget holds a value the app can use, a value that
+reached the app was refused with a notification to that client, nothing escaped into the
+simulation thread (no contained fault), and sim time goes on.
+
+Oracles: each widget's own domain (a slider's [min, max], a dropdown's options, a weight the
+planner accepts), the notifications as the client decodes them off the wire, and the sim time
+read from the simulation. viser itself drops a value it cannot cast to the widget's type (a
+string or a list for a number): then the value in use must simply stay."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from ws_client import RawClient, settle, wait_for, watched_app
+
+from medagv_viz.app import LiveApp
+from medagv_viz.ward import bundled_maps_dir
+
+BAD_VALUES: dict[str, Any] = {
+    "nan": math.nan,
+    "inf": math.inf,
+    "-inf": -math.inf,
+    "huge": 1e300,
+    "negative": -1.0,
+    "string": "a string",
+    "list": [1, 2],
+}
+
+Live = tuple[LiveApp, RawClient]
+# widget name -> (how to find it, its kind)
+WIDGETS: dict[str, tuple[Callable[[Live], Any], str]] = {
+    "speed": (lambda live: live[0].panel.speed, "slider"),
+    "obstacle radius": (lambda live: live[0].panel.radius, "slider"),
+    **{
+        f"{layer} opacity": (lambda live, layer=layer: live[0].panel.opacity[layer], "slider")
+        for layer in ("threat", "wavefront", "paths", "inflation", "conservative")
+    },
+    **{
+        f"weight {name}": (lambda live, i=i: live[0].panel.weights[i], "weight")
+        for i, name in enumerate("abcd")
+    },
+    "preset": (lambda live: live[0].panel.preset, "dropdown"),
+    "threat model": (lambda live: live[0].panel.threat, "dropdown"),
+    "turn model": (lambda live: live[0].panel.turn, "dropdown"),
+    "pedestrians": (lambda live: live[0].panel.pedestrians, "dropdown"),
+    "wavefront stays": (lambda live: live[0].panel.wavefront_hold, "dropdown"),
+    "map": (lambda live: live[0].panel.map_picker, "dropdown"),
+    "click tool": (lambda live: _view(live).tool, "dropdown"),
+    "threat heat map layer": (lambda live: live[0].panel.layers["Threat heat map"], "checkbox"),
+    "follow AGV": (lambda live: _view(live).follow, "checkbox"),
+}
+
+
+def _view(live: Live) -> Any:
+    app, _ = live
+    (client_id,) = app.server.get_clients()
+    view = app.views.view(client_id)
+    assert view is not None
+    return view
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
+    """One playing app, the bundled maps in its picker, one client watching."""
+    with watched_app(tmp_path_factory.mktemp("widgets"), maps_dir=bundled_maps_dir()) as live:
+        yield live
+
+
+def usable(handle: Any, kind: str, app: LiveApp) -> bool:
+    """Whether the widget holds a value the app can use."""
+    value = handle.value
+    if kind == "slider":
+        return isinstance(value, float) and handle.min <= value <= handle.max
+    if kind == "dropdown":
+        return value in handle.options
+    if kind == "checkbox":
+        return isinstance(value, bool)
+    model = app.simulation.model  # a weight box shows the weight the planner plans with
+    in_use = (model.a, model.b, model.c, model.d)[app.panel.weights.index(handle)]
+    return isinstance(value, float) and value == in_use
+
+
+def refusals(client: RawClient) -> int:
+    return sum("refused" in n["props"]["title"] for n in client.notifications)
+
+
+@pytest.mark.parametrize("bad", list(BAD_VALUES), ids=list(BAD_VALUES))
+@pytest.mark.parametrize("widget", list(WIDGETS), ids=list(WIDGETS))
+def test_a_bad_value_from_a_browser_is_refused_or_harmless(
+    live: Live, widget: str, bad: str
+) -> None:
+    app, client = live
+    find, kind = WIDGETS[widget]
+    handle = find(live)
+    value = BAD_VALUES[bad]
+    faults, told = app.faults.count, refusals(client)
+    sim = app.simulation
+    assert sim is not None
+    t0 = sim.time
+    # viser casts what arrives to the widget's type, and drops what does not cast
+    reaches_app = kind in ("dropdown", "checkbox") or not isinstance(value, str | list)
+    client.set_gui_value(handle, value)
+    if kind == "weight":
+        if reaches_app:  # the box takes anything: the planner is asked at Apply
+            assert wait_for(lambda: handle.value != handle.value or handle.value == value)
+        client.send(
+            {
+                "type": "GuiUpdateMessage",
+                "uuid": app.panel.apply_planner._impl.uuid,
+                "updates": {"value": True},
+            }
+        )
+    settle(app)
+    if reaches_app and kind != "checkbox":
+        assert wait_for(lambda: refusals(client) > told), "the sender was told"
+    assert wait_for(lambda: usable(handle, kind, app)), f"{widget} holds {handle.value!r}"
+    settle(app)
+    assert app.alive and app.faults.count == faults
+    assert app.simulation is sim, "a refused value restarted nothing"
+    assert wait_for(lambda: sim.time > t0), "sim time goes on"
