@@ -132,7 +132,7 @@ def guard_choice(handle: viser.GuiDropdownHandle, notify: Refuse) -> Callable[[]
         if value in handle.options:
             last[0] = str(value)
             return
-        handle.value = last[0]
+        handle.value = last[0]  # type: ignore[misc]
         notify(
             event.client,
             f"{handle.label}: value refused",
