@@ -38,11 +38,11 @@ def test_every_planner_meets_each_of_its_dynamic_obstacles(paper_runs) -> None:
     for run in runs:
         row = run.row
         assert row["collisions"] == 0 and row["contacts_agv_moving"] == 0, row
-        # Traditional D*'s raw path squeezes diagonally past the circles that appear ahead at
-        # 3 and 4 obstacles; the exact pose check refuses that squeeze, so the AGV waits safely
-        # instead of arriving (an open finding of issue 13/12, reported in compare's rows).
-        stuck_ok = row["planner"] == "traditional" and row["path"] == "raw" and row["dynamic"] >= 3
-        assert row["reached"] or stuck_ok, row
+        # Traditional D*'s raw path passes a circle with no clearance at all at 3 and 4
+        # obstacles: the AGV drives it on the path itself (pure pursuit's cross-track error
+        # would touch), so every run arrives, and never touches anything (exact).
+        assert row["reached"], row
+        assert row["min_clearance_obstacles_m"] >= 0.0, row
         assert row["dynamic_met"] == row["dynamic"] == len(run.dynamic) == len(run.met_at), row
         for i, (circle, (mx, my)) in enumerate(zip(run.dynamic, run.met_at, strict=True)):
             assert circle.radius == ward.dynamic_obstacles[i].radius

@@ -3,6 +3,7 @@ trajectory CSV, and the traditional preset's driven clearance, against brute for
 
 from __future__ import annotations
 
+import copy
 import csv
 import math
 
@@ -11,7 +12,16 @@ import pytest
 
 from medagv_viz.cli import main
 from medagv_viz.planning import CostField, CostModel
-from medagv_viz.simulation import PedestrianCrowd, SimConfig, Simulation, WallGuard
+from medagv_viz.simulation import (
+    AgvState,
+    PathFollower,
+    PedestrianAgent,
+    PedestrianCrowd,
+    Safety,
+    SimConfig,
+    Simulation,
+    WallGuard,
+)
 from medagv_viz.ward import (
     AgvSpec,
     Circle,
@@ -125,6 +135,49 @@ def test_a_person_walking_into_the_agv_finds_it_standing() -> None:
     assert outcome.contacts_person_into_stopped_agv > 0  # reported, not hidden
     assert outcome.min_separation_people_m < 0.0
     assert outcome.e_stops + outcome.no_path_waits >= 1  # it braked or waited for them
+
+
+def test_the_protective_field_accepts_no_motion_a_turning_person_could_reach() -> None:
+    """Random encounters on a straight path: whenever the field accepts a step, no person
+    who walks at their speed, in any direction, from now on, reaches the AGV in any step
+    of the braking that follows it (the follower's own braking, step by step; the worst
+    heading is the one straight at the AGV). People's turns need no forecast."""
+    frame = GridFrame(80, 80, 0.1)
+    spec = AgvSpec(radius=0.35, max_speed=1.0, max_accel=0.8, sensor_range=3.0)
+    truth = CostField(frame, np.zeros(frame.shape, bool), CostModel())
+    safety = Safety(frame, spec, truth, 0.15)
+    rng = np.random.default_rng(5)
+    dt = 0.05
+    verdicts = []
+    for _ in range(300):
+        follower = PathFollower(spec)
+        follower.set_path(np.array([[0.5, 4.0], [7.5, 4.0]]))
+        agv = AgvState(2.0, 4.0, 0.0, speed=float(rng.uniform(0.0, 1.0)))
+        crowd = PedestrianCrowd(rng)
+        person = crowd.add(PedestrianAgent("p", [(0.0, 0.0)], mode="manual"))
+        heading, speed = rng.uniform(0, math.tau), rng.uniform(0.5, 1.4)
+        person.place_at(
+            *(2.0 + rng.uniform(-1.0, 3.0), 4.0 + rng.uniform(-2.0, 2.0)),
+            speed * math.cos(heading),
+            speed * math.sin(heading),
+        )
+        if math.hypot(person.position[0] - 2.0, person.position[1] - 4.0) < 0.65:
+            continue
+        trial = copy.copy(follower)
+        new = trial.step(agv, dt)
+        accepted = safety.braking_is_safe(agv, new, trial, crowd, dt)
+        verdicts.append(accepted)
+        if not accepted:
+            continue
+        poses, state = [new], new
+        while state.speed > 0:
+            state = trial.step(state, dt, 0.0)
+            poses.append(state)
+        px, py = person.position
+        for k, pose in enumerate(poses, start=1):
+            worst = math.hypot(pose.x - px, pose.y - py) - speed * k * dt - 0.65
+            assert worst >= 0.0, (k, worst)
+    assert any(verdicts) and not all(verdicts)
 
 
 def test_social_people_avoid_the_agv_and_each_other() -> None:

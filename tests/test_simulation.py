@@ -51,15 +51,10 @@ def _trajectory_clearance(sim: Simulation, circle: Circle) -> float:
     return float(np.hypot(*(traj - (circle.x, circle.y)).T).min() - circle.radius)
 
 
-# Oblivious seed 4 ends frozen against a wall (the pose check refuses pure pursuit's corner
-# cut), and a walker reaches the AGV in the step it stops dead: 2 contacts counted as moving.
-# Known and open (issue 12's note); strict, so a fix shows up here.
-_KNOWN = pytest.mark.xfail(reason="frozen against a wall: pose check vs pure pursuit", strict=True)
-HOSPITAL_RUNS = [
-    pytest.param(crowd, seed, marks=_KNOWN if (crowd, seed) == ("oblivious", 4) else ())
-    for crowd in ("oblivious", "social")
-    for seed in range(5)
-]
+# Five seeds per crowd model, and oblivious seed 7, whose walker crossing the corridor
+# reached the braking AGV when people were predicted at constant velocity.
+HOSPITAL_RUNS = [(crowd, seed) for crowd in ("oblivious", "social") for seed in range(5)]
+HOSPITAL_RUNS.append(("oblivious", 7))
 
 
 @pytest.mark.parametrize(("crowd", "seed"), HOSPITAL_RUNS)

@@ -41,7 +41,12 @@ from medagv_viz.experiments._compare import (
 )
 from medagv_viz.experiments._compare_plots import compare_figures
 from medagv_viz.experiments._floorplan import hospital_floor
-from medagv_viz.experiments._safety import safety_run, safety_runs, safety_summary
+from medagv_viz.experiments._safety import (
+    iter_safety_runs,
+    safety_run,
+    safety_runs,
+    safety_summary,
+)
 from medagv_viz.experiments._sweep import (
     RESULT_COLUMNS,
     ResultStore,
@@ -69,6 +74,7 @@ from medagv_viz.experiments._sweep_report import (
 )
 
 __all__ = [
+    "iter_safety_runs",
     "safety_run",
     "safety_runs",
     "safety_summary",

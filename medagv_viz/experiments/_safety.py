@@ -1,17 +1,21 @@
 """The safety report: seeded missions per crowd model, their contacts, clearances and times.
 
-Plain results (no printing): `safety_runs` runs one mission per seed; `safety_summary`
-reduces them to the figures the issue asks for (completion within the time limit,
-time-to-complete p50/p95, contacts, the least clearance and separation).
+Plain results (no printing): `safety_run` runs one mission; `iter_safety_runs` runs many,
+in worker processes when asked, and yields each as it ends; `safety_summary` reduces them
+to the figures the issue asks for (completion within the time limit, time-to-complete
+p50/p95, contacts, the least clearance and separation).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import multiprocessing
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 import numpy as np
 
+from medagv_viz.planning import warm_up
 from medagv_viz.simulation import SimConfig, Simulation
 from medagv_viz.ward import CrowdModel, Ward
 
@@ -34,10 +38,39 @@ def safety_run(ward: Ward, crowd: CrowdModel, seed: int, until: float = 600.0) -
     }
 
 
+def iter_safety_runs(
+    ward: Ward,
+    crowds: Iterable[CrowdModel],
+    seeds: Iterable[int],
+    until: float = 600.0,
+    jobs: int = 1,
+) -> Iterator[dict[str, Any]]:
+    """Every (crowd model, seed) mission, each yielded as it ends (in that order with one
+    job; with `jobs` > 1 in as many worker processes, as they finish). Runs are
+    independent and seeded, so the rows do not depend on `jobs`."""
+    tasks = [(crowd, seed) for crowd in crowds for seed in seeds]
+    if jobs <= 1:
+        for crowd, seed in tasks:
+            yield safety_run(ward, crowd, seed, until)
+        return
+    # fork: the workers inherit the loaded kernels; warm_up again is then a no-op.
+    context = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(jobs, mp_context=context, initializer=warm_up) as pool:
+        pending: set[Future[dict[str, Any]]] = {
+            pool.submit(safety_run, ward, crowd, seed, until) for crowd, seed in tasks
+        }
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+
+
 def safety_runs(
-    ward: Ward, crowd: CrowdModel, seeds: Iterable[int], until: float = 600.0
+    ward: Ward, crowd: CrowdModel, seeds: Iterable[int], until: float = 600.0, jobs: int = 1
 ) -> list[dict[str, Any]]:
-    return [safety_run(ward, crowd, seed, until) for seed in seeds]
+    """One crowd model's runs, ordered by seed."""
+    rows = iter_safety_runs(ward, [crowd], seeds, until, jobs)
+    return sorted(rows, key=lambda r: r["seed"])
 
 
 def safety_summary(rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -37,6 +37,7 @@ from medagv_viz.simulation._events import (
     event_record,
 )
 from medagv_viz.simulation._pedestrians import PedestrianAgent, PedestrianCrowd, WallGuard
+from medagv_viz.simulation._safety import Safety
 from medagv_viz.simulation._world import MAX_WEIGHT, Outcome, SimConfig, Simulation
 
 __all__ = [
@@ -72,6 +73,7 @@ __all__ = [
     "ReleasePedestrian",
     "RemoveObstacle",
     "RemovePedestrian",
+    "Safety",
     "SetAgvPose",
     "SetGoal",
     "SetPlanner",

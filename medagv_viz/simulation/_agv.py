@@ -7,7 +7,7 @@ here is plain numerics: no planner, no display, no randomness.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -351,6 +351,36 @@ class PathFollower:
         v_new = min(max(target, v - a * dt, 0.0), v + a * dt)
         omega = min(max(v_new * kappa, -spec.max_yaw_rate), spec.max_yaw_rate)
         return self._advance(state, v, v_new, omega, dt)
+
+    def onto_path(self, old: AgvState, new: AgvState, tolerance: float) -> AgvState | None:
+        """`new` (a step from `old`) moved onto the path: the path point as far along as
+        the step travelled, heading along the path; None when that is more than
+        `tolerance` (m) from `new`. The way along a path that clears an obstacle by
+        nothing, which pure pursuit's millimetres of cross-track error would touch: a real
+        path controller holds its path within such a tolerance."""
+        if self._n == 0:
+            return None
+        travel = math.hypot(new.x - old.x, new.y - old.y)
+        s = min(self._s + travel, self._length)
+        x, y = self._point_at(s)
+        if math.hypot(x - new.x, y - new.y) > tolerance:
+            return None
+        i = min(int(s / self._ds), self._n - 1)
+        yaw = math.atan2(self._ys[i + 1] - self._ys[i], self._xs[i + 1] - self._xs[i])
+        return replace(new, x=x, y=y, yaw=yaw)
+
+    def turn_in_place(self, state: AgvState, dt: float) -> AgvState:
+        """Stop where it stands and turn towards the last step's lookahead point, then keep
+        turning (next steps) until the heading error is below `resume_driving`: the way out
+        when the step the follower intended was refused (a pure-pursuit arc that would cut
+        a corner into a wall). Turning in place sweeps nothing: the body is a disc."""
+        if self._n == 0:
+            return self._advance(state, 0.0, 0.0, 0.0, dt)
+        lx, ly = self._lookahead or self._point_at(self._s + self._min_lookahead)
+        alpha = math.remainder(math.atan2(ly - state.y, lx - state.x) - state.yaw, math.tau)
+        self._turning = abs(alpha) > self._resume_driving
+        omega = math.copysign(min(self._spec.max_yaw_rate, abs(alpha) / dt), alpha)
+        return self._advance(state, 0.0, 0.0, omega, dt)
 
     def _profile_speed(self, s: float, v: float, dt: float) -> float:
         """Fastest speed for the end of this step from which braking at max_accel meets every

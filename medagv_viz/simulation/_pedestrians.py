@@ -60,13 +60,20 @@ class WallGuard:
         d = float(self.field.segment_distance(np.array([a, b]), cap=need + 1e-3)[0])
         return d >= need and d > 0.0
 
-    def clamp(self, old: Point, new: Point, radius: float) -> Point:
-        """The furthest point of the segment old -> new the body may reach (see the class)."""
+    def clamp(self, old: Point, new: Point, radius: float, gap: float | None = None) -> Point:
+        """The furthest point of the segment old -> new the body may reach (see the class).
+
+        `gap`: `self.gap(*old)` when the caller has it already.
+        """
         if old == new:
             return new
         if not self.field.frame.contains_point(*new):
             return old
-        need = min(radius, self.gap(*old))
+        gap = self.gap(*old) if gap is None else gap
+        need = min(radius, gap)
+        # no point of the segment is nearer to an obstacle than `gap` minus its length
+        if need > 0.0 and gap - math.hypot(new[0] - old[0], new[1] - old[1]) > need + 1e-9:
+            return new
         if self._clears(old, new, need):
             return new
         lo, hi = 0.0, 1.0  # the prefix [0, t] clears for t <= lo, fails for t >= hi
@@ -485,11 +492,13 @@ class PedestrianCrowd:
         else:
             for agent in agents:
                 agent.step(dt, rng, is_free)
-        if self.guard is None:
+        if self.guard is None or not agents:
             return
-        for agent, old in zip(agents, before, strict=True):
+        start = np.array(before, dtype=np.float64)
+        gaps = self.guard.field.surface_distance(start[:, 0], start[:, 1]).tolist()
+        for agent, old, gap in zip(agents, before, gaps, strict=True):
             if agent.position != old:
-                x, y = self.guard.clamp(old, agent.position, agent.radius)
+                x, y = self.guard.clamp(old, agent.position, agent.radius, gap)
                 if (x, y) != agent.position:
                     vx, vy = (x - old[0]) / dt, (y - old[1]) / dt
                     if agent.held:
@@ -580,6 +589,19 @@ class PedestrianCrowd:
 
     def radii(self) -> NDArray[np.float64]:
         return np.array([a.radius for a in self._agents.values()], dtype=np.float64)
+
+    def top_speeds(self) -> NDArray[np.float64]:
+        """The fastest each person may move next (m/s), in any direction: what the AGV's
+        protective field must assume of people whose turns it cannot foresee (as ISO/TS
+        15066's speed and separation monitoring does). A walker may walk at their speed
+        (the social model's cap, `max_speed_factor` times it); someone standing in "manual"
+        mode stands; a held person moves as they are dragged. Never below the speed now."""
+        factor = self.social.max_speed_factor if self.model == "social" else 1.0
+        out = np.empty(len(self._agents))
+        for i, a in enumerate(self._agents.values()):
+            walks = not a.held and a.mode != "manual"
+            out[i] = max(math.hypot(*a.velocity), factor * a.speed if walks else 0.0)
+        return out
 
     def conservative_radii(self, horizon: float) -> NDArray[np.float64]:
         """Each person's `conservative_radius(horizon)`, in insertion order."""

@@ -25,27 +25,23 @@ from medagv_viz.ward import AgvSpec, GridFrame
 class Safety:
     """Judges the AGV against people and the true obstacles, and keeps the run's figures.
 
-    The protective field: every step, the motion the follower intends is accepted only if
-    braking at `max_accel` right after it keeps the AGV's disc at least `stop_margin` (plus
-    `uncertainty` times each person's speed times the time ahead, for turns the
-    constant-velocity prediction misses) from every sensed person's predicted disc, until the
-    AGV stands. Otherwise it brakes. So the AGV is always able to stop before it touches a
-    person who keeps their course.
+    The protective field (speed and separation monitoring, as in ISO 3691-4 and ISO/TS
+    15066): every step, the motion the follower intends is accepted only if braking at
+    `max_accel` right after it keeps the AGV's disc `stop_margin` clear of everywhere each
+    sensed person could be by then, walking at their top speed in any direction (a disc
+    growing at `PedestrianCrowd.top_speeds`, so turns and route ends need no forecast).
+    Otherwise the AGV brakes along the braking the previous step accepted, whose discs
+    contain the ones seen now: whoever keeps to their top speed cannot reach it before it
+    stands.
     """
 
     def __init__(
-        self,
-        frame: GridFrame,
-        spec: AgvSpec,
-        truth: CostField,
-        stop_margin: float,
-        uncertainty: float = 0.25,
+        self, frame: GridFrame, spec: AgvSpec, truth: CostField, stop_margin: float
     ) -> None:
         self.frame = frame
         self.spec = spec
         self.truth = truth
         self.stop_margin = stop_margin
-        self.uncertainty = uncertainty
         self.contacts_agv_moving = 0
         self.contacts_person_into_stopped_agv = 0
         self.contacts_obstacles = 0
@@ -74,6 +70,7 @@ class Safety:
     def _people_near(
         self, agv: AgvState, crowd: PedestrianCrowd
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+        """Positions, radii and top speeds of the people within sensor range."""
         if len(crowd) == 0:
             return None
         pos = crowd.positions()
@@ -82,7 +79,7 @@ class Safety:
         seen = gap <= self.spec.sensor_range
         if not seen.any():
             return None
-        return pos[seen], crowd.velocities()[seen], radii[seen]
+        return pos[seen], radii[seen], crowd.top_speeds()[seen]
 
     def braking_is_safe(
         self,
@@ -93,20 +90,21 @@ class Safety:
         dt: float,
     ) -> bool:
         """Whether driving from `agv` to `candidate` this step, then braking along the path
-        (the `follower` after the step), stays clear of every sensed person's prediction.
+        (the `follower` after the step) until it stands, keeps the disc clear of every sensed
+        person's reach (see the class) by `stop_margin` at every step's end.
 
-        Only a person the AGV gets closer to counts, so it may always leave someone who
-        stands beside it, or brake for someone it cannot escape.
+        A person the AGV already touches forbids any motion. Otherwise a person may also
+        be left closer than the margin if the AGV draws away faster than they can follow
+        (their worst-case gap never shrinks): so it may leave someone who stands beside it.
         """
         people = self._people_near(agv, crowd)
         if people is None:
             return True
-        pos, vel, radii = people
+        pos, radii, reach = people
         a = self.spec.max_accel
         v1 = candidate.speed
         brake = v1 / a
-        n = max(2, math.ceil(brake / dt) + 1)
-        tb = np.linspace(0.0, brake, n)
+        tb = np.minimum(np.arange(math.ceil(brake / dt - 1e-9) + 1) * dt, brake)
         sb = v1 * tb - 0.5 * a * tb * tb
         route = follower.points_ahead(float(sb[-1]) + 0.5 * v1 * dt + self.frame.resolution)
         travel = math.hypot(candidate.x - agv.x, candidate.y - agv.y)
@@ -118,32 +116,30 @@ class Safety:
             xs += candidate.x - xs[0]  # the AGV's offset from the path where it brakes
             ys += candidate.y - ys[0]
         else:
-            xs, ys = np.full(n, candidate.x), np.full(n, candidate.y)
+            xs, ys = np.full(len(tb), candidate.x), np.full(len(tb), candidate.y)
         frac = np.linspace(0.0, 1.0, 4)[1:]  # the step itself
         xs = np.concatenate((agv.x + frac * (candidate.x - agv.x), xs))
         ys = np.concatenate((agv.y + frac * (candidate.y - agv.y), ys))
         ts = np.concatenate((frac * dt, dt + tb))
-        px = pos[:, 0][None, :] + vel[:, 0][None, :] * ts[:, None]
-        py = pos[:, 1][None, :] + vel[:, 1][None, :] * ts[:, None]
-        sep = np.hypot(xs[:, None] - px, ys[:, None] - py) - radii[None, :] - self.spec.radius
-        now = np.hypot(agv.x - pos[:, 0], agv.y - pos[:, 1]) - radii - self.spec.radius
-        speed = np.hypot(vel[:, 0], vel[:, 1])
-        need = self.stop_margin + self.uncertainty * speed[None, :] * ts[:, None]
-        return not bool(((sep < need) & (sep < now[None, :] - 1e-9)).any())
+        body = radii + self.spec.radius
+        now = np.hypot(agv.x - pos[:, 0], agv.y - pos[:, 1]) - body
+        if (now < 0.0).any():
+            return False
+        dist = np.hypot(xs[:, None] - pos[None, :, 0], ys[:, None] - pos[None, :, 1])
+        worst = dist - body[None, :] - reach[None, :] * ts[:, None]
+        return bool(((worst >= self.stop_margin) | (worst >= now[None, :])).all())
 
     def pose_is_safe(self, agv: AgvState, x: float, y: float, crowd: PedestrianCrowd) -> bool:
         """Whether the AGV may move from `agv` to (x, y): never into or deeper into an
-        obstacle, never into contact with a person it is not already touching (exact)."""
+        obstacle, never to where it touches a person (exact); standing still always may."""
         if not self.frame.contains_point(x, y):
             return False
         new = self.clearance(x, y)
         if new < 0.0 and new < self.clearance(agv.x, agv.y):
             return False
-        if len(crowd):
-            pos, radii = crowd.positions(), crowd.radii()
-            gaps = np.hypot(*(pos - (x, y)).T) - radii - self.spec.radius
-            here = np.hypot(*(pos - (agv.x, agv.y)).T) - radii - self.spec.radius
-            if ((gaps < 0.0) & (gaps < here)).any():
+        if len(crowd) and (x, y) != (agv.x, agv.y):
+            gaps = np.hypot(*(crowd.positions() - (x, y)).T) - crowd.radii() - self.spec.radius
+            if (gaps < 0.0).any():
                 return False
         return True
 

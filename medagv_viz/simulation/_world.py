@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import ndimage
 
 from medagv_viz.paths import SmoothedPath, smooth_path
 from medagv_viz.planning import (
@@ -180,6 +181,8 @@ class Outcome:
         return out
 
 
+PATH_TOLERANCE = 0.01  # m: how far the AGV may be put back onto a path it is refused beside
+
 STALL_AFTER_S = 120.0  # sim seconds without headway after which `run(inf)` gives up
 
 
@@ -247,12 +250,16 @@ class Simulation:
         self._clear_for = 0.0
         self._stopped_for = 0.0
         self._since_retry = 0.0
+        self._could_reach = True  # whether the last `_may_reach` while waiting said so
+        self._refused_for = -1.0  # s the pose check has refused the AGV's moves; < 0: not
         self._needs_replan = False
         self.goal = self._place(self.mission[0].place)
         self.goal_yaw: float | None = None  # a 2D Nav Goal's heading, faced on arrival
 
         self.planner: Planner = self._make_planner()
         self.result: PlanResult | None = None
+        # the flat ids of the result's cells and their 4 neighbours, as a mask over the grid
+        self._near_path: tuple[PlanResult | None, NDArray[np.bool_]] = (None, np.zeros(0, bool))
         self.smoothed: SmoothedPath | None = None
         self.replan_log: list[tuple[float, float, int]] = []  # (time, ms, expansions)
         self.distance_m = 0.0
@@ -583,20 +590,39 @@ class Simulation:
         """
         if self.result is None or not self.result.reachable:
             return False
-        cols = self.ward.frame.cols
-        path = self.result.cells
-        flat = path[:, 0] * cols + path[:, 1]
-        near = (flat[:, None] + np.array([0, -1, 1, -cols, cols])[None, :]).ravel()
-        return bool(np.isin(cells, near).any())
+        if self._near_path[0] is not self.result:
+            frame = self.ward.frame
+            cols, size = frame.cols, frame.rows * frame.cols
+            path = self.result.cells
+            flat = path[:, 0] * cols + path[:, 1]
+            near = (flat[:, None] + np.array([0, -1, 1, -cols, cols])[None, :]).ravel()
+            mask = np.zeros(size, dtype=bool)
+            mask[near[(near >= 0) & (near < size)]] = True
+            self._near_path = (self.result, mask)
+        return bool(self._near_path[1][cells].any())
 
     def _retry_due(self, dt: float) -> bool:
         if self.mode != "waiting":
             return False
         self._since_retry += dt
-        if self._since_retry >= self.config.retry_every:
+        reach = self._may_reach()
+        opened, self._could_reach = reach and not self._could_reach, reach
+        if opened or (reach and self._since_retry >= self.config.retry_every):
             self._since_retry = 0.0
-            return True
+            return True  # a way may have opened just now, or on the timer
         return False
+
+    def _may_reach(self) -> bool:
+        """Whether the goal's cell is 8-connected to the AGV's through free cells: planning
+        moves never leave that set, so when it fails a search (the costly kind, which
+        exhausts the map) would find no path either."""
+        frame = self.ward.frame
+        free = ~self.field.blocked
+        start = self._agv_cell()
+        free[start] = True
+        labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+        goal = frame.world_to_cell(*self.goal)
+        return bool(frame.contains_cell(*goal) and labels[goal] == labels[start])
 
     def _plan_from_scratch(self, reason: str) -> None:
         cell = self._agv_cell()
@@ -656,8 +682,11 @@ class Simulation:
             x, y = agent.position
             if math.hypot(x - ax, y - ay) - agent.radius > rng:
                 continue
+            radius = self._conservative(agent, horizon)
+            if radius <= 0.0:
+                continue  # too close to show without covering the AGV: the field keeps it
             seen.add(agent.name)
-            moved = obstacles.track(agent.name, Circle(x, y, self._conservative(agent, horizon)))
+            moved = obstacles.track(agent.name, Circle(x, y, radius))
             if moved is not None:
                 self._changed(moved)
         for name in [n for n in obstacles.tracked_names() if n not in seen]:
@@ -669,13 +698,15 @@ class Simulation:
         """The disc the person may reach within the horizon, but never over the AGV itself.
 
         It is at least the person plus the e-stop margin, so that planned paths keep clear of
-        the zone in which the AGV would stop for them.
+        the zone in which the AGV would stop for them. Near the AGV it shrinks to stop short
+        of it (<= 0: someone too close to show without blocking the AGV's own cell, whom the
+        planner then ignores: a way out must not be refused because of them).
         """
         floor = agent.radius + self.config.stop_margin + self.ward.frame.resolution
         radius = max(agent.conservative_radius(horizon), floor)
         x, y = agent.position
-        gap = math.hypot(x - self.agv.x, y - self.agv.y) - self.ward.agv.radius - 0.05
-        return max(min(radius, gap), agent.radius)
+        gap = math.hypot(x - self.agv.x, y - self.agv.y) - self.ward.agv.radius
+        return min(radius, gap - self.ward.frame.resolution)
 
     def _drive(self, dt: float) -> None:
         """One step of the AGV: the motion the follower intends, if the protective field
@@ -718,8 +749,21 @@ class Simulation:
                 self._emit(EStop, speed=agv.speed)
             new, trial = trial_step(self.follower, agv, dt, 0.0)
         self.follower = trial
-        if not safety.pose_is_safe(agv, new.x, new.y, self.crowd):
-            new = replace(agv, speed=0.0, yaw_rate=0.0)  # last resort: counted if it touches
+        allowed = safety.pose_is_safe(agv, new.x, new.y, self.crowd)
+        if not allowed:
+            snap = trial.onto_path(agv, new, PATH_TOLERANCE)  # the path itself clears
+            if snap is not None and safety.pose_is_safe(agv, snap.x, snap.y, self.crowd):
+                new, allowed = snap, True
+        if allowed:
+            self._refused_for = -1.0
+        else:
+            # Last resort (a contact now still counts as moving): stop dead and turn towards
+            # the path; at once and every `retry_every` s while refused, look for a new way.
+            new = trial.turn_in_place(agv, dt)
+            if self._refused_for < 0.0 or self._refused_for >= self.config.retry_every:
+                self._refused_for = 0.0
+                self._needs_replan = True
+            self._refused_for += dt
         moving = agv.speed > 0.0 or (new.x, new.y) != (agv.x, agv.y)
         self.distance_m += math.hypot(new.x - agv.x, new.y - agv.y)
         self.agv = new
