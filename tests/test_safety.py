@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import json
 import math
 
 import numpy as np
@@ -153,14 +154,11 @@ def test_the_protective_field_accepts_no_motion_a_turning_person_could_reach() -
         follower = PathFollower(spec)
         follower.set_path(np.array([[0.5, 4.0], [7.5, 4.0]]))
         agv = AgvState(2.0, 4.0, 0.0, speed=float(rng.uniform(0.0, 1.0)))
-        crowd = PedestrianCrowd(rng)
-        person = crowd.add(PedestrianAgent("p", [(0.0, 0.0)], mode="manual"))
-        heading, speed = rng.uniform(0, math.tau), rng.uniform(0.5, 1.4)
-        person.place_at(
-            *(2.0 + rng.uniform(-1.0, 3.0), 4.0 + rng.uniform(-2.0, 2.0)),
-            speed * math.cos(heading),
-            speed * math.sin(heading),
-        )
+        crowd = PedestrianCrowd(rng)  # oblivious: people who ignore the AGV
+        heading, speed = rng.uniform(0, math.tau), float(rng.uniform(0.5, 1.4))
+        x0, y0 = 2.0 + rng.uniform(-1.0, 3.0), 4.0 + rng.uniform(-2.0, 2.0)
+        route = [(x0, y0), (x0 + 5 * math.cos(heading), y0 + 5 * math.sin(heading))]
+        person = crowd.add(PedestrianAgent("p", route, speed, "bounce"))
         if math.hypot(person.position[0] - 2.0, person.position[1] - 4.0) < 0.65:
             continue
         trial = copy.copy(follower)
@@ -253,3 +251,24 @@ def test_crowd_model_in_the_toml(tmp_path) -> None:
     message = str(info.value)
     assert "w.toml" in message and "[crowd] .model" in message and '"social"' in message
     assert len(message.splitlines()) == 1
+
+
+def test_safety_report_in_processes_matches_one_process(capsys) -> None:
+    """`safety --jobs 2`: the same seeded rows as one process, both crowd models, a
+    progress line per run; a bad --jobs is one line, exit 2."""
+    args = ["safety", "--seeds", "2", "--until", "3", "--pedestrians", "oblivious,social"]
+    reports = []
+    for jobs in ("1", "2"):
+        assert main([*args, "--jobs", jobs, "--json"]) == 0
+        out, err = capsys.readouterr()
+        reports.append(json.loads(out))
+        assert len([line for line in err.splitlines() if " seed " in line]) == 4
+    assert reports[0] == reports[1]
+    for model in ("oblivious", "social"):
+        runs = reports[0][model]["runs"]
+        assert [r["seed"] for r in runs] == [0, 1]
+        assert {r["pedestrians"] for r in runs} == {model}
+        assert reports[0][model]["summary"]["runs"] == 2
+    assert main(["safety", "--seeds", "1", "--jobs", "0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--jobs" in err and len(err.splitlines()) == 1

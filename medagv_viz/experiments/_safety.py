@@ -45,10 +45,12 @@ def iter_safety_runs(
     until: float = 600.0,
     jobs: int = 1,
 ) -> Iterator[dict[str, Any]]:
-    """Every (crowd model, seed) mission, each yielded as it ends (in that order with one
-    job; with `jobs` > 1 in as many worker processes, as they finish). Runs are
-    independent and seeded, so the rows do not depend on `jobs`."""
-    tasks = [(crowd, seed) for crowd in crowds for seed in seeds]
+    """Every (crowd model, seed) mission, each yielded as it ends (seed by seed, every crowd
+    model for a seed before the next, so that a report cut short still covers them all; with
+    `jobs` > 1 in as many worker processes, as they finish). Runs are independent and
+    seeded, so the rows do not depend on `jobs`."""
+    models = list(crowds)
+    tasks = [(crowd, seed) for seed in seeds for crowd in models]
     if jobs <= 1:
         for crowd, seed in tasks:
             yield safety_run(ward, crowd, seed, until)

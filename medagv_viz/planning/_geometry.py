@@ -43,30 +43,17 @@ def squares_distance(occ, ox, oy, res, px, py, cap):
     Only squares within `cap` are looked at, so a result equal to `cap` means "at least cap".
     Off-map space is free.
     """
-    rows, cols = occ.shape
-    out = np.empty(px.shape[0])
-    for i in range(px.shape[0]):
-        x = px[i]
-        y = py[i]
-        best = cap
-        r0 = max(int(math.floor((y - cap - oy) / res)), 0)
-        r1 = min(int(math.floor((y + cap - oy) / res)) + 1, rows)
-        c0 = max(int(math.floor((x - cap - ox) / res)), 0)
-        c1 = min(int(math.floor((x + cap - ox) / res)) + 1, cols)
-        for r in range(r0, r1):
-            y0 = oy + r * res
-            dy = max(y0 - y, 0.0, y - (y0 + res))
-            if dy >= best:
-                continue
-            for c in range(c0, c1):
-                if occ[r, c]:
-                    x0 = ox + c * res
-                    dx = max(x0 - x, 0.0, x - (x0 + res))
-                    d = math.sqrt(dx * dx + dy * dy)
-                    if d < best:
-                        best = d
-        out[i] = best
-    return out
+    return squares_nearest(occ, ox, oy, res, px, py, cap)[0]
+
+
+@njit(cache=True)
+def _window(lo_x, hi_x, lo_y, hi_y, ox, oy, res, rows, cols):
+    """The rows r0:r1 and columns c0:c1 of the grid squares that meet the box [lo, hi]."""
+    r0 = max(int(math.floor((lo_y - oy) / res)), 0)
+    r1 = min(int(math.floor((hi_y - oy) / res)) + 1, rows)
+    c0 = max(int(math.floor((lo_x - ox) / res)), 0)
+    c1 = min(int(math.floor((hi_x - ox) / res)) + 1, cols)
+    return r0, r1, c0, c1
 
 
 def segment_box_distance(
@@ -131,11 +118,17 @@ def circle_clearance(
     x: NDArray[np.float64], y: NDArray[np.float64], circles
 ) -> NDArray[np.float64]:
     """Distance from points to the nearest circle's surface (0 inside; +inf with no circles)."""
-    out = np.full(np.shape(x), np.inf)
-    for circle in circles:
-        d = np.hypot(x - circle.x, y - circle.y) - circle.radius
-        out = np.minimum(out, np.maximum(d, 0.0))
-    return out
+    cx, cy, cr = _circle_arrays(circles)
+    if cx.size == 0:
+        return np.full(np.shape(x), np.inf)
+    x, y = np.asarray(x)[..., None], np.asarray(y)[..., None]
+    return np.maximum(np.hypot(x - cx, y - cy) - cr, 0.0).min(axis=-1)
+
+
+def _circle_arrays(circles) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Centres and radii of the circles as three arrays (one pass, for broadcasting)."""
+    xyr = np.array([(c.x, c.y, c.radius) for c in circles], dtype=np.float64).reshape(-1, 3)
+    return xyr[:, 0], xyr[:, 1], xyr[:, 2]
 
 
 @njit(cache=True, inline="always")
@@ -196,14 +189,17 @@ def segments_squares_distance(occ, ox, oy, res, ax, ay, bx, by, cap):
     out = np.empty(ax.shape[0])
     for i in range(ax.shape[0]):
         best = cap
-        lo_x = min(ax[i], bx[i]) - cap
-        hi_x = max(ax[i], bx[i]) + cap
-        lo_y = min(ay[i], by[i]) - cap
-        hi_y = max(ay[i], by[i]) + cap
-        r0 = max(int(math.floor((lo_y - oy) / res)), 0)
-        r1 = min(int(math.floor((hi_y - oy) / res)) + 1, rows)
-        c0 = max(int(math.floor((lo_x - ox) / res)), 0)
-        c1 = min(int(math.floor((hi_x - ox) / res)) + 1, cols)
+        r0, r1, c0, c1 = _window(
+            min(ax[i], bx[i]) - cap,
+            max(ax[i], bx[i]) + cap,
+            min(ay[i], by[i]) - cap,
+            max(ay[i], by[i]) + cap,
+            ox,
+            oy,
+            res,
+            rows,
+            cols,
+        )
         for r in range(r0, r1):
             y0 = oy + r * res
             for c in range(c0, c1):
@@ -224,16 +220,17 @@ def segment_circle_distance(
     circles,
 ) -> NDArray[np.float64]:
     """Exact distance from segments a-b to the nearest circle's surface (0 if they enter)."""
-    out = np.full(np.shape(ax), np.inf)
-    vx, vy = bx - ax, by - ay
+    cx, cy, cr = _circle_arrays(circles)
+    if cx.size == 0:
+        return np.full(np.shape(ax), np.inf)
+    ax, ay = np.asarray(ax)[..., None], np.asarray(ay)[..., None]
+    vx, vy = np.asarray(bx)[..., None] - ax, np.asarray(by)[..., None] - ay
     den = vx * vx + vy * vy
-    for c in circles:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(den > 0, ((c.x - ax) * vx + (c.y - ay) * vy) / den, 0.0)
-        t = np.clip(t, 0.0, 1.0)
-        d = np.hypot(ax + t * vx - c.x, ay + t * vy - c.y) - c.radius
-        out = np.minimum(out, np.maximum(d, 0.0))
-    return out
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(den > 0, ((cx - ax) * vx + (cy - ay) * vy) / den, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    d = np.hypot(ax + t * vx - cx, ay + t * vy - cy) - cr
+    return np.maximum(d, 0.0).min(axis=-1)
 
 
 @njit(cache=True)
@@ -249,10 +246,7 @@ def squares_nearest(occ, ox, oy, res, px, py, cap):
         x = px[i]
         y = py[i]
         best = cap
-        r0 = max(int(math.floor((y - cap - oy) / res)), 0)
-        r1 = min(int(math.floor((y + cap - oy) / res)) + 1, rows)
-        c0 = max(int(math.floor((x - cap - ox) / res)), 0)
-        c1 = min(int(math.floor((x + cap - ox) / res)) + 1, cols)
+        r0, r1, c0, c1 = _window(x - cap, x + cap, y - cap, y + cap, ox, oy, res, rows, cols)
         for r in range(r0, r1):
             y0 = oy + r * res
             ny = min(max(y, y0), y0 + res)

@@ -36,6 +36,10 @@ MODES: tuple[Mode, ...] = ("loop", "bounce", "random", "manual")
 # A blocked random walker tries this many fresh headings before it stands still for a step.
 _HEADING_TRIES = 8
 
+# How fast (per m/s of a person's speed) the protective field widens the prediction of
+# someone who steers by themself along their velocity: the turns it misses.
+SOCIAL_SPREAD = 0.25
+
 
 def _always_free(x: float, y: float) -> bool:
     return True
@@ -590,18 +594,30 @@ class PedestrianCrowd:
     def radii(self) -> NDArray[np.float64]:
         return np.array([a.radius for a in self._agents.values()], dtype=np.float64)
 
-    def top_speeds(self) -> NDArray[np.float64]:
-        """The fastest each person may move next (m/s), in any direction: what the AGV's
-        protective field must assume of people whose turns it cannot foresee (as ISO/TS
-        15066's speed and separation monitoring does). A walker may walk at their speed
-        (the social model's cap, `max_speed_factor` times it); someone standing in "manual"
-        mode stands; a held person moves as they are dragged. Never below the speed now."""
-        factor = self.social.max_speed_factor if self.model == "social" else 1.0
-        out = np.empty(len(self._agents))
+    def envelopes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Where each person may be `t` seconds from now, for the AGV's protective field: a
+        disc around position + drift * t whose radius grows by spread * t (m/s). Returns
+        `(drift (N, 2), spread (N,))`.
+
+        People who ignore the AGV (oblivious walkers) may turn at any moment, as a route's
+        end or corner turns them, so no velocity foretells them: no drift, spread at their
+        top speed (any heading, as ISO/TS 15066's speed and separation monitoring assumes).
+        People who steer by the social force turn away from the AGV: their velocity, the
+        disc widening at `SOCIAL_SPREAD` times their speed for the turns it misses. Someone
+        standing in "manual" mode stands; a held person is predicted as they are dragged.
+        """
+        drift = self.velocities()
+        spread = np.empty(len(self._agents))
         for i, a in enumerate(self._agents.values()):
-            walks = not a.held and a.mode != "manual"
-            out[i] = max(math.hypot(*a.velocity), factor * a.speed if walks else 0.0)
-        return out
+            speed = math.hypot(*a.velocity)
+            if a.held or self.model == "social":
+                spread[i] = SOCIAL_SPREAD * speed
+            elif a.mode == "manual":
+                spread[i] = 0.0
+            else:
+                drift[i] = 0.0
+                spread[i] = max(speed, a.speed)
+        return drift, spread
 
     def conservative_radii(self, horizon: float) -> NDArray[np.float64]:
         """Each person's `conservative_radius(horizon)`, in insertion order."""

@@ -28,11 +28,10 @@ class Safety:
     The protective field (speed and separation monitoring, as in ISO 3691-4 and ISO/TS
     15066): every step, the motion the follower intends is accepted only if braking at
     `max_accel` right after it keeps the AGV's disc `stop_margin` clear of everywhere each
-    sensed person could be by then, walking at their top speed in any direction (a disc
-    growing at `PedestrianCrowd.top_speeds`, so turns and route ends need no forecast).
-    Otherwise the AGV brakes along the braking the previous step accepted, whose discs
-    contain the ones seen now: whoever keeps to their top speed cannot reach it before it
-    stands.
+    sensed person may be by then (`PedestrianCrowd.envelopes`: for people who ignore the
+    AGV, anywhere they can walk at their top speed, whatever their heading). Otherwise the
+    AGV brakes along the braking the previous step accepted; for those people, the discs it
+    was accepted against contain the ones seen now, so they cannot reach it before it stands.
     """
 
     def __init__(
@@ -69,8 +68,8 @@ class Safety:
 
     def _people_near(
         self, agv: AgvState, crowd: PedestrianCrowd
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
-        """Positions, radii and top speeds of the people within sensor range."""
+    ) -> tuple[NDArray[np.float64], ...] | None:
+        """Positions, radii and envelopes (drift, spread) of the people within sensor range."""
         if len(crowd) == 0:
             return None
         pos = crowd.positions()
@@ -79,7 +78,8 @@ class Safety:
         seen = gap <= self.spec.sensor_range
         if not seen.any():
             return None
-        return pos[seen], radii[seen], crowd.top_speeds()[seen]
+        drift, spread = crowd.envelopes()
+        return pos[seen], radii[seen], drift[seen], spread[seen]
 
     def braking_is_safe(
         self,
@@ -91,7 +91,7 @@ class Safety:
     ) -> bool:
         """Whether driving from `agv` to `candidate` this step, then braking along the path
         (the `follower` after the step) until it stands, keeps the disc clear of every sensed
-        person's reach (see the class) by `stop_margin` at every step's end.
+        person's envelope (see the class) by `stop_margin` at every step's end.
 
         A person the AGV already touches forbids any motion. Otherwise a person may also
         be left closer than the margin if the AGV draws away faster than they can follow
@@ -100,7 +100,7 @@ class Safety:
         people = self._people_near(agv, crowd)
         if people is None:
             return True
-        pos, radii, reach = people
+        pos, radii, drift, spread = people
         a = self.spec.max_accel
         v1 = candidate.speed
         brake = v1 / a
@@ -125,8 +125,9 @@ class Safety:
         now = np.hypot(agv.x - pos[:, 0], agv.y - pos[:, 1]) - body
         if (now < 0.0).any():
             return False
-        dist = np.hypot(xs[:, None] - pos[None, :, 0], ys[:, None] - pos[None, :, 1])
-        worst = dist - body[None, :] - reach[None, :] * ts[:, None]
+        px = pos[None, :, 0] + drift[None, :, 0] * ts[:, None]
+        py = pos[None, :, 1] + drift[None, :, 1] * ts[:, None]
+        worst = np.hypot(xs[:, None] - px, ys[:, None] - py) - body - spread * ts[:, None]
         return bool(((worst >= self.stop_margin) | (worst >= now[None, :])).all())
 
     def pose_is_safe(self, agv: AgvState, x: float, y: float, crowd: PedestrianCrowd) -> bool:
