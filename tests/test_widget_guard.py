@@ -123,3 +123,40 @@ def test_a_bad_value_from_a_browser_is_refused_or_harmless(
     assert app.alive and app.faults.count == faults
     assert app.simulation is sim, "a refused value restarted nothing"
     assert wait_for(lambda: sim.time > t0), "sim time goes on"
+
+
+def test_a_click_ray_or_goal_gizmo_that_is_not_a_point_is_refused(live: Live) -> None:
+    """Scene input sent by hand: a NaN click ray, the goal gizmo dropped at NaN or far off."""
+    app, client = live
+    faults, goal = app.faults.count, app.simulation.goal
+    client.send(
+        {
+            "type": "ScenePointerMessage",
+            "event_type": "click",
+            "ray_origin": (math.nan, 0.0, 10.0),
+            "ray_direction": (0.0, 0.0, -1.0),
+            "screen_pos": ((0.5, 0.5),),
+            "modifier": None,
+        }
+    )
+    assert wait_for(
+        lambda: any("Outside the map" in n["props"]["title"] for n in client.notifications)
+    )
+    for bad in (math.nan, 1e300):
+        told = refusals(client)
+        for message in (
+            {"type": "TransformControlsDragStartMessage", "name": "/goal_gizmo"},
+            {
+                "type": "TransformControlsUpdateMessage",
+                "name": "/goal_gizmo",
+                "wxyz": (1.0, 0.0, 0.0, 0.0),
+                "position": (bad, bad, 0.05),
+            },
+            {"type": "TransformControlsDragEndMessage", "name": "/goal_gizmo"},
+        ):
+            client.send(message)
+        assert wait_for(lambda n=told: refusals(client) > n), "the sender was told"
+        settle(app)
+        assert app.simulation.goal == goal
+        assert wait_for(lambda: math.isfinite(app.controller.goal_gizmo.position[0]))
+    assert app.alive and app.faults.count == faults
