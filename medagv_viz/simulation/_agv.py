@@ -354,20 +354,17 @@ class PathFollower:
 
     def onto_path(self, old: AgvState, new: AgvState, tolerance: float) -> AgvState | None:
         """`new` (a step from `old`) moved onto the path: the path point as far along as
-        the step travelled, heading along the path; None when that is more than
+        the step travelled, its heading as it turned; None when that is more than
         `tolerance` (m) from `new`. The way along a path that clears an obstacle by
         nothing, which pure pursuit's millimetres of cross-track error would touch: a real
         path controller holds its path within such a tolerance."""
         if self._n == 0:
             return None
         travel = math.hypot(new.x - old.x, new.y - old.y)
-        s = min(self._s + travel, self._length)
-        x, y = self._point_at(s)
+        x, y = self._point_at(min(self._s + travel, self._length))
         if math.hypot(x - new.x, y - new.y) > tolerance:
             return None
-        i = min(int(s / self._ds), self._n - 1)
-        yaw = math.atan2(self._ys[i + 1] - self._ys[i], self._xs[i + 1] - self._xs[i])
-        return replace(new, x=x, y=y, yaw=yaw)
+        return replace(new, x=x, y=y)
 
     def turn_in_place(self, state: AgvState, dt: float) -> AgvState:
         """Stop where it stands and turn towards the last step's lookahead point, then keep
