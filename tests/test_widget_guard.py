@@ -160,3 +160,22 @@ def test_a_click_ray_or_goal_gizmo_that_is_not_a_point_is_refused(live: Live) ->
         assert app.simulation.goal == goal
         assert wait_for(lambda: math.isfinite(app.controller.goal_gizmo.position[0]))
     assert app.alive and app.faults.count == faults
+
+
+def test_a_browser_changes_values_only_not_a_widgets_insides(live: Live) -> None:
+    """viser copies any field a GUI update names onto the widget: callbacks and internals are
+    not the browser's to set (viser's client only ever sends `value`)."""
+    app, client = live
+    speed, play = app.panel.speed, app.panel.play
+    faults, callbacks = app.faults.count, len(speed._impl.update_cb)
+    for handle, field in ((speed, "update_cb"), (play, "gui_api"), (speed, "removed")):
+        client.send({"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {field: []}})
+    settle(app)
+    assert len(speed._impl.update_cb) == callbacks and not speed._impl.removed
+    told = refusals(client)
+    client.set_gui_value(speed, 1e9)
+    assert wait_for(lambda: refusals(client) > told) and wait_for(lambda: speed.value == speed.max)
+    for _ in range(2):
+        app.run_in_sim_thread(app.toggle_play)
+        settle(app)
+    assert app.playing and app.faults.count == faults

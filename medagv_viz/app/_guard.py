@@ -12,9 +12,10 @@ import logging
 import math
 import threading
 from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
 import viser
+from viser._messages import GuiUpdateMessage
 
 log = logging.getLogger("medagv_viz.app")
 
@@ -144,3 +145,35 @@ def guard_choice(handle: viser.GuiDropdownHandle, notify: Refuse) -> Callable[[]
         return value if value in handle.options else last[0]
 
     return read
+
+
+def accept_only_values(server: viser.ViserServer) -> None:
+    """Let browsers change only widgets' values.
+
+    viser 1.1.1 copies every field a `GuiUpdateMessage` names onto the widget's internal
+    state (`viser/_gui_api.py`, `_handle_gui_updates`): a websocket client sending
+    `{"update_cb": []}` removes a widget's callbacks (these checks with them), `{"gui_api": 1}`
+    makes every later write to it fail. viser's own client only ever sends `value`, so the
+    server's and each browser's update handlers are wrapped to drop anything else.
+    """
+    _wrap_gui_updates(server.gui, say=True)  # every browser's messages reach this one too
+
+    @server.on_client_connect
+    async def _(client: viser.ClientHandle) -> None:  # async: runs before its first message
+        _wrap_gui_updates(client.gui, say=False)
+
+
+def _wrap_gui_updates(gui: Any, say: bool) -> None:
+    handlers = gui._websock_interface._incoming_handlers.get(GuiUpdateMessage, [])
+    handlers[:] = [_only_values(handler, say) for handler in handlers]
+
+
+def _only_values(handler: Callable[..., Any], say: bool) -> Callable[..., Any]:
+    async def only_values(client_id: int, message: GuiUpdateMessage) -> None:
+        others = set(message.updates) - {"value"}
+        if not others:
+            await handler(client_id, message)
+        elif say:
+            log.warning("medagv-viz: dropped a browser's update of %s", ", ".join(sorted(others)))
+
+    return only_values

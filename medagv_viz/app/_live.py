@@ -22,7 +22,7 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
-from medagv_viz.app._guard import Faults, guard_choice, guard_slider
+from medagv_viz.app._guard import Faults, accept_only_values, guard_choice, guard_slider
 from medagv_viz.app._legend import legend_html
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
@@ -126,6 +126,7 @@ class LiveApp:
         # readers below are what the app uses, always in range. Planner weights are checked
         # when Apply is pressed (PlannerPanel.edit); checkboxes are booleans whatever arrives.
         refuse = self._refused
+        accept_only_values(self.server)
         self.speed = guard_slider(panel.speed, panel.speed.min, panel.speed.max, refuse)
         self.radius = guard_slider(panel.radius, panel.radius.min, panel.radius.max, refuse)
         self.opacity = {
