@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 from typing import Any
 
@@ -19,6 +20,7 @@ from medagv_viz.experiments import (
     BenchMap,
     CostCheck,
     build_report,
+    evaluate_targets,
     floor_map,
     hospital_floor,
     mission_legs,
@@ -132,6 +134,13 @@ def test_report_holds_every_figure_and_formats(report: dict[str, Any]) -> None:
     assert targets["1000² initial plan (plain 2D D*)"]["met"] is None  # not run
     memory_target = targets["D* state on the plain 2D grid"]
     assert memory_target["met"] == (memory["plain_2d_bytes_per_cell"] <= 40)
+    click_target = "live click -> new path, its fresh plan (hospital_ward improved initial plan)"
+    assert targets[click_target]["met"] is None  # hospital_ward not in this report
+    renamed = copy.deepcopy(report)
+    renamed["maps"][0]["map"]["name"] = "hospital_ward"
+    click = {t["target"]: t for t in evaluate_targets(renamed)}[click_target]
+    assert click["value"] == models[IMPROVED]["initial"]["dstar_ms"]
+    assert click["met"] == (click["value"] <= 50.0)
     step = targets["pedestrian-step replan p50 (random 40², plain 2D)"]
     assert step["value"] == models[PLAIN]["replan"]["pedestrian_step"]["dstar_ms_p50"]
     text = format_report(report)

@@ -729,6 +729,14 @@ def evaluate_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
             "ms",
         ),
         _target(f"simulation on {PAPER_SIM}", sims.get(PAPER_SIM), "≥", 2000.0, "steps/s"),
+        _target(
+            # what the live view's click -> new path waits for on the server, but the drawing
+            "live click -> new path, its fresh plan (hospital_ward improved initial plan)",
+            fig("hospital_ward", IMPROVED, "initial", "dstar_ms"),
+            "≤",
+            50.0,
+            "ms",
+        ),
         *_real_map_targets(report),
     ]
 
