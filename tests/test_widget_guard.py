@@ -19,6 +19,7 @@ import pytest
 from ws_client import RawClient, settle, wait_for, watched_app
 
 from medagv_viz.app import LiveApp
+from medagv_viz.simulation import AddPedestrian
 from medagv_viz.ward import bundled_maps_dir
 
 BAD_VALUES: dict[str, Any] = {
@@ -179,3 +180,40 @@ def test_a_browser_changes_values_only_not_a_widgets_insides(live: Live) -> None
         app.run_in_sim_thread(app.toggle_play)
         settle(app)
     assert app.playing and app.faults.count == faults
+
+
+def test_a_pedestrian_dragged_to_nan_stays_put(live: Live) -> None:
+    """A drag whose pointer is not a point (NaN) moves nobody and faults nothing."""
+    app, client = live
+    sim = app.simulation
+    assert sim is not None and sim.result is not None
+    px, py = sim.result.points[len(sim.result.points) // 2]
+    assert app.submit(AddPedestrian(float(px), float(py), name="visitor", mode="manual"))
+    settle(app)
+    assert wait_for(lambda: len(app.scene._ped_xy) == len(sim.crowd) == 1), "someone to drag"
+    faults = app.faults.count
+    name = sim.crowd.names[0]
+    x, y = (float(v) for v in sim.crowd[name].position)
+    node = app.scene._ped_bodies.handle.name
+    for phase, end in (
+        ("start", (x, y, 1.0)),
+        ("update", (math.nan,) * 3),
+        ("end", (math.nan,) * 3),
+    ):
+        client.send(
+            {
+                "type": "SceneNodeDragMessage",
+                "phase": phase,
+                "name": node,
+                "instance_index": 0,
+                "start_position": (x, y, 1.0),
+                "start_screen_pos": (0.5, 0.5),
+                "end_position": end,
+                "end_screen_pos": (0.5, 0.5),
+                "button": "left",
+                "modifier": None,
+            }
+        )
+    settle(app)
+    assert app.alive and app.faults.count == faults
+    assert all(math.isfinite(v) for v in sim.crowd[name].position)
