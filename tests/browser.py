@@ -16,12 +16,15 @@ import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import viser
 from numpy.typing import NDArray
 from PIL import Image
-from playwright.sync_api import Browser, Page, Playwright
+from playwright.sync_api import Browser, FloatRect, Page, Playwright, ViewportSize
+
+T = TypeVar("T")
 
 CHROMIUM = Path(os.environ.get("MEDAGV_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = (
@@ -38,7 +41,7 @@ CHROMIUM_ARGS = (
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
 )
-VIEWPORT = {"width": 1000, "height": 700}
+VIEWPORT: ViewportSize = {"width": 1000, "height": 700}
 
 # Overlays that are not the 3D view: notifications ("software WebGL" among them), the
 # floating control panel and its tooltips. Hidden only while a screenshot is taken.
@@ -82,9 +85,7 @@ def launch_browser(playwright: Playwright) -> Browser:
     return playwright.chromium.launch(executable_path=str(CHROMIUM), args=list(CHROMIUM_ARGS))
 
 
-def wait_for(
-    predicate: Callable[[], object], timeout: float, what: str, poll: float = 0.05
-) -> object:
+def wait_for(predicate: Callable[[], T], timeout: float, what: str, poll: float = 0.05) -> T:
     """Poll until `predicate()` is truthy and return it; AssertionError naming `what` otherwise."""
     deadline = time.monotonic() + timeout
     while True:
@@ -110,17 +111,17 @@ def _camera_ready(client: viser.ClientHandle, server: viser.ViserServer) -> bool
 def open_viser(
     page: Page,
     port: int,
-    server: viser.ViserServer | None = None,
+    server: viser.ViserServer,
     timeout: float = 20.0,
     collapse_panel: bool = True,
-) -> viser.ClientHandle | None:
-    """Load the viser client, wait for its canvas and a live websocket; with `server`, also for
-    the new client's camera to settle looking down, and return that client.
+) -> viser.ClientHandle:
+    """Load the viser client, wait for its canvas, a live websocket and the new client's camera
+    to settle looking down, and return that client.
 
     `collapse_panel` folds the floating control panel to its title bar: with its scene tree
     it otherwise covers the right side of the canvas and swallows clicks there.
     """
-    known = set(server.get_clients()) if server is not None else set()
+    known = set(server.get_clients())
     page.goto(f"http://127.0.0.1:{port}/", timeout=timeout * 1000)
     page.wait_for_selector("canvas", state="attached", timeout=timeout * 1000)
     page.wait_for_selector(".tabler-icon-cloud-check", timeout=timeout * 1000)
@@ -129,8 +130,6 @@ def open_viser(
         wait_for(
             lambda: page.evaluate(_PANEL_HEIGHT) < 80, timeout, "the control panel to collapse"
         )
-    if server is None:
-        return None
 
     def new_ready_client() -> viser.ClientHandle | None:
         for cid, client in server.get_clients().items():
@@ -143,7 +142,7 @@ def open_viser(
     return client
 
 
-def canvas_box(page: Page) -> dict[str, float]:
+def canvas_box(page: Page) -> FloatRect:
     """The 3D canvas's bounding box in CSS pixels (viser also has a 0x0 helper canvas)."""
     box = page.evaluate(_CANVAS_BOX)
     if not box or box["width"] == 0:

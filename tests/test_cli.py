@@ -19,13 +19,13 @@ from medagv_viz.ward import bundled_maps_dir
 MAPS = bundled_maps_dir()
 
 
-def run(capsys, *argv: str) -> tuple[int, str, str]:
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
     code = main(list(argv))
     out = capsys.readouterr()
     return code, out.out, out.err
 
 
-def test_plan_json_has_the_documented_fields(capsys) -> None:
+def test_plan_json_has_the_documented_fields(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(capsys, "plan", "--map", str(MAPS / "paper_100.toml"), "--json")
     assert code == 0
     data = json.loads(out)
@@ -46,7 +46,7 @@ def test_plan_json_has_the_documented_fields(capsys) -> None:
     assert data["smoothed"][0][:2] == pytest.approx(data["path"][0])
 
 
-def test_plain_octile_path(capsys) -> None:
+def test_plain_octile_path(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(
         capsys,
         "plan",
@@ -68,7 +68,7 @@ def test_plain_octile_path(capsys) -> None:
 
 
 @pytest.mark.parametrize("suffix", [".json", ".csv"])
-def test_export(capsys, tmp_path: Path, suffix: str) -> None:
+def test_export(capsys: pytest.CaptureFixture[str], tmp_path: Path, suffix: str) -> None:
     target = tmp_path / f"path{suffix}"
     code, _, _ = run(
         capsys,
@@ -119,7 +119,7 @@ def _movingai(tmp_path: Path) -> tuple[Path, list[tuple[int, int, int, int, floa
                     wts.append(math.sqrt(2) if dr and dc else 1.0)
     dist = dijkstra(csr_matrix((wts, (src, dst)), shape=(n, n)))
     cells = np.argwhere(free)
-    problems = []
+    problems: list[tuple[int, int, int, int, float]] = []
     while len(problems) < 15:
         (r0, c0), (r1, c1) = cells[rng.integers(len(cells), size=2)]
         d = dist[r0 * w + c0, r1 * w + c1]
@@ -132,7 +132,7 @@ def _movingai(tmp_path: Path) -> tuple[Path, list[tuple[int, int, int, int, floa
     return tmp_path / "bench.scen", problems
 
 
-def test_scen_matches_scipy_dijkstra(capsys, tmp_path: Path) -> None:
+def test_scen_matches_scipy_dijkstra(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     scen, problems = _movingai(tmp_path)
     code, out, _ = run(capsys, "scen", str(scen), "--json")
     data = json.loads(out)
@@ -141,7 +141,7 @@ def test_scen_matches_scipy_dijkstra(capsys, tmp_path: Path) -> None:
         assert row["found"] == pytest.approx(d, abs=1e-4)
 
 
-def test_plan_with_movingai_cells(capsys, tmp_path: Path) -> None:
+def test_plan_with_movingai_cells(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     scen, problems = _movingai(tmp_path)
     sx, sy, gx, gy, d = problems[0]
     code, out, _ = run(
@@ -180,18 +180,20 @@ def test_plan_with_movingai_cells(capsys, tmp_path: Path) -> None:
         (["replay", "missing.jsonl"], "missing.jsonl"),
     ],
 )
-def test_bad_input_is_one_line_and_exit_2(capsys, argv: list[str], needle: str) -> None:
+def test_bad_input_is_one_line_and_exit_2(
+    capsys: pytest.CaptureFixture[str], argv: list[str], needle: str
+) -> None:
     code, _, err = run(capsys, *argv)
     assert code == 2
     assert err.count("\n") == 1 and needle in err and "Traceback" not in err
 
 
-def test_start_inside_an_obstacle(capsys) -> None:
+def test_start_inside_an_obstacle(capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = run(capsys, "plan", "--map", str(MAPS / "paper_100.toml"), "--start", "30,30")
     assert code == 2 and "inside an obstacle" in err and err.count("\n") == 1
 
 
-def test_serve_refuses_a_busy_port(capsys) -> None:
+def test_serve_refuses_a_busy_port(capsys: pytest.CaptureFixture[str]) -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
@@ -200,7 +202,9 @@ def test_serve_refuses_a_busy_port(capsys) -> None:
     assert code == 2 and f"port {port}" in err and "busy" in err
 
 
-def test_unreachable_goal_is_reported_not_raised(capsys, tmp_path: Path) -> None:
+def test_unreachable_goal_is_reported_not_raised(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     (tmp_path / "walled.map").write_text(
         "type octile\nheight 5\nwidth 5\nmap\n.....\n.@@@.\n.@.@.\n.@@@.\n.....\n"
     )

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from medagv_viz.cli import main
@@ -20,7 +22,9 @@ def _pixels_near(image: np.ndarray, colour: str, tol: int = 40) -> int:
     return int((np.abs(image[..., :3].astype(int) - _hex(colour)).max(axis=2) < tol).sum())
 
 
-def test_compare_plot_writes_a_figure_per_dynamic_count_and_a_summary(tmp_path, capsys) -> None:
+def test_compare_plot_writes_a_figure_per_dynamic_count_and_a_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "figs"
     code = main(["compare", "--dynamic", "0..1", "--until", "200", "--plot", str(out), "--json"])
     assert code == 0

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 from websockets.sync.client import connect
+from websockets.sync.connection import Connection
+from websockets.typing import Subprotocol
 
 from medagv_viz.app import LiveApp
 from medagv_viz.cli import main
@@ -20,7 +22,7 @@ from medagv_viz.ward import bundled_maps_dir, load_ward
 MESSAGE_DATA = 0x01  # the binary opcode of a message on a subscribed channel
 
 
-def _advertised(ws, timeout: float = 10.0) -> dict[str, dict]:
+def _advertised(ws: Connection, timeout: float = 10.0) -> dict[str, dict]:
     """Read the server's text messages until the channels are advertised."""
     channels: dict[str, dict] = {}
     deadline = time.monotonic() + timeout
@@ -48,7 +50,7 @@ def test_the_live_run_is_advertised_and_streamed_to_foxglove(tmp_path: Path) -> 
     try:
         assert app.ready.wait(120), "the planner did not get ready"
         url = f"ws://127.0.0.1:{app.foxglove.port}"
-        with connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=10) as ws:
+        with connect(url, subprotocols=[Subprotocol("foxglove.sdk.v1")], open_timeout=10) as ws:
             channels = _advertised(ws)
             schemas = {topic: c["schemaName"] for topic, c in channels.items()}
             assert schemas["/map"] == "foxglove.Grid"
@@ -81,7 +83,7 @@ def test_the_live_run_is_advertised_and_streamed_to_foxglove(tmp_path: Path) -> 
         assert probe.connect_ex(("127.0.0.1", port)) != 0
 
 
-def test_serve_rejects_a_busy_foxglove_port_in_one_line(capsys) -> None:
+def test_serve_rejects_a_busy_foxglove_port_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
@@ -93,6 +95,8 @@ def test_serve_rejects_a_busy_foxglove_port_in_one_line(capsys) -> None:
 
 
 @pytest.mark.parametrize("value", ["70000", "-1"])
-def test_serve_rejects_an_impossible_foxglove_port(capsys, value: str) -> None:
+def test_serve_rejects_an_impossible_foxglove_port(
+    capsys: pytest.CaptureFixture[str], value: str
+) -> None:
     assert main(["serve", f"--foxglove={value}"]) == 2
     assert "--foxglove" in capsys.readouterr().err

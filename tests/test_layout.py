@@ -65,8 +65,11 @@ def test_only_cli_parses_arguments_or_prints() -> None:
             if module.split(".")[0] in ("argparse", "optparse", "click"):
                 bad.append(f"{path.relative_to(ROOT)}:{line} imports {module}")
         for node in ast.walk(tree):
-            call = isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-            if call and node.func.id in ("print", "input"):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Name)
+                and node.func.id in ("print", "input")
+            ):
                 bad.append(f"{path.relative_to(ROOT)}:{node.lineno} calls {node.func.id}()")
     assert not bad, "\n".join(bad)
 
@@ -105,7 +108,9 @@ def test_star_import_of_every_package(layer: str) -> None:
     assert set(exported) <= set(namespace)
 
 
-def test_the_compile_notice_is_one_log_record_the_cli_shows(caplog, capsys) -> None:
+def test_the_compile_notice_is_one_log_record_the_cli_shows(
+    caplog: pytest.LogCaptureFixture, capsys: pytest.CaptureFixture[str]
+) -> None:
     """The library never prints: a slow warm-up (numba compiling) is one INFO record, which
     the command line prints as one line; a fast one (the cache loads) says nothing."""
     import logging

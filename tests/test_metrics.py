@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,9 +56,8 @@ def test_lengths_of_a_three_four_five_triangle() -> None:
     closed = path_metrics([[1, 1], [4, 1], [4, 5], [1, 1]], field)
     assert closed.length_m == pytest.approx(12.0)
     assert closed.turns == 1  # two left turns with no straight vertex between: one run
-    with_midpoints = path_metrics(
-        [[1, 1], [2.5, 1], [4, 1], [4, 3], [4, 5], [2.5, 3], [1, 1]], field
-    )
+    midpoints: list[list[float]] = [[1, 1], [2.5, 1], [4, 1], [4, 3], [4, 5], [2.5, 3], [1, 1]]
+    with_midpoints = path_metrics(midpoints, field)
     assert with_midpoints.turns == 2
     assert with_midpoints.length_m == pytest.approx(12.0)
     # exterior angles: 90 at (4, 1); at (4, 5) 180 less the interior angle atan(3 / 4)
@@ -86,7 +86,7 @@ def test_tiny_wiggles_are_not_turns() -> None:
 
 def test_heading_change_is_wrapped() -> None:
     a, b = math.radians(170), math.radians(-170)
-    xy = [[10, 10], [10 + math.cos(a), 10 + math.sin(a)]]
+    xy: list[list[float]] = [[10, 10], [10 + math.cos(a), 10 + math.sin(a)]]
     xy.append([xy[1][0] + math.cos(b), xy[1][1] + math.sin(b)])
     assert path_metrics(xy, empty_field()).heading_change_deg == pytest.approx(20.0)
 
@@ -158,7 +158,7 @@ def test_single_point_and_as_dict() -> None:
     m = path_metrics([[1.5, 1.5]], empty_field())
     assert (m.length_m, m.heading_change_deg, m.turns, m.threat_exposure) == (0.0, 0.0, 0, 0.0)
     assert m.max_curvature == 0.0
-    d = m.as_dict()
+    d: dict[str, Any] = m.as_dict()  # a plain row: the round trip below checks its values
     assert list(d) == [
         "length_m",
         "heading_change_deg",

@@ -66,7 +66,9 @@ def test_panel_dropdowns_are_the_literals() -> None:
         ("turn", 'turn = "bogus"', TURN_MODELS),
     ],
 )
-def test_toml_names_the_same_values(tmp_path: Path, key: str, line: str, values) -> None:
+def test_toml_names_the_same_values(
+    tmp_path: Path, key: str, line: str, values: tuple[str, ...]
+) -> None:
     text = (MAPS / "paper_100.toml").read_text()
     assert f"\n{key} = " in text
     start = text.index(f"\n{key} = ") + 1
@@ -90,7 +92,9 @@ def test_pedestrian_modes_and_edits_use_the_literals() -> None:
 @pytest.mark.parametrize(
     "path, value", [(("smoothing",), "bezier"), (("preset",), "bogus"), (("planner", "turn"), "x")]
 )
-def test_session_header_options_are_checked(tmp_path: Path, path, value: str) -> None:
+def test_session_header_options_are_checked(
+    tmp_path: Path, path: tuple[str, ...], value: str
+) -> None:
     ward = load_ward(MAPS / "paper_100.toml")
     recorder = SessionRecorder.create(tmp_path, ward, SimConfig(planner=ward.planner))
     log = recorder.close(recorder.simulation.outcome())

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -49,7 +50,9 @@ def test_replay_reproduces_the_hash(recorded: tuple[Path, str]) -> None:
     assert Replayer(session).run().trajectory_sha256 == sha
 
 
-def test_replay_cli_prints_the_same_hash(recorded: tuple[Path, str], capsys) -> None:
+def test_replay_cli_prints_the_same_hash(
+    recorded: tuple[Path, str], capsys: pytest.CaptureFixture[str]
+) -> None:
     path, sha = recorded
     assert main(["replay", str(path), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -92,7 +95,10 @@ def test_names_never_collide(tmp_path: Path) -> None:
     ],
 )
 def test_bad_logs_are_rejected_with_file_and_line(
-    recorded: tuple[Path, str], tmp_path: Path, mutate, message: str
+    recorded: tuple[Path, str],
+    tmp_path: Path,
+    mutate: Callable[[list[str]], list[str]],
+    message: str,
 ) -> None:
     path, _ = recorded
     bad = tmp_path / "bad.jsonl"
@@ -113,7 +119,9 @@ def test_a_changed_map_is_refused(tmp_path: Path) -> None:
         load_session(path)
 
 
-def test_replay_cli_reports_a_bad_file_in_one_line(tmp_path: Path, capsys) -> None:
+def test_replay_cli_reports_a_bad_file_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = tmp_path / "x.jsonl"
     bad.write_text("{}\n")
     assert main(["replay", str(bad)]) == 2

@@ -7,6 +7,7 @@ import json
 import shutil
 from collections import Counter
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pytest
@@ -21,9 +22,21 @@ from medagv_viz.sessions import (
     load_session,
 )
 from medagv_viz.simulation import AddObstacle, AddPedestrian, SimConfig
-from medagv_viz.ward import bundled_maps_dir, load_ward
+from medagv_viz.ward import Ward, bundled_maps_dir, load_ward
 
 STEPS = 120  # 6 s of the hospital ward at dt = 0.05
+
+
+class Oracle(TypedDict):
+    """What an independent replay of the recorded session counts."""
+
+    frames: int
+    replans: int
+    plans: int
+    events: int
+    sha: str
+    ward: Ward
+    discovered: int
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +56,7 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def oracle(recorded: Path) -> dict[str, object]:
+def oracle(recorded: Path) -> Oracle:
     """What an independent replay sees: steps, replans, events, and when obstacles changed."""
     replayer = Replayer(load_session(recorded))
     sim = replayer.simulation
@@ -69,7 +82,7 @@ def oracle(recorded: Path) -> dict[str, object]:
 
 
 def test_mcap_has_foxglove_schemas_and_one_message_per_thing(
-    recorded: Path, oracle: dict, tmp_path: Path
+    recorded: Path, oracle: Oracle, tmp_path: Path
 ) -> None:
     from mcap.reader import make_reader
 
@@ -117,7 +130,9 @@ def test_mcap_has_foxglove_schemas_and_one_message_per_thing(
     ).items()
 
 
-def test_the_shipped_foxglove_layout_shows_the_exported_topics(recorded: Path, tmp_path: Path):
+def test_the_shipped_foxglove_layout_shows_the_exported_topics(
+    recorded: Path, tmp_path: Path
+) -> None:
     from importlib import resources
 
     from mcap.reader import make_reader
@@ -140,7 +155,9 @@ def test_the_shipped_foxglove_layout_shows_the_exported_topics(recorded: Path, t
     assert "/metrics.speed" in text and '"/log"' in text
 
 
-def test_cli_exports_and_reports_the_hash(recorded: Path, oracle: dict, tmp_path: Path, capsys):
+def test_cli_exports_and_reports_the_hash(
+    recorded: Path, oracle: Oracle, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "cli.mcap"
     assert main(["export", str(recorded), str(out), "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
@@ -158,7 +175,7 @@ def test_cli_exports_and_reports_the_hash(recorded: Path, oracle: dict, tmp_path
     ],
 )
 def test_cli_rejects_a_bad_output_in_one_line(
-    recorded: Path, tmp_path: Path, capsys, out: str, message: str
+    recorded: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], out: str, message: str
 ) -> None:
     assert main(["export", str(recorded), str(tmp_path / out)]) == 2
     err = capsys.readouterr().err
@@ -166,7 +183,9 @@ def test_cli_rejects_a_bad_output_in_one_line(
     assert not list(tmp_path.glob("run*")), "nothing is written for a refused output"
 
 
-def test_cli_rejects_a_bad_session_in_one_line(tmp_path: Path, capsys) -> None:
+def test_cli_rejects_a_bad_session_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = tmp_path / "bad.jsonl"
     bad.write_text('{"type": "edit"}\n')
     assert main(["export", str(bad), str(tmp_path / "out.mcap")]) == 2
@@ -175,7 +194,9 @@ def test_cli_rejects_a_bad_session_in_one_line(tmp_path: Path, capsys) -> None:
     assert not (tmp_path / "out.mcap").exists()
 
 
-def test_a_log_whose_map_changed_is_refused(tmp_path: Path, capsys) -> None:
+def test_a_log_whose_map_changed_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     map_copy = tmp_path / "paper.toml"
     shutil.copy(bundled_maps_dir() / "paper_100.toml", map_copy)
     recorder = SessionRecorder.create(tmp_path, load_ward(map_copy), SimConfig())
@@ -189,7 +210,9 @@ def test_a_log_whose_map_changed_is_refused(tmp_path: Path, capsys) -> None:
     assert "changed since it was recorded" in err and err.count("\n") == 1
 
 
-def test_an_existing_directory_that_is_not_a_bag_is_left_alone(recorded: Path, tmp_path: Path):
+def test_an_existing_directory_that_is_not_a_bag_is_left_alone(
+    recorded: Path, tmp_path: Path
+) -> None:
     keep = tmp_path / "photos"
     keep.mkdir()
     (keep / "cat.jpg").write_bytes(b"x")
@@ -209,7 +232,7 @@ def test_frames_follow_the_replayed_trajectory(recorded: Path) -> None:
 
 @pytest.mark.parametrize("name", ["bag", "run.db3"])
 def test_ros2_bag_has_the_message_types_and_the_ward_grid(
-    recorded: Path, oracle: dict, tmp_path: Path, name: str
+    recorded: Path, oracle: Oracle, tmp_path: Path, name: str
 ) -> None:
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
@@ -282,10 +305,11 @@ def test_ros2_bag_has_the_message_types_and_the_ward_grid(
 
 @pytest.mark.parametrize(("name", "fps"), [("run.mp4", None), ("run.gif", 10.0)])
 def test_video_has_a_frame_per_step_at_the_session_rate(
-    recorded: Path, oracle: dict, tmp_path: Path, name: str, fps: float | None
+    recorded: Path, oracle: Oracle, tmp_path: Path, name: str, fps: float | None
 ) -> None:
     import imageio.v2 as iio2
     import imageio.v3 as iio
+    from imageio.plugins.ffmpeg import FfmpegFormat
 
     out = tmp_path / name
     result = export_session(recorded, out, fps=fps)
@@ -295,6 +319,7 @@ def test_video_has_a_frame_per_step_at_the_session_rate(
     assert result.frames == expected
     if name.endswith(".mp4"):
         reader = iio2.get_reader(out, format="FFMPEG")
+        assert isinstance(reader, FfmpegFormat.Reader)
         meta = reader.get_meta_data()
         assert meta["fps"] == pytest.approx(20.0)
         frames = np.array([reader.get_data(i) for i in (0, expected - 1)])
@@ -319,7 +344,7 @@ def test_video_has_a_frame_per_step_at_the_session_rate(
     assert (last[py, px] < 128).mean() > 0.9
 
 
-def test_a_wavefront_lists_each_expanded_cell_once_in_first_expansion_order(recorded: Path):
+def test_a_wavefront_lists_each_expanded_cell_once_in_first_expansion_order(recorded: Path) -> None:
     from medagv_viz.sessions import SessionRun
 
     run = SessionRun(load_session(recorded))
@@ -347,7 +372,7 @@ def test_marker_constants_are_the_message_definitions() -> None:
 
 
 def test_mcap_decodes_to_the_ward_grid_and_the_replayed_poses(
-    recorded: Path, oracle: dict, tmp_path: Path
+    recorded: Path, oracle: Oracle, tmp_path: Path
 ) -> None:
     """Decoded with the protobuf schemas stored in the file itself (mcap-protobuf-support)."""
     from mcap.reader import make_reader

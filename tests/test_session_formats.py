@@ -104,7 +104,9 @@ def _lines(path: Path) -> list[dict[str, Any]]:
     return [json.loads(line) for line in path.read_text().splitlines()]
 
 
-def test_record_before_and_after_the_edits_write_the_same_log(logs) -> None:
+def test_record_before_and_after_the_edits_write_the_same_log(
+    logs: dict[str, tuple[Path, str]],
+) -> None:
     before, after = (_lines(logs[k][0]) for k in ("before", "after"))
     for lines in (before, after):
         lines[0].pop("created")
@@ -120,7 +122,7 @@ def test_record_before_and_after_the_edits_write_the_same_log(logs) -> None:
     assert before[-1]["type"] == "end" and before[-1]["steps"] == 70
 
 
-def test_live_and_cli_logs_share_one_format(logs) -> None:
+def test_live_and_cli_logs_share_one_format(logs: dict[str, tuple[Path, str]]) -> None:
     live, cli = _lines(logs["before"][0]), _lines(logs["cli"][0])
     assert _shape(live[0]) == _shape(cli[0]) and live[0]["config"] == cli[0]["config"]
     assert _shape(live[-1]) == _shape(cli[-1])
@@ -132,9 +134,12 @@ def test_live_and_cli_logs_share_one_format(logs) -> None:
 
 
 @pytest.mark.parametrize("which", ["before", "after", "cli"])
-def test_every_log_replays_to_its_recorded_hash(logs, which: str) -> None:
+def test_every_log_replays_to_its_recorded_hash(
+    logs: dict[str, tuple[Path, str]], which: str
+) -> None:
     path, live_sha = logs[which]
     session = load_session(path)
+    assert session.end_outcome is not None
     recorded = session.end_outcome["trajectory_sha256"]
     assert Replayer(session).run().trajectory_sha256 == recorded
     if live_sha:

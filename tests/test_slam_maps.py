@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 from PIL import Image
 from scipy import ndimage
 
@@ -19,7 +20,12 @@ from medagv_viz.ward import GridFrame, load_ward
 RES = 0.05
 
 
-def floor_plan(seed: int, width_m: float = 40.0, height_m: float = 24.0, specks: float = 4e-4):
+Point = tuple[float, float]
+
+
+def floor_plan(
+    seed: int, width_m: float = 40.0, height_m: float = 24.0, specks: float = 4e-4
+) -> tuple[NDArray[np.uint8], Point, Point]:
     """A SLAM-like map_saver image (top row first) of a corridor with five rooms either side.
 
     Free 254, occupied 0, unknown 205 (also outside the building and in blobs inside rooms:
@@ -82,7 +88,7 @@ def floor_plan(seed: int, width_m: float = 40.0, height_m: float = 24.0, specks:
     return image[::-1], (m + room_w / 2, m + 3.0), (width_m - m - room_w / 2, height_m - m - 3.0)
 
 
-def write_ros_map(folder: Path, seed: int, **options) -> tuple[Path, tuple, tuple]:
+def write_ros_map(folder: Path, seed: int, **options: float) -> tuple[Path, Point, Point]:
     """The floor plan as map_saver writes it: a PGM and a yaml with its thresholds."""
     image, start, goal = floor_plan(seed, **options)
     Image.fromarray(image, mode="L").save(folder / f"floor{seed}.pgm")
@@ -98,11 +104,12 @@ def _free_near(field: CostField, xy: tuple[float, float]) -> tuple[int, int]:
     """The free cell nearest to a point, with some room around it (a speck may sit there)."""
     clear = np.argwhere(~ndimage.binary_dilation(field.blocked, iterations=6))
     here = np.array(field.frame.world_to_cell(*xy))
-    return tuple(int(v) for v in clear[np.argmin(np.abs(clear - here).sum(axis=1))])
+    row, col = clear[np.argmin(np.abs(clear - here).sum(axis=1))]
+    return int(row), int(col)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_improved_turns_less_and_meets_less_threat_on_a_slam_map(tmp_path, seed: int) -> None:
+def test_improved_turns_less_and_meets_less_threat_on_a_slam_map(tmp_path: Path, seed: int) -> None:
     path, start, goal = write_ros_map(tmp_path, seed)
     ward = load_ward(path)
     assert ward.frame.resolution == RES and ward.occupied.shape == (480, 800)

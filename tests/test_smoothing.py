@@ -19,9 +19,9 @@ from medagv_viz.paths._smoothing import (
 )
 from medagv_viz.planning._field import CostField
 from medagv_viz.planning._model import CostModel
-from medagv_viz.ward import Circle, GridFrame
+from medagv_viz.ward import Circle, GridFrame, SmoothingMethod
 
-METHODS = ("chord", "paper")
+METHODS: tuple[SmoothingMethod, ...] = ("chord", "paper")
 MOVES = [(0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1)]  # (dr, dc) by bit
 
 
@@ -231,7 +231,7 @@ def test_a_start_inside_the_inflation_zone_may_be_left() -> None:
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_endpoints_are_preserved_exactly(method: str) -> None:
+def test_endpoints_are_preserved_exactly(method: SmoothingMethod) -> None:
     field = open_field(res=0.37)
     points = l_path(field) + 0.1234567  # off the cell centres: inexact floats
     out = smooth_path(points, field, method=method)
@@ -277,7 +277,7 @@ def test_knots_are_the_turning_points_plus_one_per_eight_straight_metres(res: fl
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_start_heading_is_honoured_in_free_space(method: str) -> None:
+def test_start_heading_is_honoured_in_free_space(method: SmoothingMethod) -> None:
     field = open_field()
     points = l_path(field)  # starts heading east
     heading = 0.6  # within 60 degrees of the first (x-monotone) piece for "paper"
@@ -322,7 +322,9 @@ def zigzag(field: CostField) -> NDArray[np.float64]:
 
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("spacing_cells", [None, 0.37, 1.0, 2.5])
-def test_output_is_resampled_at_the_spacing(method: str, spacing_cells: float | None) -> None:
+def test_output_is_resampled_at_the_spacing(
+    method: SmoothingMethod, spacing_cells: float | None
+) -> None:
     """Steps are `spacing` of arc length, so their chords are a little shorter on bends.
 
     Tolerance: never longer than `spacing` (+1e-6 relative); shorter by at most the chord
@@ -353,7 +355,7 @@ def test_straight_path_is_exactly_uniform() -> None:
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_heading_follows_the_curve_at_every_point(method: str) -> None:
+def test_heading_follows_the_curve_at_every_point(method: SmoothingMethod) -> None:
     field = open_field()
     out = smooth_path(zigzag(field), field, method=method)
     travel = np.gradient(out.xy, axis=0)

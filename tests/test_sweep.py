@@ -14,6 +14,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -40,6 +41,9 @@ from medagv_viz.experiments import (
 from medagv_viz.simulation import SimConfig, Simulation
 from medagv_viz.ward import load_ward
 
+if TYPE_CHECKING:
+    from distributed import Client
+
 ROOT = Path(__file__).resolve().parent.parent
 TINY = """
 [sweep]
@@ -61,14 +65,14 @@ def write(tmp: Path, text: str, name: str = "spec.toml") -> Path:
 
 
 @pytest.fixture(scope="module")
-def client() -> Iterator[object]:
+def client() -> Iterator[Client]:
     """A real LocalCluster of two single-threaded worker processes."""
     with open_client(workers=2) as c:
         yield c
 
 
 @pytest.fixture(scope="module")
-def tiny(tmp_path_factory: pytest.TempPathFactory, client: object) -> tuple[Path, Path]:
+def tiny(tmp_path_factory: pytest.TempPathFactory, client: Client) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("tiny")
     spec = write(tmp, TINY)
     out = tmp / "results.parquet"
@@ -114,7 +118,9 @@ def test_one_row_per_run_with_the_issue_columns(tiny: tuple[Path, Path]) -> None
         assert r["trajectory_sha256"] == Simulation(ward, config).run(90.0).trajectory_sha256
 
 
-def test_resume_with_nothing_left(tiny: tuple[Path, Path], client: object, capsys) -> None:
+def test_resume_with_nothing_left(
+    tiny: tuple[Path, Path], client: Client, capsys: pytest.CaptureFixture[str]
+) -> None:
     spec_path, out = tiny
     before = pq.read_table(out).to_pylist()
     summary = run_sweep(load_spec(spec_path), out, client)
@@ -125,7 +131,7 @@ def test_resume_with_nothing_left(tiny: tuple[Path, Path], client: object, capsy
     assert "nothing to do" in capsys.readouterr().out
 
 
-def test_limit_then_resume_completes_the_grid(tmp_path: Path, client: object) -> None:
+def test_limit_then_resume_completes_the_grid(tmp_path: Path, client: Client) -> None:
     spec = load_spec(write(tmp_path, TINY))
     out = tmp_path / "r.parquet"
     first = run_sweep(spec, out, client, limit=3, batch=1)
@@ -140,7 +146,7 @@ def test_limit_then_resume_completes_the_grid(tmp_path: Path, client: object) ->
     assert keys == [tuple(r[c] for c in PARAMS) for r in grid]  # merged in grid order
 
 
-def test_sigint_keeps_finished_runs_and_a_rerun_finishes(tmp_path: Path, client: object) -> None:
+def test_sigint_keeps_finished_runs_and_a_rerun_finishes(tmp_path: Path, client: Client) -> None:
     spec_path = write(
         tmp_path,
         TINY.replace("seeds = [0]", "seeds = [0, 1, 2]").replace("until = 90", "until = 600"),
@@ -270,7 +276,7 @@ BAD = [
 
 @pytest.mark.parametrize(("text", "key"), BAD)
 def test_bad_spec_is_one_line_naming_file_and_key(
-    tmp_path: Path, capsys, text: str, key: str
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, key: str
 ) -> None:
     spec = write(tmp_path, text, "bad.toml")
     with pytest.raises(SpecError, match="bad.toml"):
@@ -287,7 +293,9 @@ def test_bad_spec_is_one_line_naming_file_and_key(
         (TINY.replace("dynamic = [0, 1]", "dynamic = [0, 9]"), "sweep.dynamic"),
     ],
 )
-def test_bad_maps_name_the_key(tmp_path: Path, capsys, text: str, key: str) -> None:
+def test_bad_maps_name_the_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, key: str
+) -> None:
     spec = write(tmp_path, text, "bad.toml")
     assert main(["sweep", str(spec), "--out", str(tmp_path / "r.parquet")]) == 2
     err = capsys.readouterr().err
@@ -311,7 +319,9 @@ def test_output_of_another_spec_is_refused(tiny: tuple[Path, Path], tmp_path: Pa
         plan_sweep(other, not_parquet)
 
 
-def test_report_means_cis_and_front(tiny: tuple[Path, Path], tmp_path: Path, capsys) -> None:
+def test_report_means_cis_and_front(
+    tiny: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     _, out = tiny
     rows = pq.read_table(out).to_pylist()
     report = sweep_report(out)
@@ -358,7 +368,7 @@ def test_pareto_front_against_a_sort_based_oracle() -> None:
     """In 2-D the front is what a sweep by x (then y) keeps with a falling y minimum."""
     rng = np.random.default_rng(3)
     pts = rng.integers(0, 8, size=(60, 2)).astype(float)
-    expect = []
+    expect: list[int] = []
     best_y = math.inf
     for i in sorted(range(len(pts)), key=lambda i: (pts[i, 0], pts[i, 1])):
         if pts[i, 1] < best_y or (expect and (pts[i] == pts[expect[-1]]).all()):
@@ -367,7 +377,9 @@ def test_pareto_front_against_a_sort_based_oracle() -> None:
     assert sorted(pareto_front(pts).tolist()) == sorted(expect)
 
 
-def test_report_of_a_missing_or_foreign_file(tmp_path: Path, capsys) -> None:
+def test_report_of_a_missing_or_foreign_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["sweep-report", str(tmp_path / "none.parquet")]) == 2
     assert "none.parquet" in capsys.readouterr().err
     pq.write_table(pq.read_table(_plain_table(tmp_path)), tmp_path / "plain.parquet")

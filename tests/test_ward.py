@@ -471,7 +471,8 @@ ROS_ERRORS = [
 def test_ros_errors_name_yaml_and_key(
     tmp_path: Path, keys: dict[str, object], fragment: str
 ) -> None:
-    expect_error(write_ros(tmp_path, **keys), fragment)
+    # pixels and image file given first, so that `keys` can only be yaml keys
+    expect_error(write_ros(tmp_path, PIXELS, "map.pgm", **keys), fragment)
 
 
 def test_ros_missing_image_file(tmp_path: Path) -> None:

@@ -83,9 +83,9 @@ class Run:
 
     row: dict[str, Any]
     trajectory: NDArray[np.float64]  # (N, 3): x, y, yaw
+    outcome: Outcome  # the simulation's own account (hash, clearances)
     dynamic: list[Circle] = field(default_factory=list)  # as placed
     met_at: list[tuple[float, float]] = field(default_factory=list)  # AGV position on sensing
-    outcome: Outcome | None = None  # the simulation's own account (hash, clearances)
 
 
 def paper_like_ward(seed: int) -> Ward:
@@ -247,7 +247,7 @@ def simulate_run(
         "min_separation_people_m": outcome.min_separation_people_m,
         "dynamic_met": len(met),
     }
-    return Run(row, traj, placed, [met[i] for i in sorted(met)], outcome)
+    return Run(row, traj, outcome, placed, [met[i] for i in sorted(met)])
 
 
 def compare_runs(

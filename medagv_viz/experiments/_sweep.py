@@ -328,7 +328,6 @@ def run_one(ward: Ward, run: dict[str, Any], until: float) -> dict[str, Any]:
         config={k: run[k] for k in _SIM_SETTINGS if k in run and k != "smoothing"},
     )
     row, outcome = done.row, done.outcome
-    assert outcome is not None
     return {
         **run,
         **{k: row[k] for k in RESULT_COLUMNS if k in row},

@@ -158,7 +158,7 @@ class FrameBuilder:
         sim = self.simulation
         events = list(self._events)
         self._events.clear()
-        initial = sim.result.wavefront if self._first and sim.result is not None else None
+        initial = sim.result.wavefront if self._first else None
         self._first = False
         return self._frame(events, initial)
 
@@ -181,7 +181,7 @@ class FrameBuilder:
         result = sim.result
         if result is not self._result:
             self._result = result
-            if result is not None and result.reachable:
+            if result.reachable:
                 raw = np.asarray(result.points, dtype=np.float64)
                 smooth = sim.smoothed
                 sxy = smooth.xy if smooth is not None else raw

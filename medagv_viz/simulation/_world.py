@@ -257,7 +257,7 @@ class Simulation:
         self.goal_yaw: float | None = None  # a 2D Nav Goal's heading, faced on arrival
 
         self.planner: Planner = self._make_planner()
-        self.result: PlanResult | None = None
+        self._result: PlanResult | None = None  # the first plan, below, sets it
         # the flat ids of the result's cells and their 4 neighbours, as a mask over the grid
         self._near_path: tuple[PlanResult | None, NDArray[np.bool_]] = (None, np.zeros(0, bool))
         self.smoothed: SmoothedPath | None = None
@@ -510,6 +510,12 @@ class Simulation:
         return self.outcome()
 
     @property
+    def result(self) -> PlanResult:
+        """The latest plan: there is one from construction on (`__init__` plans)."""
+        assert self._result is not None
+        return self._result
+
+    @property
     def stalled(self) -> bool:
         """No stop reached and no 0.5 m of headway for `STALL_AFTER_S` of sim time: the
         mission cannot progress (a goal walled in, an AGV that cannot reach its goal)."""
@@ -588,17 +594,18 @@ class Simulation:
         Without a path the AGV waits and retries on a timer instead (`retry_every`): in a
         crowd every step changes something, and a search that finds no path is the costly one.
         """
-        if self.result is None or not self.result.reachable:
+        if self._result is None or not self._result.reachable:  # None: sensing in __init__
             return False
-        if self._near_path[0] is not self.result:
+        result = self._result
+        if self._near_path[0] is not result:
             frame = self.ward.frame
             cols, size = frame.cols, frame.rows * frame.cols
-            path = self.result.cells
+            path = result.cells
             flat = path[:, 0] * cols + path[:, 1]
             near = (flat[:, None] + np.array([0, -1, 1, -cols, cols])[None, :]).ravel()
             mask = np.zeros(size, dtype=bool)
             mask[near[(near >= 0) & (near < size)]] = True
-            self._near_path = (self.result, mask)
+            self._near_path = (result, mask)
         return bool(self._near_path[1][cells].any())
 
     def _retry_due(self, dt: float) -> bool:
@@ -636,7 +643,7 @@ class Simulation:
         self._needs_replan = False
         self.planner.move_start(self._agv_cell(), self.agv.yaw)
         result = self.planner.replan()
-        self.result = result
+        self._result = result
         self.replan_log.append((self.time, result.plan_ms, result.expanded))
         if not result.reachable:
             if self.mode != "waiting":
