@@ -126,7 +126,8 @@ def test_pose_and_goal_headings_round_trip_through_the_session_log(tmp_path: Pat
         edit = SetAgvPose(1.0, 2.0, float(yaw))
         assert edit.yaw == float(yaw) or abs(yaw) > math.pi
         assert edit_from_dict(edit_to_dict(edit)) == edit
-    assert edit_from_dict({"type": "SetGoal", "x": 1.0, "y": 2.0}).yaw is None  # older logs
+    older = edit_from_dict({"type": "SetGoal", "x": 1.0, "y": 2.0})  # a log from before yaw
+    assert isinstance(older, SetGoal) and older.yaw is None
     assert Replayer(session).run().trajectory_sha256 == sim.outcome().trajectory_sha256
 
 

@@ -47,9 +47,10 @@ def test_the_report_sits_beside_the_player_and_its_lines_stay_in_their_plots() -
     plots = aside.findall("svg")
     assert len(plots) == 2
     for svg in plots:
-        width, height = float(svg.get("width")), float(svg.get("height"))
+        width, height = float(svg.get("width", "nan")), float(svg.get("height", "nan"))
         for line in svg.findall("polyline"):
-            xy = np.array([p.split(",") for p in line.get("points").split()], dtype=float)
+            pairs = [p.split(",") for p in line.get("points", "").split()]
+            xy = np.array(pairs, dtype=np.float64)
             assert len(xy) > 20
             assert xy[:, 0].min() >= 0 and xy[:, 0].max() <= width + 1e-6
             assert xy[:, 1].min() >= 0 and xy[:, 1].max() <= height + 1e-6
