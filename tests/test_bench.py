@@ -134,13 +134,12 @@ def test_report_holds_every_figure_and_formats(report: dict[str, Any]) -> None:
     assert targets["1000² initial plan (plain 2D D*)"]["met"] is None  # not run
     memory_target = targets["D* state on the plain 2D grid"]
     assert memory_target["met"] == (memory["plain_2d_bytes_per_cell"] <= 40)
-    click_target = "live click -> new path, its fresh plan (hospital_ward improved initial plan)"
-    assert targets[click_target]["met"] is None  # hospital_ward not in this report
-    renamed = copy.deepcopy(report)
-    renamed["maps"][0]["map"]["name"] = "hospital_ward"
-    click = {t["target"]: t for t in evaluate_targets(renamed)}[click_target]
-    assert click["value"] == models[IMPROVED]["initial"]["dstar_ms"]
-    assert click["met"] == (click["value"] <= 50.0)
+    click_target = "live click -> new path p99, server side, drawing excluded (hospital_ward)"
+    assert targets[click_target]["met"] is None  # no hospital in this report
+    with_click = copy.deepcopy(report)
+    with_click["live_click"] = {"ms_p99": 60.0}
+    click = {t["target"]: t for t in evaluate_targets(with_click)}[click_target]
+    assert click["value"] == 60.0 and click["met"] is False
     step = targets["pedestrian-step replan p50 (random 40², plain 2D)"]
     assert step["value"] == models[PLAIN]["replan"]["pedestrian_step"]["dstar_ms_p50"]
     text = format_report(report)
@@ -198,6 +197,9 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
         assert leg["dstar_ms_p50"] <= leg["dstar_ms_p99"]
         assert leg["ratio_astar_dstar"] == pytest.approx(leg["astar_ms_p50"] / leg["dstar_ms_p50"])
     assert sum(d["events"] for d in report["distance"]) == 6
+    click = report["live_click"]
+    assert click["clicks"] >= 1
+    assert click["ms_p50"] <= click["ms_p99"] and click["cpu_ms_p50"] <= click["cpu_ms_p99"]
     floor = report["floor"]
     assert floor["lattice_bytes_per_cell"] > floor["plain_bytes_per_cell"] > 0
     assert [r["model"] for r in report["scaling"]] == [PLAIN, IMPROVED]
@@ -206,5 +208,11 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     assert p99["value"] == report["legs"][2]["dstar_ms_p99"]
     assert p99["met"] == (p99["value"] <= 33.0)
     text = format_report(report)
-    for needle in ("mission legs", "distance from the change", "floor plan", "map size"):
+    for needle in (
+        "mission legs",
+        "distance from the change",
+        "Live click",
+        "floor plan",
+        "map size",
+    ):
         assert needle in text

@@ -164,6 +164,20 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
                 f"  {span:<14} {d['events']:>3} {_num(d['dstar_ms_p50']):>10} "
                 f"{_num(d['expanded_p50']):>11}"
             )
+    c = report.get("live_click")
+    if c:
+        lines += [
+            "",
+            f"Live click -> new path, server side, drawing excluded (hospital_ward, the app's "
+            f"simulation): {c['clicks']} clicks of a {c['radius_m']:g} m obstacle 2-8 m ahead "
+            "on the path, 1 s of driving apart",
+            "(submit -> Replanned event: field, D* repair, smoothing); A* = from scratch on the "
+            "same field",
+            f"  wall p50 {_num(c['ms_p50'])} ms, p99 {_num(c['ms_p99'])} ms; thread CPU p50 "
+            f"{_num(c['cpu_ms_p50'])} ms, p99 {_num(c['cpu_ms_p99'])} ms; D* replan p50 "
+            f"{_num(c['replan_ms_p50'])} ms; A* p50 {_num(c['astar_ms_p50'])} ms, A*/D* "
+            f"{_x(c['ratio_astar_dstar'])}",
+        ]
     f = report.get("floor")
     if f:
         d = f["map"]

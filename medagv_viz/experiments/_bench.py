@@ -29,7 +29,14 @@ from scipy import ndimage
 
 from medagv_viz.experiments._floorplan import hospital_floor
 from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError, warm_up
-from medagv_viz.simulation import SimConfig, Simulation
+from medagv_viz.simulation import (
+    AddObstacle,
+    EditRefused,
+    RemoveObstacle,
+    Replanned,
+    SimConfig,
+    Simulation,
+)
 from medagv_viz.ward import Circle, GridFrame, Pedestrian, Ward, load_ward
 
 PLAIN = "plain 2D"
@@ -515,6 +522,87 @@ def leg_repair_figures(
     return out
 
 
+CLICK_RADIUS_M = 0.3  # the legs' obstacle: the panel's 0.8 m default closes most doors
+CLICK_STEPS = 20  # steps driven between clicks (1 s at the default dt)
+
+
+def live_click_figures(
+    ward: Ward, check: CostCheck, clicks: int = 20, seed: int = 0
+) -> dict[str, Any]:
+    """The live view's click -> new path, server side (drawing excluded): what the app's
+    simulation does when a browser drops an obstacle on the path.
+
+    One `Simulation` as the live app builds it (default config: the ward's planner settings,
+    improved model, pedestrians) drives `CLICK_STEPS` steps, then an `AddObstacle` of
+    `CLICK_RADIUS_M` is submitted on the path 2-8 m ahead of the AGV (seeded) and applied as
+    a paused app does (`apply_pending`). The time runs from `submit` to the `Replanned` event
+    on the stream: field update, D* Lite repair and smoothing. Thread CPU time is taken
+    beside wall time (it is what load does not inflate). The same changed field is then
+    planned from scratch by A* in this process; the obstacle is taken away (untimed) before
+    the next click, as a person trying spots does.
+    """
+    sim = Simulation(ward, SimConfig(seed=seed))
+    rng = np.random.default_rng(seed)
+    heard: list[tuple[float, float]] = []
+    sim.subscribe(
+        lambda e: (
+            heard.append((time.perf_counter(), time.thread_time()))
+            if isinstance(e, Replanned)
+            else None
+        )
+    )
+    wall: list[float] = []
+    cpu: list[float] = []
+    plan: list[float] = []
+    a_ms: list[float] = []
+    refused = 0
+    for _ in range(clicks):
+        for _ in range(CLICK_STEPS):
+            sim.step()
+        if sim.mode == "done" or sim.result is None or not sim.result.reachable:
+            break
+        points = sim.result.points
+        points = points[int(np.argmin(np.hypot(*(points - (sim.agv.x, sim.agv.y)).T))) :]
+        along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))]
+        x, y = points[int(np.searchsorted(along, min(rng.uniform(2.0, 8.0), 0.8 * along[-1])))]
+        edit = AddObstacle(float(x), float(y), CLICK_RADIUS_M)
+        heard.clear()
+        t0, c0 = time.perf_counter(), time.thread_time()
+        try:
+            sim.submit(edit)
+        except EditRefused:  # too near the AGV: the app refuses it too, nothing is planned
+            refused += 1
+            continue
+        sim.apply_pending()
+        if not heard:  # the obstacle missed the path: no replan
+            continue
+        wall.append((heard[0][0] - t0) * 1e3)
+        cpu.append((heard[0][1] - c0) * 1e3)
+        d_res = sim.result
+        plan.append(d_res.plan_ms)
+        astar = AStar(sim.field, sim.model)
+        goal = ward.frame.world_to_cell(*sim.goal)
+        a_res, ms = _timed(
+            partial(astar.plan, ward.frame.world_to_cell(sim.agv.x, sim.agv.y), goal, sim.agv.yaw)
+        )
+        check(f"{ward.name} live click #{len(wall)}", d_res.cost, a_res.cost)
+        a_ms.append(ms)
+        sim.submit(RemoveObstacle(edit.x, edit.y, reach=0.01))
+        sim.apply_pending()
+    return {
+        "clicks": len(wall),
+        "refused": refused,
+        "radius_m": CLICK_RADIUS_M,
+        "ms_p50": _pct(wall, 50),
+        "ms_p99": _pct(wall, 99),
+        "cpu_ms_p50": _pct(cpu, 50),
+        "cpu_ms_p99": _pct(cpu, 99),
+        "replan_ms_p50": _pct(plan, 50),
+        "astar_ms_p50": _pct(a_ms, 50),
+        "ratio_astar_dstar": _ratio(_pct(a_ms, 50), _pct(plan, 50)),
+    }
+
+
 def distance_figures(legs: list[dict[str, Any]], bins: int = 4) -> list[dict[str, Any]]:
     """Repair time against the distance from the change to the robot: every leg's events,
     in `bins` equal-count groups by distance, with their median time and expansions."""
@@ -730,9 +818,8 @@ def evaluate_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
         ),
         _target(f"simulation on {PAPER_SIM}", sims.get(PAPER_SIM), "≥", 2000.0, "steps/s"),
         _target(
-            # what the live view's click -> new path waits for on the server, but the drawing
-            "live click -> new path, its fresh plan (hospital_ward improved initial plan)",
-            fig("hospital_ward", IMPROVED, "initial", "dstar_ms"),
+            "live click -> new path p99, server side, drawing excluded (hospital_ward)",
+            (report.get("live_click") or {}).get("ms_p99"),
             "≤",
             50.0,
             "ms",
@@ -820,10 +907,12 @@ def build_report(
             say(f"{bmap.name}, {label}")
             models[label] = model_figures(bmap, label, repeat, check, moves, placements)
         maps.append({"map": bmap.describe(), "models": models})
-    legs = None
+    legs = click = None
     if hospital is not None:
         say(f"{hospital.name} mission legs, {events} obstacles each")
         legs = leg_repair_figures(hospital, check, events)
+        say(f"{hospital.name} live clicks, {events} obstacles")
+        click = live_click_figures(hospital, check, events)
     floor_out = None
     if floor is not None:
         say(f"{floor.name}, improved initial plan and memory")
@@ -860,6 +949,7 @@ def build_report(
         "simulation": simulation,
         "legs": legs,
         "distance": distance_figures(legs) if legs else [],
+        "live_click": click,
         "floor": floor_out,
         "scaling": scaling,
         "cost_checks": check.checked,
