@@ -32,8 +32,17 @@ def square_distance_at_centres(
     lattice = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=np.bool_)
     lattice[1::2, 1::2] = occupied
     lattice = binary_dilation(lattice, structure=np.ones((3, 3), dtype=np.bool_))
-    dist = distance_transform_edt(~lattice, sampling=0.5 * resolution)
-    return np.ascontiguousarray(dist[1::2, 1::2])
+    # only the nearest-point indices over the lattice, and distances at the centres alone:
+    # scipy's own distances would be 4x the cells in float64 (and twice that in temporaries)
+    near = distance_transform_edt(
+        ~lattice, sampling=0.5 * resolution, return_distances=False, return_indices=True
+    )
+    out = np.zeros((rows, cols))
+    for axis, centres in enumerate(np.ogrid[1 : 2 * rows : 2, 1 : 2 * cols : 2]):
+        step = (near[axis, 1::2, 1::2] - centres).astype(np.float64)
+        step *= 0.5 * resolution
+        out += step * step  # as scipy sums the axes: same rounding, same distances
+    return np.sqrt(out, out=out)
 
 
 @njit(cache=True)
