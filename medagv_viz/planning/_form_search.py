@@ -90,7 +90,7 @@ def form_astar(mult, emask, threat, rows, cols, start, ip, fp, nw, turn_model, l
             if pos == k.CLOSED:
                 continue
             nv = g_u + cost
-            if pos == -1 or nv < g[v]:
+            if pos == 0 or nv < g[v]:
                 g[v] = nv
                 parent[v] = u
                 node = wd * threat[nr * cols + nc]

@@ -47,8 +47,9 @@ FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
 C_HEAP, C_LOG, C_EXP = 0, 1, 2
 # The potential settles cells up to POT_REACH x the goal's plain cost + POT_SLACK (cells).
 POT_REACH, POT_SLACK = 1.25, 64.0
-# hpos of a state that A* has closed (-1 is "not queued").
-CLOSED = -2
+# hpos holds a queued state's heap slot + 1: 0 is "not queued", so its array starts as
+# np.zeros, whose pages the OS maps only when written. CLOSED marks a state A* has closed.
+CLOSED = -1
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -173,7 +174,7 @@ def _fill_slot(hk1, hk2, hnode, hpos, i, j, k1, k2):
     hk2[i] = k2
     moved = hnode[j]
     hnode[i] = moved
-    hpos[moved] = i
+    hpos[moved] = i + 1
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -220,13 +221,13 @@ def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
     hk1[i] = k1
     hk2[i] = k2
     hnode[i] = node
-    hpos[node] = i
+    hpos[node] = i + 1
 
 
 @njit(cache=True, nogil=True, forceinline=True)
 def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
     """Insert `node` with key (k1, k2), or move it there if it is queued already."""
-    i = hpos[node]
+    i = hpos[node] - 1
     n = cnt[C_HEAP]
     if i < 0:
         i = n
@@ -241,14 +242,37 @@ def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
 
     If `node` is the last element, `_place` just writes it back to the freed slot.
     """
-    i = hpos[node]
+    i = hpos[node] - 1
     last = cnt[C_HEAP] - 1
     cnt[C_HEAP] = last
     _place(hk1, hk2, hnode, hpos, i, last, hnode[last], hk1[last], hk2[last])
-    hpos[node] = -1
+    hpos[node] = 0
 
 
 # ---------------------------------------------------------------- D* Lite
+# D* Lite's g and rhs arrays hold +0.0 for +inf and -0.0 for 0 (the goal's states), every
+# other value as it is: exact, and the arrays start as np.zeros, whose pages the OS maps
+# only when written, so a search pays memory for the part of the map it touches.
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def load(a, s):
+    """The value of g or rhs of state `s`."""
+    x = a[s]
+    if x == 0.0 and math.copysign(1.0, x) > 0.0:
+        return INF
+    return x
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _store(a, s, v):
+    """Set g or rhs of state `s` to `v`."""
+    if v == INF:
+        a[s] = 0.0
+    elif v == 0.0:
+        a[s] = -0.0
+    else:
+        a[s] = v
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -275,7 +299,7 @@ def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
         nr = r + DR[k]
         nc = c + DC[k]
         if _on_map(rows, cols, nr, nc):
-            g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
+            g_next = load(g, ((nr * cols + nc) << shift) | (k & hmask))
             if g_next < best:  # costs are >= 0: else this edge cannot win
                 v = edge_cost(mult, emask, cols, r, c, head, k, model) + g_next
                 if v < best:
@@ -330,8 +354,8 @@ def _key_at(s, r, c, g, rhs, key_params):
     start (larger cost-to-goal) comes first, so open floors expand only a corridor.
     """
     km = key_params[2]
-    g_s = g[s]
-    rhs_s = rhs[s]
+    g_s = load(g, s)
+    rhs_s = load(rhs, s)
     m = min(g_s, rhs_s)
     k1 = m + _h(r, c, s & 7, key_params) + km
     k2 = -INF if g_s < rhs_s else -m
@@ -350,10 +374,10 @@ def key(s, g, rhs, start, km, cols, ip, fp, pot):
 @njit(cache=True, nogil=True, forceinline=True)
 def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
     """D* Lite's UpdateVertex: queue state `s` (at cell (r, c)) if inconsistent, else unqueue it."""
-    if g[s] != rhs[s]:
+    if load(g, s) != load(rhs, s):
         k1, k2 = _key_at(s, r, c, g, rhs, key_params)
         heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
-    elif hpos[s] >= 0:
+    elif hpos[s] > 0:
         heap_remove(hk1, hk2, hnode, hpos, cnt, s)
 
 
@@ -381,7 +405,7 @@ def dstar_update_sources(
         for h in range(heads):
             s = (cell << shift) | h
             if cell != goal_cell:
-                rhs[s] = _best_rhs(mult, emask, rows, cols, r, c, h, g, model, shift, hmask)
+                _store(rhs, s, _best_rhs(mult, emask, rows, cols, r, c, h, g, model, shift, hmask))
             _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
@@ -447,12 +471,14 @@ def dstar_compute(
     while cnt[C_HEAP] > 0:
         if cnt[C_HEAP] + 8 > room:
             return False  # an expansion queues at most 8 states: the caller grows the heap
-        ms = min(g[start], rhs[start])
+        g_start = load(g, start)
+        rhs_start = load(rhs, start)
+        ms = min(g_start, rhs_start)
         sk1 = ms + h_start + km
         sk2 = -ms
         tk1 = hk1[0]
         tk2 = hk2[0]
-        if not _before(tk1, tk2, sk1, sk2) and rhs[start] == g[start]:
+        if not _before(tk1, tk2, sk1, sk2) and rhs_start == g_start:
             break
         u = int(hnode[0])
         cell = u >> shift
@@ -463,20 +489,20 @@ def dstar_compute(
             heap_set(hk1, hk2, hnode, hpos, cnt, u, nk1, nk2)
             continue
         cnt[C_EXP] += 1
-        g_old = g[u]
-        lowered = g_old > rhs[u]
+        g_old = load(g, u)
+        lowered = g_old > load(rhs, u)
         if lowered:
-            g[u] = rhs[u]
+            g[u] = rhs[u]  # stored alike
             heap_remove(hk1, hk2, hnode, hpos, cnt, u)
             logged = cell
         else:
-            g[u] = INF
+            _store(g, u, INF)
             _update_vertex(u, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
             logged = ~cell
         if cnt[C_LOG] < cap:
             log[cnt[C_LOG]] = logged
             cnt[C_LOG] += 1
-        g_u = g[u]
+        g_u = load(g, u)
         head = u & hmask
         for k in range(8):
             pr, pc, ph, move = _predecessor(rows, cols, r, c, head, k, hmask)
@@ -491,11 +517,12 @@ def dstar_compute(
             p = (pcell << shift) | ph
             if lowered:
                 v = cost + g_u
-                if not v < rhs[p]:
+                if not v < load(rhs, p):
                     continue
-                rhs[p] = v
-            elif rhs[p] == cost + g_old:
-                rhs[p] = _best_rhs(mult, emask, rows, cols, pr, pc, ph, g, model, shift, hmask)
+                _store(rhs, p, v)
+            elif load(rhs, p) == cost + g_old:
+                v = _best_rhs(mult, emask, rows, cols, pr, pc, ph, g, model, shift, hmask)
+                _store(rhs, p, v)
             else:
                 continue
             _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
@@ -579,7 +606,7 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
         c = u - r * cols
         for h in range(heads):
             s = (u << shift) | h
-            if hpos[s] >= 0:
+            if hpos[s] > 0:
                 k1, k2 = _key_at(s, r, c, g, rhs, key_params)
                 heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
         for k in range(8):
@@ -735,7 +762,7 @@ def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
     n = cnt[C_HEAP]
     nodes = hnode[:n].copy()
     for i in range(n):
-        hpos[nodes[i]] = -1
+        hpos[nodes[i]] = 0
     cnt[C_HEAP] = 0
     for i in range(n):
         s = nodes[i]
@@ -757,7 +784,7 @@ def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
         nc = c + DC[k]
         if not _on_map(rows, cols, nr, nc):
             continue
-        g_next = g[((nr * cols + nc) << shift) | (k & hmask)]
+        g_next = load(g, ((nr * cols + nc) << shift) | (k & hmask))
         if g_next < best:  # costs are >= 0: else this move cannot win
             v = edge_cost(mult, emask, cols, r, c, head, k, model) + g_next
             if v < best:
@@ -825,7 +852,7 @@ def extract_path(mult, emask, rows, cols, g, start, ip, fp):
     """
     n_states = g.shape[0]
     out = np.empty(0, dtype=np.int64)
-    if g[start] == INF:
+    if load(g, start) == INF:
         return out
     model = _model(ip, fp)
     shift = _state_shift(ip)
@@ -892,7 +919,7 @@ def forward_arrays(n_states, start, h0):
     hk1 = np.empty(n_states)
     hk2 = np.empty(n_states)
     hnode = np.empty(n_states, dtype=np.int32)
-    hpos = np.full(n_states, -1, dtype=np.int32)
+    hpos = np.zeros(n_states, dtype=np.int32)
     cnt = np.zeros(3, dtype=np.int64)
     g[start] = 0.0
     parent[start] = -1
@@ -938,7 +965,7 @@ def astar(mult, emask, rows, cols, start, ip, fp, log):
 
     Ties on f go to the larger cost-so-far (deeper first), so on open floors the search
     expands little more than the corridor around the path. Returns (states, cost,
-    expansions, logged). Only `hpos` is initialised in full: it tells unseen states (-1, whose
+    expansions, logged). Only `hpos` is initialised in full: it tells unseen states (0, whose
     g and parent are not set), queued ones (their heap slot) and closed ones (CLOSED) apart.
     """
     model = _model(ip, fp)
@@ -976,7 +1003,7 @@ def astar(mult, emask, rows, cols, start, ip, fp, log):
             if pos == CLOSED:
                 continue
             nv = g_u + cost
-            if pos == -1 or nv < g[v]:
+            if pos == 0 or nv < g[v]:
                 g[v] = nv
                 parent[v] = u
                 f = nv + _octile(nr, nc, gr, gc, qdiag, w)

@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import logging
 import math
+import mmap
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -283,6 +284,14 @@ def _path_headings(points: NDArray[np.float64], start_yaw: float) -> NDArray[np.
     return np.append(yaw, yaw[-1])
 
 
+def _lazy_zeros(n: int, dtype: type[np.generic]) -> NDArray[Any]:
+    """Zeros whose memory the OS maps page by page on first write, so a search that touches
+    part of the map pays for that part: an anonymous mmap (numpy's own large arrays ask for
+    2 MB huge pages, which a search's scattered writes would fill almost whole)."""
+    size = np.dtype(dtype).itemsize * n
+    return np.frombuffer(mmap.mmap(-1, max(size, 1)), dtype=dtype, count=n)
+
+
 class DStarLite(_GridSearch):
     """Incremental D* Lite (Koenig & Likhachev) searching back from the goal.
 
@@ -298,9 +307,9 @@ class DStarLite(_GridSearch):
     def __init__(self, field: CostField, model: CostModel | None = None) -> None:
         super().__init__(field, model)
         n = self.n_states
-        self._g = np.full(n, np.inf)
-        self._rhs = np.full(n, np.inf)
-        self._hpos = np.full(n, -1, dtype=np.int32)
+        self._g = _lazy_zeros(n, np.float64)  # +0.0 stands for +inf (see kernels.load)
+        self._rhs = _lazy_zeros(n, np.float64)
+        self._hpos = _lazy_zeros(n, np.int32)  # slot + 1; 0: not queued
         # the heap: keys and nodes of the queued states, grown as the search needs
         cap = min(HEAP_START, n)
         self._hk1 = np.empty(cap)
@@ -332,9 +341,9 @@ class DStarLite(_GridSearch):
         goal = self._check(goal, "goal")
         self._set_goal_params(goal)
         if not self._fresh:  # a new planner's first goal need not clear what it just filled
-            self._g.fill(np.inf)
-            self._rhs.fill(np.inf)
-            self._hpos.fill(-1)
+            self._g.fill(0.0)
+            self._rhs.fill(0.0)
+            self._hpos.fill(0)
         self._fresh = False
         self._cnt[:] = 0
         self._km = 0.0
@@ -343,7 +352,7 @@ class DStarLite(_GridSearch):
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
-            self._rhs[base + h] = 0.0
+            self._rhs[base + h] = -0.0  # 0 (+0.0 is +inf)
             self._queue(base + h)
 
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
@@ -511,13 +520,13 @@ class DStarLite(_GridSearch):
             self._remember(start, states)
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(
-            states, self._g[start], int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
+            states, k.load(self._g, start), int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
         )
 
     def cost_to_goal(self, cell: Cell) -> float:
         """The settled cost-to-goal (m) of a cell (min over arrival headings on the lattice)."""
         base = (cell[0] * self._cols + cell[1]) * self.heads
-        return float(self._g[base : base + self.heads].min()) * self._res
+        return min(k.load(self._g, base + h) for h in range(self.heads)) * self._res
 
     def _queue(self, s: int) -> None:
         self._reserve(1)
