@@ -187,9 +187,12 @@ def test_attributes_are_created_in_init_or_declared_on_the_class() -> None:
 
 def test_no_private_attributes_of_other_objects() -> None:
     """`x._name` only on self/cls. Allowed: argparse's `_SubParsersAction` (typeshed's only
-    name for it) and the numba kernel modules, which share the kernels' module-private
-    helpers (`k._on_map` ...) the way one module would."""
+    name for it), the numba kernel modules, which share the kernels' module-private
+    helpers (`k._on_map` ...) the way one module would, and `app/_guard.py`'s one wrap of
+    viser's GUI-update handlers (viser 1.1.1 has no public hook to drop the non-value fields
+    a websocket client may send; `accept_only_values` says why, its test guards it)."""
     kernels = {"_kernels.py", "_geometry.py", "_form_search.py"}
+    viser_hole = {("_guard.py", "_websock_interface"), ("_guard.py", "_incoming_handlers")}
     bad = []
     for path in SOURCES:
         if path.name in kernels and _layer(path) == "planning":
@@ -200,6 +203,8 @@ def test_no_private_attributes_of_other_objects() -> None:
             if node.attr.startswith("__") or node.attr == "_SubParsersAction":
                 continue
             if isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"):
+                continue
+            if (path.name, node.attr) in viser_hole and _layer(path) == "app":
                 continue
             bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
     assert not bad, "\n".join(bad)
