@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,8 @@ from browser import (
     wait_for,
     world_to_canvas,
 )
+from live_helpers import client_view, running_sim
+from numpy.typing import NDArray
 from playwright.sync_api import Browser, Page
 
 from medagv_viz.app import LiveApp
@@ -47,8 +50,7 @@ def app(tmp_path: Path) -> Iterator[LiveApp]:
 
 
 def _path_cells(app: LiveApp) -> np.ndarray:
-    assert app.simulation is not None and app.simulation.result is not None
-    return app.simulation.result.cells.copy()
+    return running_sim(app).result.cells.copy()
 
 
 def test_page_loads_offline_and_renders(app: LiveApp, page: Page) -> None:
@@ -63,18 +65,18 @@ def test_page_loads_offline_and_renders(app: LiveApp, page: Page) -> None:
 
 def test_click_on_the_floor_adds_an_obstacle_and_the_path_changes(app: LiveApp, page: Page) -> None:
     client = open_viser(page, app.port, app.server)
-    app.panel.radius.value = 0.4
+    app.panel.radius.value = 0.4  # type: ignore[misc]
     before = _path_cells(app)
-    x, y = app.simulation.result.points[len(before) // 3]
+    x, y = running_sim(app).result.points[len(before) // 3]
     t0 = time.perf_counter()
     click_world(page, client, float(x), float(y))
-    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "the obstacle to be added")
+    wait_for(lambda: len(running_sim(app).user_obstacles) == 1, 10.0, "the obstacle to be added")
     wait_for(lambda: not np.array_equal(_path_cells(app), before), 10.0, "a new path")
     print(f"click-to-new-path: {(time.perf_counter() - t0) * 1e3:.0f} ms")
-    (circle,) = app.simulation.user_obstacles.values()
+    (circle,) = running_sim(app).user_obstacles.values()
     assert abs(circle.x - x) < 0.2 and abs(circle.y - y) < 0.2 and circle.radius == 0.4
-    assert app.simulation.result.reachable
-    gaps = np.hypot(*(app.simulation.result.points - (circle.x, circle.y)).T)
+    assert running_sim(app).result.reachable
+    gaps = np.hypot(*(running_sim(app).result.points - (circle.x, circle.y)).T)
     assert gaps.min() > circle.radius
 
 
@@ -95,13 +97,13 @@ def test_paused_click_shows_the_wavefront_for_seconds_at_little_cost(
     wait_for(lambda: not canvas_is_blank(page), 20.0, "the first frame")
     time.sleep(1.0)  # let the first frame's messages drain
     before = canvas_pixels(page).astype(int)
-    replans = len(app.simulation.replan_log)
+    replans = len(running_sim(app).replan_log)
     sent0 = bytes_sent(app.port)
-    path = app.simulation.result.points
+    path = running_sim(app).result.points
     x, y = (float(v) for v in path[len(path) // 2])
     click_world(page, client, x, y)
-    wait_for(lambda: len(app.simulation.replan_log) > replans, 10.0, "the replan")
-    expanded = app.simulation.replan_log[-1][2]
+    wait_for(lambda: len(running_sim(app).replan_log) > replans, 10.0, "the replan")
+    expanded = running_sim(app).replan_log[-1][2]
     assert expanded > 1000  # a wavefront worth seeing
     wait_for(lambda: _wave_pixels(page, before) > 2000, 20.0, "the wavefront on screen")
     seen = time.monotonic()
@@ -117,7 +119,7 @@ def test_paused_click_shows_the_wavefront_for_seconds_at_little_cost(
 
 def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:
     client = open_viser(page, app.port, app.server)
-    sim = app.simulation
+    sim = running_sim(app)
     name = sim.crowd.names[0]
     x0, y0 = sim.crowd[name].position
     target = (x0 + 2.0, y0)
@@ -128,12 +130,12 @@ def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:
 
 def test_play_makes_the_agv_move(app: LiveApp, page: Page) -> None:
     open_viser(page, app.port, app.server, collapse_panel=False)
-    x0, y0 = app.simulation.agv.x, app.simulation.agv.y
+    x0, y0 = running_sim(app).agv.x, running_sim(app).agv.y
     time.sleep(1.0)
-    assert (app.simulation.agv.x, app.simulation.agv.y) == (x0, y0)  # paused: no motion
+    assert (running_sim(app).agv.x, running_sim(app).agv.y) == (x0, y0)  # paused: no motion
     page.get_by_role("button", name="Play").click()
     wait_for(
-        lambda: abs(app.simulation.agv.x - x0) + abs(app.simulation.agv.y - y0) > 0.3,
+        lambda: abs(running_sim(app).agv.x - x0) + abs(running_sim(app).agv.y - y0) > 0.3,
         15.0,
         "the AGV to move",
     )
@@ -144,16 +146,20 @@ def test_two_pages_see_each_others_edits(app: LiveApp, browser: Browser) -> None
         browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
     ]
     clients = [open_viser(p, app.port, app.server) for p in pages]
-    path = app.simulation.result.points
+    path = running_sim(app).result.points
     spots = [path[len(path) // 6], path[len(path) // 3]]
     for index in range(2):
         other = pages[1 - index]
         before = canvas_pixels(other).astype(int)
         x, y = (float(v) for v in spots[index])
         click_world(pages[index], clients[index], x, y)
-        wait_for(lambda n=index: len(app.simulation.user_obstacles) == n + 1, 10.0, "the edit")
+        wait_for(
+            partial(lambda n: len(running_sim(app).user_obstacles) == n + 1, index),
+            10.0,
+            "the edit",
+        )
 
-        def changed(other=other, before=before) -> bool:
+        def changed(other: Page = other, before: NDArray[np.int_] = before) -> bool:
             return np.abs(canvas_pixels(other).astype(int) - before).sum() > 1000
 
         wait_for(changed, 15.0, "the other page to show the edit")
@@ -168,25 +174,25 @@ def test_record_then_replay_gives_the_same_hash(app: LiveApp, page: Page, tmp_pa
     page.get_by_role("button", name="Record").click()
     wait_for(lambda: app.recording is not None, 10.0, "recording to start")
     page.get_by_role("button", name="Play").click()
-    wait_for(lambda: app.simulation.time > 2.0, 20.0, "the simulation to run")
+    wait_for(lambda: running_sim(app).time > 2.0, 20.0, "the simulation to run")
     page.locator("[data-testid=floating-panel] .tabler-icon-minus").first.click()
-    path = app.simulation.result.points
+    path = running_sim(app).result.points
     x, y = (float(v) for v in path[len(path) // 4])
     click_world(page, client, x, y)
-    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "the click's obstacle")
+    wait_for(lambda: len(running_sim(app).user_obstacles) == 1, 10.0, "the click's obstacle")
     app.run_in_sim_thread(app.toggle_play)  # pause for the drag: people stand still
     wait_for(lambda: not app.playing, 5.0, "pause")
-    name = app.simulation.crowd.names[1]
-    px, py = app.simulation.crowd[name].position
+    name = running_sim(app).crowd.names[1]
+    px, py = running_sim(app).crowd[name].position
     drag_world(page, client, (px, py, 1.0), (px + 1.0, py, 1.0))
-    wait_for(lambda: abs(app.simulation.crowd[name].position[0] - px - 1.0) < 0.5, 10.0, "drag")
+    wait_for(lambda: abs(running_sim(app).crowd[name].position[0] - px - 1.0) < 0.5, 10.0, "drag")
     app.run_in_sim_thread(app.toggle_play)
     time.sleep(1.0)
     app.run_in_sim_thread(app.toggle_play)
     wait_for(lambda: not app.playing, 5.0, "pause")
     app.run_in_sim_thread(app.toggle_recording)
     wait_for(lambda: app.recording is None, 20.0, "the recording to be written")
-    original = app.simulation.outcome().trajectory_sha256
+    original = running_sim(app).outcome().trajectory_sha256
     (log,) = (tmp_path / "recordings").glob("*.jsonl")
     session = load_session(log)
     kinds = {type(e).__name__ for _, _, e in session.edits}
@@ -231,8 +237,8 @@ def test_whole_ward_is_visible_left_of_the_panel(app: LiveApp, browser: Browser)
         assert dark[v0 : v1 + 1, u : u + 3].any(axis=1).mean() > 0.9
     frame = app.ward.frame
     for x in (frame.origin[0], frame.origin[0] + frame.width_m):
-        u, _ = world_to_canvas(client, page, x, frame.origin[1] + frame.height_m / 2)
-        assert 0 < u < panel["x"]
+        ux, _ = world_to_canvas(client, page, x, frame.origin[1] + frame.height_m / 2)
+        assert 0 < ux < panel["x"]
     page.context.close()
 
 
@@ -241,24 +247,24 @@ def test_two_browsers_keep_their_own_tools(app: LiveApp, browser: Browser) -> No
         browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
     ]
     clients = [open_viser(p, app.port, app.server, collapse_panel=False) for p in pages]
-    views = [app.views.view(c.client_id) for c in clients]
-    views[0].tool.value = "Set goal"  # what picking it in browser A's dropdown does
+    views = [client_view(app, c.client_id) for c in clients]
+    views[0].tool.value = "Set goal"  # type: ignore[misc]  # what picking it in browser A's dropdown does
     wait_for(lambda: "Set goal" in pages[0].evaluate(_INPUT_VALUES), 10.0, "A's dropdown")
     assert app.views.tool(clients[1].client_id) == "Add obstacle"
     assert "Add obstacle" in pages[1].evaluate(_INPUT_VALUES)
     assert "Set goal" not in pages[1].evaluate(_INPUT_VALUES)
-    app.panel.radius.value = 0.4
-    path = app.simulation.result.points
+    app.panel.radius.value = 0.4  # type: ignore[misc]
+    path = running_sim(app).result.points
     bx, by = (float(v) for v in path[len(path) // 3])
     click_world(pages[1], clients[1], bx, by)  # B: an obstacle
-    wait_for(lambda: len(app.simulation.user_obstacles) == 1, 10.0, "B's obstacle")
+    wait_for(lambda: len(running_sim(app).user_obstacles) == 1, 10.0, "B's obstacle")
     readout = views[1].readout.content.split()
     assert readout[0] == "x" and abs(float(readout[1]) - bx) < 0.2  # B's readout, not A's
     assert not views[0].readout.content.startswith("x ")
     gx, gy = app.ward.places["lab"]
     click_world(pages[0], clients[0], gx, gy)  # A: the goal
-    wait_for(lambda: np.hypot(*np.subtract(app.simulation.goal, (gx, gy))) < 0.2, 10.0, "goal")
-    assert len(app.simulation.user_obstacles) == 1
+    wait_for(lambda: np.hypot(*np.subtract(running_sim(app).goal, (gx, gy))) < 0.2, 10.0, "goal")
+    assert len(running_sim(app).user_obstacles) == 1
     for p in pages:
         p.context.close()
 
@@ -267,13 +273,13 @@ def test_paint_drag_adds_a_line_of_obstacles_and_clear_mine_removes_them(
     app: LiveApp, page: Page
 ) -> None:
     client = open_viser(page, app.port, app.server, collapse_panel=False)
-    view = app.views.view(client.client_id)
-    view.tool.value = "Paint obstacles (drag)"
-    app.panel.radius.value = 0.3
+    view = client_view(app, client.client_id)
+    view.tool.value = "Paint obstacles (drag)"  # type: ignore[misc]
+    app.panel.radius.value = 0.3  # type: ignore[misc]
     start, end = (17.0, 3.0), (21.0, 3.0)  # an empty stretch of the lower room's floor
     drag_world(page, client, (*start, 0.0), (*end, 0.0), steps=6)
-    wait_for(lambda: len(app.simulation.user_obstacles) >= 8, 15.0, "a line of obstacles")
-    circles = list(app.simulation.user_obstacles.values())
+    wait_for(lambda: len(running_sim(app).user_obstacles) >= 8, 15.0, "a line of obstacles")
+    circles = list(running_sim(app).user_obstacles.values())
     xs = np.array([c.x for c in circles])
     ys = np.array([c.y for c in circles])
     assert np.abs(ys - start[1]).max() < 0.3  # on the line
@@ -281,7 +287,7 @@ def test_paint_drag_adds_a_line_of_obstacles_and_clear_mine_removes_them(
     gaps = np.diff(np.sort(xs))
     assert gaps.max() <= 2 * 0.3 + 0.05  # touching: a wall, not a dotted line
     page.get_by_role("button", name="Clear my obstacles").click()
-    wait_for(lambda: len(app.simulation.user_obstacles) == 0, 10.0, "my obstacles cleared")
+    wait_for(lambda: len(running_sim(app).user_obstacles) == 0, 10.0, "my obstacles cleared")
 
 
 def _wrap(angle: float) -> float:
@@ -292,31 +298,32 @@ def test_pose_and_nav_goal_drags_and_the_measure_tool(app: LiveApp, page: Page) 
     """RViz's 2D Pose Estimate and 2D Nav Goal by dragging on the floor, then a measurement
     between two clicks, all in one browser."""
     client = open_viser(page, app.port, app.server, collapse_panel=False)
-    view = app.views.view(client.client_id)
-    sim = app.simulation
+    view = client_view(app, client.client_id)
+    sim = running_sim(app)
     start, end = (17.0, 3.0), (19.0, 5.0)  # the lower room's empty floor
     clear = sim.truth.surface_distance(np.array([start[0]]), np.array([start[1]]))[0]
     assert clear > app.ward.agv.radius + 0.3
-    view.tool.value = "2D Pose Estimate (drag)"
+    view.tool.value = "2D Pose Estimate (drag)"  # type: ignore[misc]
     drag_world(page, client, (*start, 0.0), (*end, 0.0), steps=4)
 
     def posed() -> bool:
-        agv = app.simulation.agv
+        agv = running_sim(app).agv
         return bool(np.hypot(agv.x - start[0], agv.y - start[1]) < 0.15)
 
     wait_for(posed, 15.0, "the AGV at the drag's start")
-    assert abs(_wrap(app.simulation.agv.yaw - np.pi / 4)) < 0.1  # heading: the drag's direction
+    assert abs(_wrap(running_sim(app).agv.yaw - np.pi / 4)) < 0.1  # heading: the drag's direction
     frame = app.ward.frame
-    cell = frame.world_to_cell(app.simulation.agv.x, app.simulation.agv.y)
-    wait_for(lambda: tuple(app.simulation.result.cells[0]) == cell, 10.0, "a plan from there")
+    cell = frame.world_to_cell(running_sim(app).agv.x, running_sim(app).agv.y)
+    wait_for(lambda: tuple(running_sim(app).result.cells[0]) == cell, 10.0, "a plan from there")
 
-    view.tool.value = "2D Nav Goal (drag)"
+    view.tool.value = "2D Nav Goal (drag)"  # type: ignore[misc]
     gx, gy = app.ward.places["lab"]
     drag_world(page, client, (gx, gy, 0.0), (gx - 1.5, gy, 0.0), steps=4)
-    wait_for(lambda: np.hypot(*np.subtract(app.simulation.goal, (gx, gy))) < 0.15, 10.0, "goal")
-    assert abs(_wrap(app.simulation.goal_yaw - np.pi)) < 0.1  # dragged west
+    wait_for(lambda: np.hypot(*np.subtract(running_sim(app).goal, (gx, gy))) < 0.15, 10.0, "goal")
+    goal_yaw = running_sim(app).goal_yaw
+    assert goal_yaw is not None and abs(_wrap(goal_yaw - np.pi)) < 0.1  # dragged west
 
-    view.tool.value = "Measure"
+    view.tool.value = "Measure"  # type: ignore[misc]
     a, b = (17.0, 3.0), (21.0, 6.0)
     click_world(page, client, *a)
     wait_for(lambda: "second point" in view.measure.content, 10.0, "the first point")
@@ -338,7 +345,7 @@ def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: P
     open_viser(page, app.port, app.server, collapse_panel=False)
     own = app.ward.planner.weights
     assert own[2] > 0 and own[3] > 0  # the ward plans with turn and threat terms
-    model = app.simulation.model
+    model = running_sim(app).model
     assert tuple(float(v) for v in _weight_boxes(page)) == (model.a, model.b, model.c, model.d)
     values = page.evaluate(_INPUT_VALUES)
     page.locator("input").nth(values.index("improved")).click()
@@ -348,7 +355,7 @@ def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: P
     apply = page.get_by_role("button", name="Apply changed planner settings")
     apply.click()
     wait_for(lambda: app.planner_panel.in_use()[0] == "traditional", 10.0, "the new preset")
-    model = app.simulation.model
+    model = running_sim(app).model
     shown = tuple(float(v) for v in _weight_boxes(page))
     assert (model.a, model.b, model.c, model.d) == shown == (*own[:2], 0.0, 0.0)
     wait_for(
@@ -360,7 +367,7 @@ def test_choosing_a_preset_shows_the_weights_it_plans_with(app: LiveApp, page: P
 
 def test_a_pedestrian_dragged_into_a_wall_stops_on_its_near_side(app: LiveApp, page: Page) -> None:
     client = open_viser(page, app.port, app.server)
-    sim, frame, occupied = app.simulation, app.ward.frame, app.ward.occupied
+    sim, frame, occupied = running_sim(app), app.ward.frame, app.ward.occupied
     for name in sim.crowd.names:  # someone with a wall straight above, within 3 m
         px, py = sim.crowd[name].position
         row, col = frame.world_to_cell(px, py)
@@ -393,9 +400,9 @@ def test_time_waits_for_the_first_browser(tmp_path: Path, page: Page) -> None:
     try:
         assert live.ready.wait(120), "the planner did not get ready"
         time.sleep(1.0)
-        assert live.simulation.time == 0.0  # playing, but nobody is watching yet
+        assert running_sim(live).time == 0.0  # playing, but nobody is watching yet
         open_viser(page, live.port, live.server)
-        wait_for(lambda: live.simulation.time > 0.3, 15.0, "time to run once a browser is here")
+        wait_for(lambda: running_sim(live).time > 0.3, 15.0, "time to run once a browser is here")
     finally:
         live.stop()
 
@@ -413,7 +420,7 @@ def test_a_headless_app_runs_without_a_browser_when_asked() -> None:
     try:
         assert live.ready.wait(120), "the planner did not get ready"
         assert not live.server.get_clients()
-        wait_for(lambda: live.simulation.time > 0.3, 15.0, "time to run with no browser")
+        wait_for(lambda: running_sim(live).time > 0.3, 15.0, "time to run with no browser")
     finally:
         live.stop()
 
@@ -424,14 +431,16 @@ def test_map_switch_refits_the_view_and_shows_the_maps_planner(
     page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
     client = open_viser(page, app.port, app.server, collapse_panel=False)
     app.views.show_measure(client.client_id, (17.0, 3.0), (21.0, 3.0))  # on the old floor
-    app.panel.map_picker.value = "paper_100.toml"  # as choosing it in the Session folder does
+    app.panel.map_picker.value = "paper_100.toml"  # type: ignore[misc]  # as choosing it in the Session folder does
 
     def switched() -> bool:
-        return app.ward.source.name == "paper_100.toml" and app.simulation.ward is app.ward
+        source = app.ward.source
+        assert source is not None
+        return source.name == "paper_100.toml" and running_sim(app).ward is app.ward
 
     wait_for(switched, 60.0, "the switch")
     wait_for(lambda: app.planner_panel.in_use()[1] == app.ward.planner, 10.0, "its planner")
-    view = app.views.view(client.client_id)
+    view = client_view(app, client.client_id)
     assert not view.measure_nodes and not view.measure.visible  # the old floor's measurement
     assert tuple(float(w.value) for w in app.panel.weights) == app.ward.planner.weights
     panel = page.evaluate(_PANEL_BOX)

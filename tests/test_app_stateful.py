@@ -11,7 +11,9 @@ import shutil
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from hypothesis import settings
 from hypothesis import strategies as st
@@ -83,9 +85,9 @@ class LiveAppActions(RuleBasedStateMachine):
             self._check_replays(log)
         shutil.rmtree(self.directory, ignore_errors=True)
 
-    def _submit(self, make: type[Edit], *args: object, **kwargs: object) -> None:
+    def _submit(self, make: Callable[..., Edit], *args: Any, **kwargs: Any) -> None:
         try:
-            edit = make(*args, **kwargs)  # type: ignore[call-arg]
+            edit = make(*args, **kwargs)
         except ValueError:
             return  # an invalid value is refused where the edit is built
         replaying = self.app.replay_session
@@ -97,8 +99,8 @@ class LiveAppActions(RuleBasedStateMachine):
             assert self.app.replayer is None and recording is not None
             self.parents[recording.stem.name] = str(replaying.path)
 
-    def _command(self, command: object) -> None:
-        self.app.run_in_sim_thread(command)  # type: ignore[arg-type]
+    def _command(self, command: Callable[[], None]) -> None:
+        self.app.run_in_sim_thread(command)
         _settle(self.app)
 
     def _check_replays(self, log: Path) -> None:
@@ -198,7 +200,7 @@ class LiveAppActions(RuleBasedStateMachine):
     @rule(name=st.sampled_from(MAPS))
     def switch_map(self, name: str) -> None:
         """As choosing a map in the Session folder does (the picker's callback queues this)."""
-        self.app.panel.map_picker.value = name
+        self.app.panel.map_picker.value = name  # type: ignore[misc]
         self._command(self.app.switch_map)
         assert self.app.ward.source is not None and self.app.ward.source.name == name
         sim = self.app.simulation

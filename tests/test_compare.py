@@ -15,6 +15,7 @@ from medagv_viz.experiments import (
     PLANNERS,
     DynamicSchedule,
     Readings,
+    Run,
     claim_holds,
     compare_runs,
     paper_like_ward,
@@ -23,16 +24,18 @@ from medagv_viz.experiments import (
     simulate_run,
 )
 from medagv_viz.planning import AStar, CostField, CostModel, FormSearch
-from medagv_viz.ward import load_ward
+from medagv_viz.ward import Ward, load_ward
 
 
 @pytest.fixture(scope="module")
-def paper_runs():
+def paper_runs() -> tuple[Ward, list[Run]]:
     ward = load_ward("paper_100")
     return ward, compare_runs(ward, [0, 1, 2, 3, 4], seed=0, until=300.0)
 
 
-def test_every_planner_meets_each_of_its_dynamic_obstacles(paper_runs) -> None:
+def test_every_planner_meets_each_of_its_dynamic_obstacles(
+    paper_runs: tuple[Ward, list[Run]],
+) -> None:
     ward, runs = paper_runs
     times = DynamicSchedule().times
     for run in runs:
@@ -57,7 +60,7 @@ def test_every_planner_meets_each_of_its_dynamic_obstacles(paper_runs) -> None:
             assert gap >= circle.radius + ward.agv.radius - 0.5 * ward.frame.resolution
 
 
-def test_the_claim_on_paper_100(paper_runs) -> None:
+def test_the_claim_on_paper_100(paper_runs: tuple[Ward, list[Run]]) -> None:
     """Without dynamic obstacles both halves of the claim hold, raw and smoothed; with them,
     improved never meets more threat than traditional (both may touch an inflation zone
     when an obstacle appears ahead: an infinite exposure) and turns less in most rows."""
@@ -159,7 +162,7 @@ def test_readings_change_the_planners() -> None:
     assert not np.array_equal(default.trajectory, literal.trajectory)
 
 
-def test_compare_cli_random_maps_and_bad_counts(capsys) -> None:
+def test_compare_cli_random_maps_and_bad_counts(capsys: pytest.CaptureFixture[str]) -> None:
     from medagv_viz.cli import main
 
     assert main(["compare", "--random-maps", "2", "--dynamic", "0", "--json"]) == 0

@@ -6,18 +6,24 @@ a move the planners may take must keep the disc clear along its whole segment.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
-from medagv_viz.planning import AStar, CostField, CostModel, DStarLite
+from medagv_viz.planning import AStar, CircleHandle, CostField, CostModel, DStarLite
 from medagv_viz.ward import Circle, GridFrame, load_ward, resolve_map
 
 DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
 DC = np.array([1, 1, 0, -1, -1, -1, 0, 1])
 TIE = 1e-9  # distances this close to the radius may go either way
+Coords = NDArray[np.float64] | float  # points given as arrays of any shape, or one number
 
 
-def point_to_squares(px, py, squares, res):
+def point_to_squares(
+    px: Coords, py: Coords, squares: Sequence[tuple[float, float]], res: float
+) -> NDArray[np.float64]:
     """Distance from points (any shape) to the nearest closed square (x0, y0) of side res."""
     best = np.full(np.shape(px), np.inf)
     for x0, y0 in squares:
@@ -27,14 +33,16 @@ def point_to_squares(px, py, squares, res):
     return best
 
 
-def point_to_circles(px, py, circles):
+def point_to_circles(px: Coords, py: Coords, circles: Sequence[Circle]) -> NDArray[np.float64]:
     best = np.full(np.shape(px), np.inf)
     for c in circles:
         best = np.minimum(best, np.maximum(np.hypot(px - c.x, py - c.y) - c.radius, 0.0))
     return best
 
 
-def segment_to_circles(ax, ay, bx, by, circles):
+def segment_to_circles(
+    ax: Coords, ay: Coords, bx: Coords, by: Coords, circles: Sequence[Circle]
+) -> NDArray[np.float64]:
     """Closed form: distance from segments a-b to circle surfaces (0 if they enter)."""
     best = np.full(np.shape(ax), np.inf)
     vx, vy = bx - ax, by - ay
@@ -45,7 +53,9 @@ def segment_to_circles(ax, ay, bx, by, circles):
     return best
 
 
-def random_map(rng, res):
+def random_map(
+    rng: np.random.Generator, res: float
+) -> tuple[GridFrame, NDArray[np.bool_], list[Circle], float]:
     size = int(rng.integers(14, 26))
     frame = GridFrame(size, size, res, (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))))
     occ = np.zeros(frame.shape, bool)
@@ -70,7 +80,13 @@ def random_map(rng, res):
     return frame, occ, circles, radius
 
 
-def check_field(field: CostField, occ, circles, radius, rng) -> int:
+def check_field(
+    field: CostField,
+    occ: NDArray[np.bool_],
+    circles: Sequence[Circle],
+    radius: float,
+    rng: np.random.Generator,
+) -> int:
     """Assert blocked cells and permitted moves against brute force; returns moves checked."""
     frame = field.frame
     res = frame.resolution
@@ -136,7 +152,7 @@ def test_local_updates_equal_a_fresh_field() -> None:
         for corner in (False, True):
             model = CostModel(robot_radius=radius, corner_cutting=corner, d=1.0)
             field = CostField(frame, occ, model, circles)
-            handles = []
+            handles: list[CircleHandle] = []
             for _ in range(25):
                 before_m, before_e = field.multiplier.copy(), field.edge_blocked.copy()
                 if handles and rng.random() < 0.4:
@@ -183,7 +199,8 @@ def test_planned_paths_keep_the_disc_clear() -> None:
             free = np.argwhere(~field.blocked)
             if len(free) < 2:
                 continue
-            a, b = (tuple(int(v) for v in free[rng.integers(len(free))]) for _ in range(2))
+            (ar, ac), (br, bc) = (free[rng.integers(len(free))] for _ in range(2))
+            a, b = (int(ar), int(ac)), (int(br), int(bc))
             res = frame.resolution
             squares = [
                 (frame.origin[0] + c * res, frame.origin[1] + r * res) for r, c in np.argwhere(occ)

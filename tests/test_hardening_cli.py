@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,13 +21,13 @@ PAPER = bundled_maps()["paper_100"]
 WEIGHTS = next(line for line in PAPER.read_text().splitlines() if line.startswith("weights ="))
 
 
-def run(capsys, *argv: str) -> tuple[int, str, str]:
+def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
     code = main(list(argv))
     out = capsys.readouterr()
     return code, out.out, out.err
 
 
-def one_line_error(capsys, argv: list[str], *needles: str) -> str:
+def one_line_error(capsys: pytest.CaptureFixture[str], argv: list[str], *needles: str) -> str:
     """Run `argv`; it must fail with exit 2 and one line on stderr holding every needle."""
     code, _, err = run(capsys, *argv)
     assert code == 2, err
@@ -88,7 +89,9 @@ def ros_map(tmp_path: Path) -> Path:
         (["bench", "--sizes", "100000"], ["--sizes", "4096"]),
     ],
 )
-def test_bad_option_is_one_line(capsys, argv: list[str], needles: list[str]) -> None:
+def test_bad_option_is_one_line(
+    capsys: pytest.CaptureFixture[str], argv: list[str], needles: list[str]
+) -> None:
     command = argv[:1] if not argv[0].startswith("-") else []
     rest = argv[len(command) :]
     needs_map = command and command[0] in ("plan", "simulate", "serve")
@@ -98,13 +101,17 @@ def test_bad_option_is_one_line(capsys, argv: list[str], needles: list[str]) -> 
 
 
 @pytest.mark.parametrize("value", ["0", "nan", "-1", "inf", "3"])
-def test_scen_diagonal_is_checked(capsys, tmp_path: Path, value: str) -> None:
+def test_scen_diagonal_is_checked(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, value: str
+) -> None:
     scen = tmp_path / "x.scen"
     scen.write_text("version 1\n")
     one_line_error(capsys, ["scen", str(scen), "--diagonal", value], "--diagonal", repr(value))
 
 
-def test_negative_numbers_parse_as_written(capsys, ros_map: Path) -> None:
+def test_negative_numbers_parse_as_written(
+    capsys: pytest.CaptureFixture[str], ros_map: Path
+) -> None:
     """`--start -3.5,-4` with a space is a value, as ROS's negative origins need."""
     code, out, err = run(
         capsys, "plan", "--map", str(ros_map), "--start", "-3.5", "--goal", "3,4", "--json"
@@ -132,13 +139,19 @@ def test_negative_numbers_parse_as_written(capsys, ros_map: Path) -> None:
 )
 @pytest.mark.parametrize("command", ["simulate", "serve"])
 def test_record_dir_is_checked_before_running(
-    capsys, tmp_path: Path, make, needle: str, command: str
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    make: Callable[[Path], str],
+    needle: str,
+    command: str,
 ) -> None:
     target = make(tmp_path)
     one_line_error(capsys, [command, "--map", "paper_100", "--record", target], "--record", needle)
 
 
-def test_record_into_a_missing_directory_creates_it(capsys, tmp_path: Path) -> None:
+def test_record_into_a_missing_directory_creates_it(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     target = tmp_path / "new" / "dir"
     code, _, err = run(
         capsys, "simulate", "--map", "paper_100", "--until", "1", "--record", str(target)
@@ -151,7 +164,9 @@ def test_record_into_a_missing_directory_creates_it(capsys, tmp_path: Path) -> N
 
 
 @pytest.mark.parametrize("command", ["simulate", "compare", "serve"])
-def test_a_map_without_places_asks_for_start_and_goal(capsys, ros_map: Path, command: str) -> None:
+def test_a_map_without_places_asks_for_start_and_goal(
+    capsys: pytest.CaptureFixture[str], ros_map: Path, command: str
+) -> None:
     one_line_error(capsys, [command, "--map", str(ros_map)], "no 'start' place", "--start X,Y")
     one_line_error(
         capsys,
@@ -167,7 +182,9 @@ def test_a_map_without_places_asks_for_start_and_goal(capsys, ros_map: Path, com
     )
 
 
-def test_simulate_a_map_without_places_with_start_and_goal(capsys, ros_map: Path) -> None:
+def test_simulate_a_map_without_places_with_start_and_goal(
+    capsys: pytest.CaptureFixture[str], ros_map: Path
+) -> None:
     code, out, err = run(
         capsys,
         "simulate",
@@ -186,7 +203,7 @@ def test_simulate_a_map_without_places_with_start_and_goal(capsys, ros_map: Path
     assert data["done"] and not data["stalled"]
 
 
-def test_compare_a_map_without_places(capsys, ros_map: Path) -> None:
+def test_compare_a_map_without_places(capsys: pytest.CaptureFixture[str], ros_map: Path) -> None:
     code, out, err = run(
         capsys, "compare", "--map", str(ros_map), "--start", "-3.5,-4", "--goal", "3,4", "--json"
     )
@@ -232,7 +249,9 @@ def _paper_with(tmp_path: Path, old: str, new: str) -> Path:
         (WEIGHTS, "weights = [1, 1e300, 0, 0]", ["[planner] .weights"]),
     ],
 )
-def test_toml_extremes_are_one_line(tmp_path: Path, capsys, old: str, new: str, needles) -> None:
+def test_toml_extremes_are_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str, needles: list[str]
+) -> None:
     path = _paper_with(tmp_path, old, new)
     with pytest.raises(WardFormatError) as info:
         load_ward(path)
@@ -271,7 +290,9 @@ def test_toml_weights_b_c_d_may_be_zero(tmp_path: Path) -> None:
         "empty",
     ],
 )
-def test_pgm_garbage_and_huge_headers(tmp_path: Path, capsys, body: bytes, needle: str) -> None:
+def test_pgm_garbage_and_huge_headers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], body: bytes, needle: str
+) -> None:
     (tmp_path / "m.pgm").write_bytes(body)
     path = tmp_path / "m.yaml"
     path.write_text("image: m.pgm\nresolution: 0.05\norigin: [-10, -10, 0]\n")
@@ -304,19 +325,19 @@ def _write(tmp_path: Path, lines: list) -> Path:
     return path
 
 
-def _header_with(log: Path, **changes) -> list:
+def _header_with(log: Path, **changes: object) -> list:
     lines = _lines(log)
     lines[0].update(changes)
     return lines
 
 
-def _config_with(log: Path, **changes) -> list:
+def _config_with(log: Path, **changes: object) -> list:
     lines = _lines(log)
     lines[0]["config"].update(changes)
     return lines
 
 
-def _edit_with(log: Path, **changes) -> list:
+def _edit_with(log: Path, **changes: object) -> list:
     lines = _lines(log)
     lines[1]["edit"].update(changes)
     return lines
@@ -373,7 +394,9 @@ MALFORMED = {
 
 
 @pytest.mark.parametrize("case", sorted(MALFORMED))
-def test_malformed_session_logs(tmp_path: Path, capsys, good_log: Path, case: str) -> None:
+def test_malformed_session_logs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: Path, case: str
+) -> None:
     make, where, needle = MALFORMED[case]
     path = _write(tmp_path, make(good_log))
     with pytest.raises(SessionFormatError) as info:
@@ -383,7 +406,7 @@ def test_malformed_session_logs(tmp_path: Path, capsys, good_log: Path, case: st
 
 
 def test_unknown_pedestrian_in_a_log_is_refused_not_raised(
-    tmp_path: Path, capsys, good_log: Path
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], good_log: Path
 ) -> None:
     """A drag of a person nobody added parses, and at replay it is a refusal, not a crash."""
     lines = _lines(good_log)
@@ -423,7 +446,9 @@ def test_unknown_pedestrian_in_a_log_is_refused_not_raised(
     ids=["binary", "viser", "not-utf8", "directory", "empty"],
 )
 @pytest.mark.parametrize("command", ["replay", "serve --replay"])
-def test_not_a_session_log(tmp_path: Path, capsys, make, command: str) -> None:
+def test_not_a_session_log(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], make: Callable[[Path], Path], command: str
+) -> None:
     path = make(tmp_path)
     line = one_line_error(capsys, [*command.split(), str(path)], str(path))
     if path.suffix == ".viser":
@@ -443,7 +468,9 @@ def readme_example(tmp_path: Path) -> Path:
     return path
 
 
-def test_the_readme_example_completes_its_mission(capsys, readme_example: Path) -> None:
+def test_the_readme_example_completes_its_mission(
+    capsys: pytest.CaptureFixture[str], readme_example: Path
+) -> None:
     ward = load_ward(readme_example)
     gx, gy = ward.places["goal"]
     centre = ward.frame.cell_to_world(*ward.frame.world_to_cell(gx, gy))
@@ -456,7 +483,9 @@ def test_the_readme_example_completes_its_mission(capsys, readme_example: Path) 
     assert data["done"] and data["reached"][0]["place"] == "goal"
 
 
-def test_until_inf_ends_when_the_mission_cannot_progress(capsys, tmp_path, readme_example) -> None:
+def test_until_inf_ends_when_the_mission_cannot_progress(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, readme_example: Path
+) -> None:
     walled = tmp_path / "walled.toml"
     walled.write_text(
         readme_example.read_text()

@@ -13,9 +13,11 @@ import math
 import threading
 from collections.abc import Iterator
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import pytest
+from live_helpers import running_sim
 from ws_client import RawClient, settle, wait_for, watched_app
 
 from medagv_viz.app import LiveApp
@@ -55,9 +57,7 @@ def notes(client: RawClient, text: str, color: str = "red") -> list[dict]:
 
 
 def path_point(app: LiveApp, fraction: float) -> tuple[float, float]:
-    sim = app.simulation
-    assert sim is not None and sim.result is not None
-    points = sim.result.points
+    points = running_sim(app).result.points
     x, y = points[int(len(points) * fraction)]
     return float(x), float(y)
 
@@ -188,7 +188,9 @@ def test_weight_a_zero_then_apply_is_refused_and_the_panel_shows_the_value_in_us
     box = app.panel.weights[0]
     for bad in (0.0, -1.0, math.nan, 1e300):
         client.set_gui_value(box, bad)
-        assert wait_for(lambda b=bad: box.value == b or (math.isnan(b) and math.isnan(box.value)))
+        assert wait_for(
+            partial(lambda b: box.value == b or (math.isnan(b) and math.isnan(box.value)), bad)
+        )
         before = len(notes(client, "Planner settings refused"))
         client.send(
             {
@@ -197,7 +199,9 @@ def test_weight_a_zero_then_apply_is_refused_and_the_panel_shows_the_value_in_us
                 "updates": {"value": True},
             }
         )
-        assert wait_for(lambda n=before: len(notes(client, "Planner settings refused")) > n)
+        assert wait_for(
+            partial(lambda n: len(notes(client, "Planner settings refused")) > n, before)
+        )
         assert wait_for(lambda: box.value == in_use), "the box shows the a in use"
     settle(app)
     assert sim.model.a == in_use
@@ -213,8 +217,8 @@ def test_speed_nan_or_huge_from_a_websocket_client_is_clamped(
     for bad, used in ((math.nan, 1.0), (1e9, speed.max), (-5.0, speed.min), (math.inf, speed.max)):
         before = len(notes(client, "value refused"))
         client.set_gui_value(speed, bad)
-        assert wait_for(lambda n=before: len(notes(client, "value refused")) > n)
-        assert wait_for(lambda u=used: speed.value == u)
+        assert wait_for(partial(lambda n: len(notes(client, "value refused")) > n, before))
+        assert wait_for(partial(lambda u: speed.value == u, used))
         assert app.speed() == used
         assert app.alive and time_advances(app)
     radius = app.panel.radius
@@ -242,7 +246,8 @@ def test_record_after_an_obstacle_and_take_over_a_replay_after_an_edit(
     (log,) = tmp_path.glob("*.jsonl")
     session = load_session(log)
     assert session.edits and isinstance(session.edits[0][2], AddObstacle)
-    recorded = session.end_outcome["trajectory_sha256"]  # type: ignore[index]
+    assert session.end_outcome is not None
+    recorded = session.end_outcome["trajectory_sha256"]
     assert Replayer(session).run().trajectory_sha256 == recorded
 
     # --replay that log, edit it at once: the take-over branches a new recording
@@ -268,7 +273,8 @@ def test_record_after_an_obstacle_and_take_over_a_replay_after_an_edit(
     (branch,) = [p for p in tmp_path.glob("*.jsonl") if p != log]
     branched = load_session(branch)
     assert branched.parent == str(log)
-    sha = branched.end_outcome["trajectory_sha256"]  # type: ignore[index]
+    assert branched.end_outcome is not None
+    sha = branched.end_outcome["trajectory_sha256"]
     assert Replayer(branched).run().trajectory_sha256 == sha
     assert replace(branched.config) == session.config
 
@@ -297,10 +303,14 @@ def test_an_edit_queued_before_reset_is_refused_and_one_after_meets_the_new_worl
     (refused,) = [e for e in events if isinstance(e, Refused)]
     assert isinstance(refused.edit, AddObstacle) and "reset" in refused.reason
     assert wait_for(lambda: notes(client, "was reset before this edit"))
-    assert app.simulation is not old and not app.simulation.user_obstacles
+    assert app.simulation is not old and not running_sim(app).user_obstacles
 
     gate = threading.Event()
-    app.run_in_sim_thread(lambda: gate.wait(20.0))  # hold the sim thread: both queue up
+
+    def hold() -> None:  # hold the sim thread: both queue up
+        gate.wait(20.0)
+
+    app.run_in_sim_thread(hold)
     app.run_in_sim_thread(app.reset)
     assert app.submit(AddObstacle(*before, 1.0))  # from another thread: after the Reset
     gate.set()

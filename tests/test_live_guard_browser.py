@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 from browser import click_world, open_viser, wait_for
+from live_helpers import running_sim
 from playwright.sync_api import Browser, Page
 
 from medagv_viz.app import LiveApp
@@ -75,9 +76,8 @@ def see(page: Page, text: str) -> None:
 
 
 def path_point(app: LiveApp, fraction: float) -> tuple[float, float]:
-    sim = app.simulation
-    assert sim is not None and sim.result is not None
-    x, y = sim.result.points[int(len(sim.result.points) * fraction)]
+    points = running_sim(app).result.points
+    x, y = points[int(len(points) * fraction)]
     return float(x), float(y)
 
 
@@ -102,7 +102,7 @@ def test_obstacle_on_the_path_then_record_replays_to_its_hash(
     """Case 1: click the path (an obstacle), press Record, play a while, stop recording."""
     client = open_viser(page, app.port, app.server, collapse_panel=False)
     click_world(page, client, *path_point(app, 0.6))
-    wait_for(lambda: app.simulation.user_obstacles, 10.0, "the click's obstacle")
+    wait_for(lambda: running_sim(app).user_obstacles, 10.0, "the click's obstacle")
     page.get_by_role("button", name="Record").click()
     see(page, "Recording session-")
     assert_time_runs(page)
@@ -111,7 +111,8 @@ def test_obstacle_on_the_path_then_record_replays_to_its_hash(
     (log,) = tmp_path.glob("*.jsonl")
     session = load_session(log)
     assert type(session.edits[0][2]).__name__ == "AddObstacle"
-    recorded = session.end_outcome["trajectory_sha256"]  # type: ignore[index]
+    assert session.end_outcome is not None
+    recorded = session.end_outcome["trajectory_sha256"]
     assert Replayer(session).run().trajectory_sha256 == recorded
     assert_time_runs(page)
 
@@ -127,9 +128,13 @@ def test_obstacle_and_goal_on_one_point_from_two_browsers(app: LiveApp, browser:
         pages[1].get_by_role("option", name="Set goal").click()
         wait_for(lambda: app.views.tool(clients[1].client_id) == "Set goal", 10.0, "B's tool")
         x, y = path_point(app, 0.7)
-        goal = app.simulation.goal
+        goal = running_sim(app).goal
         gate = threading.Event()
-        app.run_in_sim_thread(lambda: gate.wait(20.0))  # holds the simulation thread
+
+        def hold() -> None:  # holds the simulation thread
+            gate.wait(20.0)
+
+        app.run_in_sim_thread(hold)
         time.sleep(0.2)
         queued = app._commands.qsize()
         click_world(pages[0], clients[0], x, y)
@@ -138,7 +143,7 @@ def test_obstacle_and_goal_on_one_point_from_two_browsers(app: LiveApp, browser:
         gate.set()
         see(pages[1], "Edit refused")
         see(pages[1], "inside an obstacle")
-        sim = app.simulation
+        sim = running_sim(app)
         assert len(sim.user_obstacles) == 1 and sim.goal == goal
         for page in pages:
             assert_time_runs(page)

@@ -37,7 +37,7 @@ def test_preset_and_map_switch_show_the_weights_in_use(server: viser.ViserServer
     assert _boxes(panel) == hospital.planner.weights
     assert panel.edit() is None and p.apply_planner.disabled  # nothing to apply
 
-    p.preset.value = "traditional"
+    p.preset.value = "traditional"  # type: ignore[misc]
     panel._preset_changed(None)  # what the dropdown's update callback does
     edit = panel.edit()
     assert edit is not None and not p.apply_planner.disabled

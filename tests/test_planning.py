@@ -6,22 +6,34 @@ import math
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from medagv_viz.planning import AStar, CostField, CostModel, DStarLite, PlanningError, threat_cost
+from medagv_viz.planning import (
+    AStar,
+    CircleHandle,
+    CostField,
+    CostModel,
+    DStarLite,
+    PlanningError,
+    threat_cost,
+)
 from medagv_viz.ward import Circle, GridFrame
 
 DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
 DC = np.array([1, 1, 0, -1, -1, -1, 0, 1])
 Q = 2.0**20
+Cell = tuple[int, int]  # (row, col)
 
 
 def _q(x: np.ndarray) -> np.ndarray:
     return np.floor(x * Q + 0.5) / Q
 
 
-def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 0) -> float:
+def oracle_cost(
+    field: CostField, model: CostModel, start: Cell, goal: Cell, heading: int = 0
+) -> float:
     """Shortest path cost (m) by scipy's Dijkstra over `oracle_graph`."""
     heads = 8 if model.uses_lattice else 1
     cols = field.frame.cols
@@ -31,7 +43,7 @@ def oracle_cost(field: CostField, model: CostModel, start, goal, heading: int = 
     return float(dist[g0 : g0 + heads].min())
 
 
-def oracle_graph(field: CostField, model: CostModel, goal) -> csr_matrix:
+def oracle_graph(field: CostField, model: CostModel, goal: Cell) -> csr_matrix:
     """The model's search graph (costs in m), built here from the model's text.
 
     States are cells (plain grid) or (cell, arrival heading) on the lattice; an edge enters a
@@ -47,8 +59,7 @@ def oracle_graph(field: CostField, model: CostModel, goal) -> csr_matrix:
     lattice = model.uses_lattice
     heads = 8 if lattice else 1
     src, dst, wts = [], [], []
-    rr, cc = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
-    rr, cc = rr.ravel(), cc.ravel()
+    rr, cc = (g.ravel() for g in np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij"))
     for k in range(8):
         nr, nc = rr + DR[k], cc + DC[k]
         ok = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
@@ -80,7 +91,9 @@ def oracle_graph(field: CostField, model: CostModel, goal) -> csr_matrix:
     return csr_matrix((w, (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
 
 
-def random_world(rng: np.random.Generator, size: int, n_circles: int, res: float = 1.0):
+def random_world(
+    rng: np.random.Generator, size: int, n_circles: int, res: float = 1.0
+) -> tuple[GridFrame, NDArray[np.bool_], list[Circle]]:
     frame = GridFrame(size, size, res)
     occupied = np.zeros(frame.shape, dtype=bool)
     for _ in range(rng.integers(0, 3)):  # a few wall stubs
@@ -89,19 +102,22 @@ def random_world(rng: np.random.Generator, size: int, n_circles: int, res: float
             occupied[r, c : c + rng.integers(3, size // 2)] = True
         else:
             occupied[r : r + rng.integers(3, size // 2), c] = True
-    circles = [
-        Circle(*(rng.uniform(0, size * res, 2)), rng.uniform(0.5, 3.0) * res)
-        for _ in range(n_circles)
-    ]
+    circles = []
+    for _ in range(n_circles):
+        x, y = rng.uniform(0, size * res, 2)
+        circles.append(Circle(x, y, rng.uniform(0.5, 3.0) * res))
     return frame, occupied, circles
 
 
-def free_cell(field: CostField, rng: np.random.Generator):
+def free_cell(field: CostField, rng: np.random.Generator) -> Cell:
     free = np.argwhere(~field.blocked)
-    return tuple(int(v) for v in free[rng.integers(len(free))])
+    r, c = free[rng.integers(len(free))]
+    return int(r), int(c)
 
 
-def random_query(rng: np.random.Generator, model: CostModel, max_size: int, max_circles: int):
+def random_query(
+    rng: np.random.Generator, model: CostModel, max_size: int, max_circles: int
+) -> tuple[CostField, Cell, Cell] | None:
     """A random field of 1, 0.5 or 0.25 m cells with a free start and goal; None if the map
     has fewer than two free cells."""
     size = int(rng.integers(8, max_size))
@@ -184,7 +200,7 @@ def test_incremental_replans_equal_fresh_plans() -> None:
             start, goal = free_cell(field, rng), free_cell(field, rng)
             planner = DStarLite(field)
             result = planner.plan(start, goal)
-            handles = []
+            handles: list[CircleHandle] = []
             heading = 0.0
             for _step in range(40):
                 action = rng.integers(5)
@@ -291,7 +307,7 @@ def test_start_or_goal_in_obstacle_is_a_clear_error(where: str) -> None:
 # ------------------------------------------------------------ §3.2 node selection
 
 
-def _tiny(blocked_cells, corner_cutting: bool) -> CostField:
+def _tiny(blocked_cells: list[Cell], corner_cutting: bool) -> CostField:
     frame = GridFrame(3, 3, 1.0)
     occ = np.zeros((3, 3), bool)
     for rc in blocked_cells:
@@ -308,7 +324,7 @@ def _tiny(blocked_cells, corner_cutting: bool) -> CostField:
         ((0, 1), [(0, 0), (0, 2)]),  # (4) Node7 blocked forbids Node6 and Node8
     ],
 )
-def test_corner_rules(side, diagonals) -> None:
+def test_corner_rules(side: Cell, diagonals: list[Cell]) -> None:
     for diag in diagonals:
         improved = DStarLite(_tiny([side], corner_cutting=False)).plan((1, 1), diag)
         assert improved.cost == pytest.approx(2.0)  # two orthogonal steps, not one diagonal

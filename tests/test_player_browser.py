@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 from browser import canvas_box, canvas_pixels, open_viser, wait_for
+from live_helpers import running_sim
 from playwright.sync_api import Page
 
 from medagv_viz.app import LiveApp
@@ -31,7 +32,7 @@ def _record(tmp_path: Path, seconds: float, page: Page) -> Path:
     app.start()
     assert app.ready.wait(120)
     open_viser(page, app.port, app.server)
-    wait_for(lambda: app.simulation.time >= seconds, 60.0, "the recorded run")
+    wait_for(lambda: running_sim(app).time >= seconds, 60.0, "the recorded run")
     app.stop()  # stopping finishes the recording
     (log,) = tmp_path.glob("*.jsonl")
     return log
@@ -63,15 +64,19 @@ def test_html_player_plays_offline(tmp_path: Path, page: Page) -> None:
     assert np.abs(later - first).sum() > 1000, "the playback did not advance"
     # Beside the scene: the run's metrics (as the session log's outcome has them) and a plot.
     outcome = load_session(log).end_outcome
+    assert outcome is not None
     report = page.locator("#medagv-report")
     text = report.inner_text()
     assert f"{outcome['distance_m']:.2f} m" in text and f"{outcome['sim_time']:.1f} s" in text
     assert "Replans" in text and "Contacts" in text and "Least clearance" in text
     lines = report.locator("svg.plot polyline")
     assert lines.count() >= 2  # speed, and clearance to walls and obstacles
-    speed = [tuple(map(float, p.split(","))) for p in lines.first.get_attribute("points").split()]
+    points = lines.first.get_attribute("points")
+    assert points is not None
+    speed = [tuple(map(float, p.split(","))) for p in points.split()]
     assert len(speed) > 20 and len({y for _, y in speed}) > 2  # it moved: not a flat line
     side, scene = report.bounding_box(), canvas_box(page)
+    assert side is not None
     assert side["width"] > 200 and scene["x"] + scene["width"] <= side["x"] + 1  # side by side
     assert scene["width"] > 400
 
@@ -85,8 +90,9 @@ def test_serve_replay_plays_the_session_live(tmp_path: Path, page: Page) -> None
         assert app.ready.wait(120)
         open_viser(page, app.port, app.server)
         wait_for(lambda: app.replayer is None or app.replayer.finished, 60.0, "the replay")
-        assert app.simulation.steps == session.end_steps
+        assert running_sim(app).steps == session.end_steps
+        assert session.end_outcome is not None
         recorded = session.end_outcome["trajectory_sha256"]
-        assert app.simulation.outcome().trajectory_sha256 == recorded
+        assert running_sim(app).outcome().trajectory_sha256 == recorded
     finally:
         app.stop()

@@ -7,9 +7,12 @@ import copy
 import csv
 import json
 import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from medagv_viz.cli import main
 from medagv_viz.planning import CostField, CostModel
@@ -26,8 +29,10 @@ from medagv_viz.simulation import (
 from medagv_viz.ward import (
     AgvSpec,
     Circle,
+    CrowdModel,
     GridFrame,
     Pedestrian,
+    PedestrianMode,
     Stop,
     Ward,
     WardFormatError,
@@ -35,8 +40,15 @@ from medagv_viz.ward import (
     load_ward,
 )
 
+MODES: tuple[PedestrianMode, ...] = ("bounce", "loop", "random", "manual")
 
-def wall_gap(p, occ, frame, circles=()):
+
+def wall_gap(
+    p: Sequence[float] | NDArray[np.float64],
+    occ: NDArray[np.bool_],
+    frame: GridFrame,
+    circles: Iterable[Circle] = (),
+) -> float:
     """Brute force: distance from point p to the occupied squares and circles (0 inside)."""
     res = frame.resolution
     best = math.inf
@@ -63,7 +75,7 @@ def rooms(res: float = 0.1) -> tuple[GridFrame, np.ndarray]:
 
 
 @pytest.mark.parametrize("crowd", ["oblivious", "social"])
-def test_nobody_crosses_a_wall_walking_dragged_or_released(crowd: str) -> None:
+def test_nobody_crosses_a_wall_walking_dragged_or_released(crowd: CrowdModel) -> None:
     frame, occ = rooms()
     truth = CostField(frame, occ, CostModel(), [Circle(3.0, 2.0, 0.6)])
     circles = list(truth.circles.values())
@@ -74,9 +86,9 @@ def test_nobody_crosses_a_wall_walking_dragged_or_released(crowd: str) -> None:
         r, c = free[rng.integers(len(free))]
         return frame.cell_to_world(int(r), int(c))
 
-    crowd_ = PedestrianCrowd(rng, truth.is_free, model=crowd, guard=WallGuard(truth))  # type: ignore[arg-type]
+    crowd_ = PedestrianCrowd(rng, truth.is_free, model=crowd, guard=WallGuard(truth))
     for i in range(8):  # random routes, most of them straight through walls
-        mode = ("bounce", "loop", "random", "manual")[i % 4]
+        mode = MODES[i % 4]
         route = tuple(point() for _ in range(3))
         crowd_.add(Pedestrian(f"p{i}", route, float(rng.uniform(0.5, 1.6)), mode, 0.3))
     start_gap = {a.name: wall_gap(a.position, occ, frame, circles) for a in crowd_}
@@ -100,7 +112,7 @@ def test_nobody_crosses_a_wall_walking_dragged_or_released(crowd: str) -> None:
             start_gap[agent.name] = min(start_gap[agent.name], max(gap, agent.radius))
 
 
-def corridor(person_speed: float, crowd: str) -> Ward:
+def corridor(person_speed: float, crowd: CrowdModel) -> Ward:
     frame = GridFrame(30, 200, 0.1)
     occ = np.zeros(frame.shape, bool)
     occ[:2, :] = occ[-2:, :] = True
@@ -112,7 +124,7 @@ def corridor(person_speed: float, crowd: str) -> Ward:
         pedestrians=(Pedestrian("walker", ((16.0, 1.5), (1.5, 1.5)), person_speed, "bounce"),),
         agv=AgvSpec(radius=0.35, sensor_range=4.0),
         mission=(Stop("goal"),),
-        crowd=crowd,  # type: ignore[arg-type]
+        crowd=crowd,
     )
 
 
@@ -189,7 +201,7 @@ def test_social_people_avoid_the_agv_and_each_other() -> None:
     truth = CostField(frame, occ, CostModel())
     gaps = {}
     for model in ("oblivious", "social"):
-        people = PedestrianCrowd(np.random.default_rng(0), model=model, guard=WallGuard(truth))  # type: ignore[arg-type]
+        people = PedestrianCrowd(np.random.default_rng(0), model=model, guard=WallGuard(truth))
         people.add(Pedestrian("a", ((1.0, 4.0), (5.0, 4.0)), 1.2, "bounce"))
         people.add(Pedestrian("b", ((5.0, 4.02), (1.0, 4.02)), 1.2, "bounce"))
         least = math.inf
@@ -201,7 +213,7 @@ def test_social_people_avoid_the_agv_and_each_other() -> None:
     assert gaps["oblivious"] < 0.0 < gaps["social"]
 
 
-def test_trajectory_csv_reads_back(tmp_path, capsys) -> None:
+def test_trajectory_csv_reads_back(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     ward_file = bundled_maps_dir() / "hospital_ward.toml"
     out = tmp_path / "traj.csv"
     code = main(["simulate", "--map", str(ward_file), "--until", "2", "--trajectory", str(out)])
@@ -237,7 +249,7 @@ def test_the_traditional_preset_never_drives_into_an_obstacle() -> None:
         )
 
 
-def test_crowd_model_in_the_toml(tmp_path) -> None:
+def test_crowd_model_in_the_toml(tmp_path: Path) -> None:
     base = "[map]\nwidth_m = 3\nheight_m = 2\nresolution = 1\n[places]\nstart = [0.5, 0.5]\n"
     base += "goal = [2.5, 1.5]\n"
     path = tmp_path / "w.toml"
@@ -253,7 +265,7 @@ def test_crowd_model_in_the_toml(tmp_path) -> None:
     assert len(message.splitlines()) == 1
 
 
-def test_safety_report_in_processes_matches_one_process(capsys) -> None:
+def test_safety_report_in_processes_matches_one_process(capsys: pytest.CaptureFixture[str]) -> None:
     """`safety --jobs 2`: the same seeded rows as one process, both crowd models, a
     progress line per run; a bad --jobs is one line, exit 2."""
     args = ["safety", "--seeds", "2", "--until", "3", "--pedestrians", "oblivious,social"]

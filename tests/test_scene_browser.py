@@ -114,7 +114,7 @@ def test_dragging_a_pedestrian_reports_floor_positions(page: Page, scene: WardSc
 
     drag_world(page, client, (14.0, 3.0, 1.0), (12.0, 4.5, 1.0))
     assert ended.wait(10.0), f"no drag end; got {moves}"
-    index, x, y, _ = moves[-1]
+    index, x, y = moves[-1][:3]
     assert index == 0
     assert np.hypot(x - 12.0, y - 4.5) < 0.3
     assert moves[0][3] == "start"
@@ -160,7 +160,11 @@ def test_wavefront_replays_slice_by_slice_holds_then_fades(scene: WardScene) -> 
     scene.tick(107.9)  # held for 5 s after the replay
     assert all(n.opacity == layer.opacity for nodes in layer._nodes for n in nodes)
     scene.tick(108.6)  # halfway through the fade
-    assert all(0 < n.opacity < layer.opacity for nodes in layer._nodes for n in nodes)
+    assert all(
+        n.opacity is not None and 0 < n.opacity < layer.opacity
+        for nodes in layer._nodes
+        for n in nodes
+    )
     scene.tick(109.2)
     assert not layer.showing
     scene.wavefront.replay(2.0, now=200.0)
@@ -174,7 +178,7 @@ def test_wavefront_meshes_cover_exactly_the_expanded_cells(scene: WardScene) -> 
     cells = rng.integers(0, frame.rows * frame.cols, 3000)
     raised = rng.random(3000) < 0.3
     scene.wavefront.show(cells, raised)
-    drawn: dict[tuple[int, int], list[tuple[int, int, int]]] = {}
+    drawn: dict[tuple[int, int], list[tuple[int, ...]]] = {}
     for nodes in scene.wavefront._nodes:
         for node in nodes:
             quads = node.vertices.reshape(-1, 4, 3)

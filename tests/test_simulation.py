@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
+from typing import TypeVar
 
 import numpy as np
 import pytest
@@ -14,6 +16,7 @@ from medagv_viz.simulation import (
     AddPedestrian,
     Arrived,
     Discovered,
+    Edit,
     EditApplied,
     EditRefused,
     EStop,
@@ -31,7 +34,21 @@ from medagv_viz.simulation import (
     SimConfig,
     Simulation,
 )
-from medagv_viz.ward import AgvSpec, Circle, GridFrame, Stop, Ward, bundled_maps_dir, load_ward
+from medagv_viz.ward import (
+    AgvSpec,
+    Circle,
+    GridFrame,
+    PedestrianMode,
+    Preset,
+    Stop,
+    Ward,
+    bundled_maps_dir,
+    load_ward,
+)
+
+T = TypeVar("T")
+MODES: tuple[PedestrianMode, ...] = ("manual", "random")
+PRESETS: tuple[Preset, ...] = ("improved", "traditional", "astar")
 
 MAPS = bundled_maps_dir()
 
@@ -109,7 +126,9 @@ def test_a_pedestrian_placed_on_the_path_forces_a_replan(paper: Ward) -> None:
         sim.step()
     sim.step()  # unsubscribed: heard no more
     applied = [e for e in events if isinstance(e, EditApplied)]
-    assert [(e.step, e.batch, e.edit.name) for e in applied] == [(20, 0, "blocker")]
+    assert [(e.step, e.batch, getattr(e.edit, "name", None)) for e in applied] == [
+        (20, 0, "blocker")
+    ]
     replans = [e for e in events if isinstance(e, Replanned)]
     assert replans, "a person on the path must trigger a replan"
     assert all(e.step == 20 for e in events)
@@ -182,20 +201,25 @@ def test_edit_refusals_are_clear(paper: Ward) -> None:
         c = paper.static_obstacles[0]
         sim.submit(SetGoal(c.x, c.y))
     with pytest.raises(EditRefused, match="preset"):
-        SetPlanner(preset="dijkstra")
+        SetPlanner(preset="dijkstra")  # type: ignore[arg-type]  # a value the type rules out
+
+
+def _pick(rng: np.random.Generator, options: Sequence[T]) -> T:
+    """`rng.choice(options)` (the same draw), typed as an element of `options`."""
+    return options[int(rng.choice(len(options)))]
 
 
 def _random_edit(
     rng: np.random.Generator, kind: int, x: float, y: float, new_name: str, names: list[str]
-):
+) -> Edit:
     if kind == 0:
         return AddObstacle(x, y, float(rng.uniform(0.5, 3.0)))
     if kind == 1:
         return RemoveObstacle(x, y, reach=5.0)
     if kind == 2:
-        return AddPedestrian(x, y, name=new_name, mode=str(rng.choice(["manual", "random"])))
+        return AddPedestrian(x, y, name=new_name, mode=_pick(rng, MODES))
     if kind == 6:
-        return SetPlanner(preset=str(rng.choice(["improved", "traditional", "astar"])))
+        return SetPlanner(preset=_pick(rng, PRESETS))
     if not names:
         return SetGoal(x, y)
     if kind == 3:

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
+from functools import partial
 from typing import Any
 
 import pytest
+from live_helpers import running_sim
 from ws_client import RawClient, settle, wait_for, watched_app
 
 from medagv_viz.app import LiveApp
@@ -38,11 +40,14 @@ WIDGETS: dict[str, tuple[Callable[[Live], Any], str]] = {
     "speed": (lambda live: live[0].panel.speed, "slider"),
     "obstacle radius": (lambda live: live[0].panel.radius, "slider"),
     **{
-        f"{layer} opacity": (lambda live, layer=layer: live[0].panel.opacity[layer], "slider")
+        f"{layer} opacity": (
+            partial(lambda layer, live: live[0].panel.opacity[layer], layer),
+            "slider",
+        )
         for layer in ("threat", "wavefront", "paths", "inflation", "conservative")
     },
     **{
-        f"weight {name}": (lambda live, i=i: live[0].panel.weights[i], "weight")
+        f"weight {name}": (partial(lambda i, live: live[0].panel.weights[i], i), "weight")
         for i, name in enumerate("abcd")
     },
     "preset": (lambda live: live[0].panel.preset, "dropdown"),
@@ -81,9 +86,16 @@ def usable(handle: Any, kind: str, app: LiveApp) -> bool:
         return value in handle.options
     if kind == "checkbox":
         return isinstance(value, bool)
-    model = app.simulation.model  # a weight box shows the weight the planner plans with
+    model = running_sim(app).model  # a weight box shows the weight the planner plans with
     in_use = (model.a, model.b, model.c, model.d)[app.panel.weights.index(handle)]
     return isinstance(value, float) and value == in_use
+
+
+def _gizmo_x(app: LiveApp) -> float:
+    """Where the goal gizmo stands (x), as the app last put it."""
+    gizmo = app.controller.goal_gizmo
+    assert gizmo is not None, "no goal gizmo"
+    return gizmo.position[0]
 
 
 def refusals(client: RawClient) -> int:
@@ -129,7 +141,7 @@ def test_a_bad_value_from_a_browser_is_refused_or_harmless(
 def test_a_click_ray_or_goal_gizmo_that_is_not_a_point_is_refused(live: Live) -> None:
     """Scene input sent by hand: a NaN click ray, the goal gizmo dropped at NaN or far off."""
     app, client = live
-    faults, goal = app.faults.count, app.simulation.goal
+    faults, goal = app.faults.count, running_sim(app).goal
     client.send(
         {
             "type": "ScenePointerMessage",
@@ -156,10 +168,10 @@ def test_a_click_ray_or_goal_gizmo_that_is_not_a_point_is_refused(live: Live) ->
             {"type": "TransformControlsDragEndMessage", "name": "/goal_gizmo"},
         ):
             client.send(message)
-        assert wait_for(lambda n=told: refusals(client) > n), "the sender was told"
+        assert wait_for(partial(lambda n: refusals(client) > n, told)), "the sender was told"
         settle(app)
-        assert app.simulation.goal == goal
-        assert wait_for(lambda: math.isfinite(app.controller.goal_gizmo.position[0]))
+        assert running_sim(app).goal == goal
+        assert wait_for(lambda: math.isfinite(_gizmo_x(app)))
     assert app.alive and app.faults.count == faults
 
 
@@ -185,8 +197,7 @@ def test_a_browser_changes_values_only_not_a_widgets_insides(live: Live) -> None
 def test_a_pedestrian_dragged_to_nan_stays_put(live: Live) -> None:
     """A drag whose pointer is not a point (NaN) moves nobody and faults nothing."""
     app, client = live
-    sim = app.simulation
-    assert sim is not None and sim.result is not None
+    sim = running_sim(app)
     px, py = sim.result.points[len(sim.result.points) // 2]
     assert app.submit(AddPedestrian(float(px), float(py), name="visitor", mode="manual"))
     settle(app)
