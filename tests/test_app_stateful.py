@@ -180,8 +180,17 @@ class LiveAppActions(RuleBasedStateMachine):
         sim = self.app.simulation
         assert sim is not None
         before = sim.time
+        replayer = self.app.replayer
+        replaying = replayer is not None and not replayer.finished
         self._command(self.app.toggle_play)
         time.sleep(0.4)
+        if not self.app.playing:
+            # Only the end of a replay pauses by itself (once, "Replay finished"); Play then
+            # continues live, so press it again and judge that moment.
+            assert replaying and replayer is not None and replayer.finished, "play stopped"
+            before = sim.time
+            self._command(self.app.toggle_play)
+            time.sleep(0.4)
         self._command(self.app.toggle_play)
         if self.app.simulation is sim and sim.mode != "done":
             # more than the one step a finished replay used to allow per press of Play
@@ -220,7 +229,9 @@ class LiveAppActions(RuleBasedStateMachine):
     @rule(data=st.data())
     def replay_a_recording(self, data: st.DataObject) -> None:
         """`serve --replay LOG` on the map on show: the run restarts from the log."""
-        log = data.draw(st.sampled_from(self._replayable()))
+        self.replay(data.draw(st.sampled_from(self._replayable())))
+
+    def replay(self, log: Path) -> None:
         session = load_session(log)
         app = self.app
 
@@ -251,3 +262,16 @@ LiveAppActions.TestCase.settings = settings(
     max_examples=4, stateful_step_count=50, deadline=None, derandomize=True
 )
 test_live_app_under_random_actions = LiveAppActions.TestCase
+
+
+def test_play_after_a_short_replay_continues_live() -> None:
+    """Found by Hypothesis: a replay with one step left ends during a press of Play and pauses
+    once ("Replay finished"); pressing Play again continues live."""
+    machine = LiveAppActions()
+    try:
+        machine.a_first_recording()
+        machine.replay(machine._replayable()[0])
+        machine.play_for_a_moment()
+        machine.the_simulation_thread_lives()
+    finally:
+        machine.teardown()

@@ -338,8 +338,8 @@ class LiveApp:
         if self.foxglove is not None:
             self.foxglove.publish()
         if before_end and replayer is not None and replayer.finished:  # pause once, at the end
-            self.playing = False
-            self.panel.play.label = "Play"
+            if self.playing:
+                self.toggle_play()
             self.notify("Replay finished", "Press Play to continue live; edits branch off.")
 
     def _drain_events(self) -> None:
