@@ -6,9 +6,12 @@ from __future__ import annotations
 
 import ast
 import importlib
+import importlib.metadata
 import json
+import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -208,3 +211,51 @@ def test_no_private_attributes_of_other_objects() -> None:
                 continue
             bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: {ast.unparse(node)}")
     assert not bad, "\n".join(bad)
+
+
+def _requirement_names(extras: set[str]) -> set[str]:
+    """The distributions pyproject.toml asks for: the core ones and those of `extras`, with
+    the extras they pull in (`medagv-viz[export]`), names normalised as in PEP 503."""
+    project = tomllib.loads((ROOT.parent / "pyproject.toml").read_text())["project"]
+    optional: dict[str, list[str]] = project["optional-dependencies"]
+    names, todo, seen = set(), [*project["dependencies"]], set()
+    for extra in extras:
+        todo += optional[extra]
+    while todo:
+        requirement = todo.pop()
+        name = re.split(r"[\s<>=!~;\[]", requirement, maxsplit=1)[0]
+        if _normalised(name) == "medagv-viz":
+            for extra in re.findall(r"\[([^\]]*)\]", requirement)[0].split(","):
+                if extra not in seen:
+                    seen.add(extra)
+                    todo += optional[extra.strip()]
+        else:
+            names.add(_normalised(name))
+    return names
+
+
+def _normalised(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+@pytest.mark.parametrize(
+    ("folder", "extras"),
+    [("tests", {"test"}), ("medagv_viz", {"test", "bench"})],
+)
+def test_every_third_party_import_is_declared(folder: str, extras: set[str]) -> None:
+    """A fresh `pip install -e ".[test]"` has every library the tests import (and the package
+    imports only what its dependencies and extras declare): none may come only from what
+    happens to be installed on this machine."""
+    declared = _requirement_names(extras)
+    local = {"medagv_viz", *(p.stem for p in (ROOT.parent / "tests").glob("*.py"))}
+    provides = importlib.metadata.packages_distributions()
+    missing = []
+    for path in sorted((ROOT.parent / folder).rglob("*.py")):
+        for line, module in _imports(ast.parse(path.read_text())):
+            top = module.split(".")[0]
+            if top in sys.stdlib_module_names or top in local or top == "__future__":
+                continue
+            dists = {_normalised(d) for d in provides.get(top, [top])}
+            if not dists & declared:
+                missing.append(f"{path.relative_to(ROOT.parent)}:{line}: {module} ({dists})")
+    assert not missing, "\n".join(missing)
