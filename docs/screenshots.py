@@ -1,5 +1,5 @@
 """Retake the README's screenshots of the live view (first view, a paused edit with its
-wavefront, the legend) in headless Chromium, 1600 x 950, hospital ward, seed 0.
+wavefront, the legend on the canvas) in headless Chromium, 1600 x 950, hospital ward, seed 0.
 
 Run from the repository root: `python docs/screenshots.py` (needs the test extra: playwright
 and /usr/bin/chromium, as the browser tests do)."""
@@ -12,7 +12,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from browser import canvas_is_blank, click_world, launch_browser, open_viser, wait_for
+from browser import (
+    canvas_is_blank,
+    click_world,
+    launch_browser,
+    open_viser,
+    wait_for,
+    world_to_canvas,
+)
 from playwright.sync_api import sync_playwright
 
 from medagv_viz.app import LiveApp
@@ -20,10 +27,6 @@ from medagv_viz.simulation import SimConfig
 from medagv_viz.ward import bundled_maps_dir, load_ward
 
 DOCS = Path(__file__).resolve().parent
-_PANEL_BOX = """() => {
-  const r = document.querySelector('[data-testid=floating-panel]').getBoundingClientRect();
-  return {x: r.x, y: r.y, width: r.width, height: r.height};
-}"""
 
 
 def main() -> None:
@@ -47,18 +50,14 @@ def main() -> None:
             page.add_style_tag(content=".mantine-Notifications-root{visibility:hidden !important}")
             time.sleep(0.5)
             page.screenshot(path=DOCS / "first_view.png")
-            panel = page.evaluate(_PANEL_BOX)
-            top = page.get_by_text("AGV (arrow: heading)").bounding_box()
-            bottom = page.get_by_text("threat J:").bounding_box()
-            y0 = top["y"] - 36  # the folder's title
+            # The legend lies on the floor beside the ward: clip its projected corners.
+            x0, y0, x1, y1 = app.legend.layout.box
+            (u0, v0), (u1, v1) = (
+                world_to_canvas(client, page, x, y) for x, y in ((x0, y1), (x1, y0))
+            )
             page.screenshot(
                 path=DOCS / "legend.png",
-                clip={
-                    "x": panel["x"],
-                    "y": y0,
-                    "width": panel["width"],
-                    "height": bottom["y"] + bottom["height"] + 8 - y0,
-                },
+                clip={"x": u0 - 6, "y": v0 - 6, "width": u1 - u0 + 12, "height": v1 - v0 + 12},
             )
             points = app.simulation.result.points
             x, y = (float(v) for v in points[len(points) // 2])

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from browser import (
     bytes_sent,
+    canvas_box,
     canvas_is_blank,
     canvas_pixels,
     click_world,
@@ -23,8 +24,10 @@ from browser import (
 from live_helpers import client_view, running_sim
 from numpy.typing import NDArray
 from playwright.sync_api import Browser, Page
+from viser import ClientHandle
 
 from medagv_viz.app import LiveApp
+from medagv_viz.app._legend import LEGEND, legend_swatches
 from medagv_viz.sessions import export_session, load_session
 from medagv_viz.simulation import SimConfig
 from medagv_viz.ward import bundled_maps_dir, load_ward
@@ -229,7 +232,10 @@ def test_whole_ward_is_visible_left_of_the_panel(app: LiveApp, browser: Browser)
     client = open_viser(page, app.port, app.server, collapse_panel=False)
     wait_for(lambda: not canvas_is_blank(page), 20.0, "the ward")
     panel = page.evaluate(_PANEL_BOX)
-    u0, u1, v0, v1, dark = _dark_box(canvas_pixels(page))
+    # The legend lies below this wide ward: judge the walls on the rows above it.
+    x0, _, _, legend_top = app.legend.layout.box
+    above = int(world_to_canvas(client, page, x0, legend_top)[1] - canvas_box(page)["y"])
+    u0, u1, v0, v1, dark = _dark_box(canvas_pixels(page)[:above])
     # Both outer side walls: full-height dark columns at the left and right ends of the ward,
     # and the right one clear of the panel.
     assert u0 > 0 and u1 < panel["x"], f"walls span u {u0}..{u1}, panel from {panel['x']}"
@@ -454,4 +460,54 @@ def test_map_switch_refits_the_view_and_shows_the_maps_planner(
         return min(us) > 0 and max(us) < panel["x"]
 
     wait_for(fitted, 15.0, "the new map to fill the canvas left of the panel")
+    page.context.close()
+
+
+def _legend_swatches_on_screen(app: LiveApp, page: Page, client: ClientHandle) -> list[str]:
+    """The legend's swatches whose colour shows at their place on the canvas (within 14
+    levels, best pixel of the 3 x 3 around the centre), after asserting that each lies on
+    the canvas left of the control panel."""
+    panel = page.evaluate(_PANEL_BOX)
+    box = canvas_box(page)
+    pixels = canvas_pixels(page).astype(int)
+    seen = []
+    for name, (x, y), rgb in legend_swatches(app.legend.layout):
+        u, v = world_to_canvas(client, page, x, y)
+        assert box["x"] < u < panel["x"] and box["y"] < v < box["y"] + box["height"], name
+        col, row = int(u - box["x"]), int(v - box["y"])
+        near = pixels[row - 1 : row + 2, col - 1 : col + 2].reshape(-1, 3)
+        if np.abs(near - rgb).max(axis=1).min() <= 14:
+            seen.append(name)
+    return seen
+
+
+def test_the_legend_is_on_the_canvas_follows_map_switches_and_hides(
+    app: LiveApp, browser: Browser
+) -> None:
+    """Every legend swatch (all entries, the threat scale's ends and middle, the infinite
+    swatch) shows in its colour where the legend lies, left of the panel at 1600 x 950, on the
+    first view and after a map switch; hidden by the browser's checkbox, none shows."""
+    page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
+    client = open_viser(page, app.port, app.server, collapse_panel=False)
+    everything = [name for name, _, _ in legend_swatches(app.legend.layout)]
+    assert len(everything) == len(LEGEND) + 4
+    wait_for(
+        lambda: _legend_swatches_on_screen(app, page, client) == everything,
+        20.0,
+        "every legend swatch on the first view",
+    )
+    ward = app.ward.frame
+    assert app.legend.layout.box[3] <= ward.origin[1]  # below the wide hospital ward
+    app.panel.map_picker.value = "paper_100.toml"  # type: ignore[misc]  # as choosing it in the Session folder does
+    wait_for(lambda: app.ward.frame.width_m == 100.0, 60.0, "the switch")
+    square = app.ward.frame
+    assert app.legend.layout.x0 >= square.origin[0] + square.width_m  # right of the square map
+    wait_for(
+        lambda: _legend_swatches_on_screen(app, page, client) == everything,
+        30.0,
+        "every legend swatch after the map switch",
+    )
+    view = client_view(app, client.client_id)
+    view.legend.value = False  # type: ignore[misc]  # as unticking "Legend on the canvas" does
+    wait_for(lambda: _legend_swatches_on_screen(app, page, client) == [], 20.0, "the legend hidden")
     page.context.close()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import threading
 from collections.abc import Iterator
 
@@ -21,8 +20,24 @@ from browser import (
 )
 from playwright.sync_api import Page
 
-from medagv_viz.app._legend import threat_scale_html
-from medagv_viz.app._scene import WardScene, occupied_boxes, threat_image, wall_mesh
+from medagv_viz.app._legend import (
+    layouts_beside,
+    legend_image,
+    legend_layout,
+    legend_swatches,
+)
+from medagv_viz.app._scene import (
+    CAMERA_FOV,
+    FLOOR_RGB,
+    PANEL_PX,
+    WardScene,
+    fitted_camera,
+    frame_box,
+    occupied_boxes,
+    threat_image,
+    union,
+    wall_mesh,
+)
 from medagv_viz.app._wavefront import SLICES, WAVE_LOWERED_RGB, WAVE_RAISED_RGB, label_boxes
 from medagv_viz.ward import Circle, GridFrame, Ward
 
@@ -217,22 +232,68 @@ def test_pedestrian_count_changes_and_picking(scene: WardScene) -> None:
 
 
 @pytest.mark.parametrize("size", [(1600, 950), (1000, 700), (600, 900), (2400, 700)])
-def test_fitted_camera_puts_the_whole_map_left_of_the_panel(size: tuple[int, int]) -> None:
-    """Project the map's corners through a pinhole camera at the fitted pose: all of them land
-    inside the canvas and, when the canvas can spare the panel's width, left of the panel."""
-    from medagv_viz.app._scene import CAMERA_FOV, PANEL_PX, fitted_camera
-
+def test_fitted_camera_puts_the_whole_map_and_legend_left_of_the_panel(
+    size: tuple[int, int],
+) -> None:
+    """Project the corners of the map and of its legend through a pinhole camera at the
+    fitted pose: all of them land inside the canvas and, when the canvas can spare the
+    panel's width, left of the panel."""
     width, height = size
     frame = small_ward().frame
-    position, look_at = fitted_camera(frame, width, height)
+    legend = legend_layout(frame).box
+    position, look_at = fitted_camera(union(frame_box(frame), legend), width, height)
     assert np.allclose(position[:2], look_at[:2], atol=1e-2)  # straight down
     focal = height / 2 / np.tan(CAMERA_FOV / 2)
     free = width - PANEL_PX if width >= 2 * PANEL_PX else width
-    for x in (frame.origin[0], frame.origin[0] + frame.width_m):
-        for y in (frame.origin[1], frame.origin[1] + frame.height_m):
-            u = width / 2 + focal * (x - position[0]) / position[2]
-            v = height / 2 - focal * (y - position[1]) / position[2]
-            assert 0 < u < free and 0 < v < height, (x, y, u, v)
+    x0, y0 = frame.origin
+    for box in ((x0, y0, x0 + frame.width_m, y0 + frame.height_m), legend):
+        for x in (box[0], box[2]):
+            for y in (box[1], box[3]):
+                u = width / 2 + focal * (x - position[0]) / position[2]
+                v = height / 2 - focal * (y - position[1]) / position[2]
+                assert 0 < u < free and 0 < v < height, (x, y, u, v)
+
+
+@pytest.mark.parametrize("shape", [(120, 200), (400, 400), (300, 100)])
+def test_the_legend_is_sized_in_metres_and_lies_beside_the_map(shape: tuple[int, int]) -> None:
+    """The same extent at two resolutions gives the same legend; it never overlaps the map;
+    it sits where the fitted view of map and legend is largest of the two sides tried."""
+    rows, cols = shape
+    fine, coarse = GridFrame(rows, cols, 0.05), GridFrame(rows // 2, cols // 2, 0.1)
+    layout = legend_layout(fine)
+    assert layout == legend_layout(coarse)
+    x0, y0, x1, y1 = layout.box
+    assert x0 >= fine.width_m or y1 <= 0.0  # right of the map or below it
+    ward = frame_box(fine)
+
+    def spans(box: tuple[float, float, float, float]) -> float:
+        """Metres the fitted view spans at 1600 x 950 (fitted_camera's own height, scaled)."""
+        return float(fitted_camera(box, 1600, 950)[0][2])
+
+    chosen = spans(union(ward, layout.box))
+    w, h = layout.width_m, layout.height_m
+    for other in layouts_beside(ward, w, h, layout.em):
+        assert chosen <= spans(union(ward, other.box)) + 1e-9
+    image = legend_image(layout, 15.0)
+    assert image.shape[0] / image.shape[1] == pytest.approx(h / w, rel=0.02)  # not stretched
+
+
+def test_the_legend_threat_scale_is_the_maps_own_colours_over_the_floor() -> None:
+    """The gradient at 3 %, 50 % and 97 % of its length lies between the threat image's own
+    colours for J a few % either side of that share of the largest J (the ramp is monotone),
+    blended over the floor as the browser blends them; the infinite swatch is the image's
+    colour for inf."""
+    top = 15.0
+    shares = np.array([0.001, 0.06, 0.47, 0.53, 0.94, 1.0, np.inf])
+    rgba = threat_image(shares[None, :] * top).astype(float)[0]
+    alpha = rgba[:, 3:] / 255
+    over = np.round(alpha * rgba[:, :3] + (1 - alpha) * np.array(FLOOR_RGB))
+    swatches = {name: rgb for name, _, rgb in legend_swatches(legend_layout(small_ward().frame))}
+    for name, (lo, hi) in (("3%", (0, 1)), ("50%", (2, 3)), ("97%", (4, 5))):
+        low, high = np.minimum(over[lo], over[hi]), np.maximum(over[lo], over[hi])
+        colour = np.array(swatches[f"threat J at {name}"])
+        assert np.all(colour >= low - 1) and np.all(colour <= high + 1), (name, colour, low, high)
+    assert tuple(swatches["infinite threat"]) == tuple(over[6])
 
 
 def test_layer_opacity_fades_the_threat_map_and_the_paths_on_screen(
@@ -268,25 +329,3 @@ def test_layer_opacity_fades_the_threat_map_and_the_paths_on_screen(
     assert np.abs(on_path - floor).max(axis=2).mean() > 25  # the path shows
     scene.set_layer_opacity("paths", 0.0)
     wait_for(lambda: settled(10.0, 6.0, floor, close=True), 10.0, "the paths faded out")
-
-
-def test_threat_scale_in_the_legend_is_the_maps_own_colours() -> None:
-    """The gradient's right end is the colour of the map's largest J, its text reads that J."""
-    threat = np.array([[0.0, 3.0, 7.5, np.inf]])
-    image = threat_image(threat).astype(int)
-    html = threat_scale_html(7.5)
-    stops = [
-        tuple(float(v) for v in m)
-        for m in re.findall(r"rgba\(([\d.]+),([\d.]+),([\d.]+),([\d.]+)\)", html)
-    ]
-    right, inside = stops[5], stops[6]
-    assert (
-        np.allclose(right[:3], image[0, 2, :3], atol=1)
-        and abs(right[3] - image[0, 2, 3] / 255) < 0.01
-    )
-    assert np.allclose(inside[:3], image[0, 3, :3], atol=1)
-    assert image[0, 0, 3] == 0  # J = 0 is clear
-    assert "threat J: 0 " in html and "</span> 7.5 " in html
-    half = threat_image(threat, opacity=0.5).astype(int)
-    assert np.all(np.abs(half[..., 3] - image[..., 3] * 0.5) <= 1)
-    assert np.array_equal(half[..., :3], image[..., :3])

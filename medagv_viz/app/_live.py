@@ -23,12 +23,12 @@ import viser
 
 from medagv_viz.app._controller import Controller
 from medagv_viz.app._guard import Faults, accept_only_values, guard_choice, guard_slider
-from medagv_viz.app._legend import legend_html
+from medagv_viz.app._legend import CanvasLegend
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._port import check_port
 from medagv_viz.app._recording import Recording
-from medagv_viz.app._scene import WardScene, threat_top
+from medagv_viz.app._scene import WardScene, frame_box, threat_top
 from medagv_viz.app._sessions import SessionControl
 from medagv_viz.app._tools import EditTools
 from medagv_viz.app._views import ClientViews
@@ -105,7 +105,8 @@ class LiveApp:
         self.planner_panel = PlannerPanel(
             panel.preset, panel.weights, panel.threat, panel.turn, panel.apply_planner
         )
-        self.scene = WardScene(self.server, ward)
+        self.legend = CanvasLegend(self.server, ward.frame)
+        self.scene = self._scene_for(ward)
         self.simulation: Simulation | None = None
         self.replayer: Replayer | None = None
         self.replay_session = replay
@@ -117,7 +118,6 @@ class LiveApp:
         # Hold the clock until a browser watches (a Foxglove viewer may watch instead).
         self.wait_for_browser = wait_for_browser and foxglove_port is None
         self._due = 0.0  # simulation steps owed to the wall clock
-        self._threat_top: float | None = None  # the J at the top of the legend's scale
         if not autoplay:
             self.panel.play.label = "Play"
             self.panel.play.icon = viser.Icon.PLAYER_PLAY
@@ -156,10 +156,13 @@ class LiveApp:
         self.clicked_at: float | None = None
         self.views = ClientViews(
             self.server,
-            fit=lambda client: self.scene.reset_camera(client),
+            fit=lambda client: self.scene.reset_camera(
+                client, self.legend.fit_box(frame_box(self.ward.frame), client.client_id)
+            ),
             on_clear_mine=lambda client: self.run_in_sim_thread(
                 lambda: self.tools.clear_mine(client)
             ),
+            on_legend=self.legend.show,
             order=self.panel.status.order + 0.5,
         )
         self.tools = EditTools(
@@ -437,7 +440,7 @@ class LiveApp:
                 self.scene.set_goal(*plan.goal, sim.goal_yaw)
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(sim.field.threat)
-                self._show_threat_scale(threat_top(sim.field.threat))
+                self.legend.set_top(threat_top(sim.field.threat))
             self.scene.tick()
         if self.recording is not None:
             self.recording.frame(TICK_S)
@@ -518,13 +521,7 @@ class LiveApp:
 
     def show_threat(self) -> None:
         if self.simulation is not None:
-            self._show_threat_scale(self.scene.set_threat(self.simulation.field.threat))
-
-    def _show_threat_scale(self, top: float) -> None:
-        """The legend's threat scale ends at the map's largest J, which edits change."""
-        if top != self._threat_top:
-            self._threat_top = top
-            self.panel.legend.content = legend_html(top)
+            self.legend.set_top(self.scene.set_threat(self.simulation.field.threat))
 
     def replay_last_wavefront(self) -> None:
         self.scene.wavefront.replay(REPLAY_S)
@@ -544,7 +541,8 @@ class LiveApp:
         self.config = replace(self.config, planner=None)
         self.replay_session = None
         self.server.scene.reset()
-        self.scene = WardScene(self.server, ward)
+        self.legend.set_frame(ward.frame)
+        self.scene = self._scene_for(ward)
         self.scene.wavefront.hold = WAVEFRONT_HOLD[self.hold_choice()]
         for layer, opacity in self.opacity.items():
             self.scene.set_layer_opacity(layer, opacity())
@@ -552,6 +550,10 @@ class LiveApp:
         self.views.fit_all()
         self.views.clear_measures()
         self.reset()
+
+    def _scene_for(self, ward: Ward) -> WardScene:
+        """A ward's scene, its first view fitted to the ward and the legend beside it."""
+        return WardScene(self.server, ward, view_box=self.legend.fit_box(frame_box(ward.frame)))
 
     def frame_stats(self) -> dict[str, float]:
         ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)

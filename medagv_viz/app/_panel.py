@@ -14,7 +14,6 @@ import numpy as np
 import viser
 import viser.uplot
 
-from medagv_viz.app._legend import legend_html
 from medagv_viz.ward import CROWD_MODELS, PRESETS, THREAT_MODELS, TURN_MODELS, PlannerDefaults
 
 LAYERS = {
@@ -61,7 +60,6 @@ class Panel:
     replay_wavefront: viser.GuiButtonHandle
     wavefront_hold: viser.GuiDropdownHandle
     opacity: dict[str, viser.GuiSliderHandle]  # scene layer -> its opacity slider
-    legend: viser.GuiHtmlHandle
     metrics: viser.GuiMarkdownHandle
     plot: viser.GuiUplotHandle
     map_picker: viser.GuiDropdownHandle
@@ -79,8 +77,6 @@ def build_panel(
     gui = server.gui
     gui.configure_theme(control_width="medium")
     status = gui.add_markdown("**Starting...**")
-    with gui.add_folder("Legend"):
-        legend = gui.add_html(legend_html())
     with gui.add_folder("Run"):
         play = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
         step = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT)
@@ -161,7 +157,6 @@ def build_panel(
         replay_wavefront=replay_wavefront,
         wavefront_hold=wavefront_hold,
         opacity=opacity,
-        legend=legend,
         metrics=metrics,
         plot=plot,
         map_picker=map_picker,

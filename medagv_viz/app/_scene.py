@@ -36,6 +36,8 @@ FloorDragCallback = Callable[[viser.ClientHandle, float, float, DragPhase], None
 """`callback(client, x, y, phase)`: a browser drags across the floor, now at world (x, y)."""
 
 RGB = tuple[int, int, int]
+Box = tuple[float, float, float, float]
+"""An axis-aligned world rectangle: x0, y0, x1, y1 (metres)."""
 
 FLOOR_RGB: RGB = (246, 246, 243)
 WALL_RGB: RGB = (62, 68, 82)
@@ -87,26 +89,38 @@ NOMINAL_CANVAS = (1600, 950)
 """The canvas the initial camera is fitted to, before a browser reports its own size."""
 
 
+def frame_box(frame: GridFrame) -> Box:
+    """The map's rectangle in world metres."""
+    x0, y0 = frame.origin
+    return x0, y0, x0 + frame.width_m, y0 + frame.height_m
+
+
+def union(a: Box, b: Box) -> Box:
+    """The smallest box holding both."""
+    return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
+
+
 def fitted_camera(
-    frame: GridFrame,
+    box: Box,
     width_px: int,
     height_px: int,
     fov: float = CAMERA_FOV,
     panel_px: int = PANEL_PX,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Camera position and look-at that show the whole map, north up, in the part of a
-    `width_px` x `height_px` canvas left of the control panel.
+    """Camera position and look-at that show the whole `box` (the map, and the legend beside
+    it), north up, in the part of a `width_px` x `height_px` canvas left of the control panel.
 
     A canvas too narrow to spare the panel's width (under twice of it) fits the whole canvas.
     The tiny -y offset gives the orbit controls a defined "screen up" (+y) while the view
     stays straight down.
     """
     free = width_px - panel_px if width_px >= 2 * panel_px else width_px
-    half_h = _VIEW_MARGIN * max(frame.height_m, frame.width_m * height_px / free) / 2
+    width_m, height_m = box[2] - box[0], box[3] - box[1]
+    half_h = _VIEW_MARGIN * max(height_m, width_m * height_px / free) / 2
     height = half_h / math.tan(fov / 2)
     metres_per_px = 2 * half_h / height_px
-    cx = frame.origin[0] + frame.width_m / 2 + metres_per_px * (width_px - free) / 2
-    cy = frame.origin[1] + frame.height_m / 2
+    cx = box[0] + width_m / 2 + metres_per_px * (width_px - free) / 2
+    cy = box[1] + height_m / 2
     return np.array([cx, cy - 1e-3, height]), np.array([cx, cy, 0.0])
 
 
@@ -381,7 +395,10 @@ class WardScene:
         ward: Ward,
         *,
         wall_height: float = 1.0,
+        view_box: Box | None = None,
     ) -> None:
+        """`view_box`: what the initial camera fits (default the map; the live app adds its
+        legend beside the map)."""
         self.server = server
         self.ward = ward
         self.frame = ward.frame
@@ -416,7 +433,7 @@ class WardScene:
             np.empty((0, 2)),
             np.empty((0, 2)),
         )
-        self._set_initial_camera()
+        self._set_initial_camera(view_box or frame_box(self.frame))
         self._set_lighting()
         self._add_map(wall_height)
         self._floor.on_drag(self._on_floor_drag)
@@ -430,8 +447,8 @@ class WardScene:
 
     # -- camera ------------------------------------------------------------------------
 
-    def _set_initial_camera(self) -> None:
-        position, look_at = fitted_camera(self.frame, *NOMINAL_CANVAS)
+    def _set_initial_camera(self, box: Box) -> None:
+        position, look_at = fitted_camera(box, *NOMINAL_CANVAS)
         cam = self.server.initial_camera
         cam.fov = CAMERA_FOV
         cam.up = (0.0, 0.0, 1.0)
@@ -458,15 +475,16 @@ class WardScene:
             position=(0.0, 0.0, 1.0),  # three.js takes the sky direction from the position
         )
 
-    def reset_camera(self, client: viser.ClientHandle) -> None:
-        """Back to the top-down view of the whole map, fitted to this client's canvas."""
+    def reset_camera(self, client: viser.ClientHandle, box: Box | None = None) -> None:
+        """Back to the top-down view of the whole map (or `box`), fitted to this client's
+        canvas."""
         try:
             size = client.camera.image_width, client.camera.image_height
         except AssertionError:
             return  # no camera report yet: the client starts from the initial top-down view
         if min(size) <= 0:
             return
-        position, look_at = fitted_camera(self.frame, *size)
+        position, look_at = fitted_camera(box or frame_box(self.frame), *size)
         with client.atomic():
             client.camera.fov = CAMERA_FOV
             client.camera.up_direction = (0.0, 0.0, 1.0)

@@ -43,6 +43,7 @@ class ClientView:
     client: viser.ClientHandle
     tool: viser.GuiDropdownHandle
     follow: viser.GuiCheckboxHandle
+    legend: viser.GuiCheckboxHandle
     reset_view: viser.GuiButtonHandle
     clear_mine: viser.GuiButtonHandle
     readout: viser.GuiMarkdownHandle
@@ -54,7 +55,8 @@ class ClientViews:
     """Builds a "My view" folder for every browser that connects and fits its camera.
 
     `fit(client)` frames the ward for that browser's canvas (left of the panel);
-    `on_clear_mine(client)` is called when a browser asks to clear the obstacles it placed.
+    `on_clear_mine(client)` is called when a browser asks to clear the obstacles it placed;
+    `on_legend(client, shown)` shows or hides the legend on its canvas (on connection too).
     """
 
     def __init__(
@@ -62,11 +64,13 @@ class ClientViews:
         server: viser.ViserServer,
         fit: Callable[[viser.ClientHandle], None],
         on_clear_mine: Callable[[viser.ClientHandle], None],
+        on_legend: Callable[[viser.ClientHandle, bool], None],
         order: float,
     ) -> None:
         self.server = server
         self._fit = fit
         self._on_clear_mine = on_clear_mine
+        self._on_legend = on_legend
         self._order = order
         self._lock = threading.Lock()
         self._views: dict[int, ClientView] = {}
@@ -80,12 +84,13 @@ class ClientViews:
             clear_mine = gui.add_button("Clear my obstacles", icon=viser.Icon.ERASER)
             reset_view = gui.add_button("Reset view", icon=viser.Icon.ZOOM_RESET)
             follow = gui.add_checkbox("Follow AGV", initial_value=False)
+            legend = gui.add_checkbox("Legend on the canvas", initial_value=True)
             readout = gui.add_markdown(
                 "*Click or drag on the floor: the x, y, cost and threat under the cursor show"
                 " here (viser reports the cursor only on clicks and drags).*"
             )
             measure = gui.add_markdown("", visible=False)
-        view = ClientView(client, tool, follow, reset_view, clear_mine, readout, measure)
+        view = ClientView(client, tool, follow, legend, reset_view, clear_mine, readout, measure)
         guard_choice(tool, lambda _sender, title, body: _refuse(client, title, body))
 
         @reset_view.on_click
@@ -97,8 +102,13 @@ class ClientViews:
         def _(_event: object) -> None:
             self._on_clear_mine(client)
 
+        @legend.on_update
+        def _(_event: object) -> None:
+            self._on_legend(client, bool(legend.value))
+
         with self._lock:
             self._views[client.client_id] = view
+        self._on_legend(client, True)
         self._fit(client)
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
