@@ -284,12 +284,23 @@ def _path_headings(points: NDArray[np.float64], start_yaw: float) -> NDArray[np.
     return np.append(yaw, yaw[-1])
 
 
-def _lazy_zeros(n: int, dtype: type[np.generic]) -> NDArray[Any]:
-    """Zeros whose memory the OS maps page by page on first write, so a search that touches
-    part of the map pays for that part: an anonymous mmap (numpy's own large arrays ask for
-    2 MB huge pages, which a search's scattered writes would fill almost whole)."""
+def _lazy_zeros(n: int, dtype: type[np.generic], dense: bool) -> NDArray[Any]:
+    """Zeros whose memory the OS maps only where a search writes or reads them.
+
+    A `dense` search (the plain grid: it touches 50-90 % of the 4 KB pages of its state)
+    takes numpy's zeros, which ask for 2 MB huge pages: a few faults instead of thousands
+    (a 4 KB fault costs 2-3 us on this kind of VM, as much as the 1000² plan's whole
+    regression). A sparse one (the lattice: ~15 % of its pages) takes a private anonymous
+    mmap of 4 KB pages, so it pays memory for the part of the map it touches; huge pages
+    there would map nearly all of it, and asking for them on fresh memory can stall on
+    compaction (seen: 0.2 s -> 1.5 s plans). A shared mapping (mmap's default) would be
+    shmem, whose faults cost more still.
+    """
+    if dense:
+        return np.zeros(n, dtype=dtype)
     size = np.dtype(dtype).itemsize * n
-    return np.frombuffer(mmap.mmap(-1, max(size, 1)), dtype=dtype, count=n)
+    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
+    return np.frombuffer(mmap.mmap(-1, max(size, 1), flags=flags), dtype=dtype, count=n)
 
 
 class DStarLite(_GridSearch):
@@ -306,10 +317,10 @@ class DStarLite(_GridSearch):
 
     def __init__(self, field: CostField, model: CostModel | None = None) -> None:
         super().__init__(field, model)
-        n = self.n_states
-        self._g = _lazy_zeros(n, np.float64)  # +0.0 stands for +inf (see kernels.load)
-        self._rhs = _lazy_zeros(n, np.float64)
-        self._hpos = _lazy_zeros(n, np.int32)  # slot + 1; 0: not queued
+        n, dense = self.n_states, self.heads == 1
+        self._g = _lazy_zeros(n, np.float64, dense)  # +0.0 stands for +inf (see kernels.load)
+        self._rhs = _lazy_zeros(n, np.float64, dense)
+        self._hpos = _lazy_zeros(n, np.int32, dense)  # slot + 1; 0: not queued
         # the heap: keys and nodes of the queued states, grown as the search needs
         cap = min(HEAP_START, n)
         self._hk1 = np.empty(cap)
