@@ -292,6 +292,32 @@ def test_no_path_then_path_incrementally() -> None:
     assert planner.replan().cost == pytest.approx(AStar(field).plan((1, 1), (18, 18)).cost)
 
 
+@pytest.mark.parametrize("name", ["plain", "lattice"])
+def test_costs_beyond_the_compact_state_are_exact(
+    name: str, caplog: pytest.LogCaptureFixture
+) -> None:
+    """D* Lite's g and rhs count cost quanta in uint32 up to ~4096 cell lengths; a longer
+    route is planned again in float64 (logged) and stays exact when repaired, and an
+    unreachable start whose search saturated is still unreachable."""
+    model = MODELS[name]
+    frame = GridFrame(3, 4300, 1.0)
+    field = CostField(frame, np.zeros(frame.shape, bool), model)
+    start, goal = (1, 0), (1, 4299)
+    planner = DStarLite(field)
+    with caplog.at_level("INFO", logger="medagv_viz.planning._planners"):
+        result = planner.plan(start, goal)
+    assert any("float64" in r.getMessage() for r in caplog.records)
+    assert result.cost == pytest.approx(oracle_cost(field, model, start, goal), abs=1e-9)
+    assert result.cost > 4096
+    handle, changed = field.add_circle(Circle(2000.5, 0.5, 0.6))
+    planner.notify_changed(changed)
+    assert planner.replan().cost == pytest.approx(AStar(field).plan(start, goal).cost, abs=1e-9)
+    walled = np.zeros(frame.shape, bool)
+    walled[:, 4200] = True  # the goal's side holds costs beyond the limit; the start is cut off
+    cut = DStarLite(CostField(frame, walled, model))
+    assert not cut.plan((1, 4250), (1, 0)).reachable
+
+
 @pytest.mark.parametrize("where", ["start", "goal"])
 def test_start_or_goal_in_obstacle_is_a_clear_error(where: str) -> None:
     frame = GridFrame(10, 10, 1.0)
@@ -412,13 +438,16 @@ def test_turn_angle_lattice_by_hand() -> None:
     assert planner.replan().cost <= cost + 1e-9
 
 
-def test_state_is_at_most_40_bytes_per_cell() -> None:
-    """g, rhs and the heap slot per state, plus the heap entries of what a plan queued."""
+def test_state_is_at_most_20_bytes_per_cell() -> None:
+    """g and rhs (uint32 quanta; float64 when wide) and the heap slot per state, plus the
+    heap entries of what a plan queued."""
     frame = GridFrame(50, 50, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
-    planner = DStarLite(field)
-    planner.plan((0, 0), (49, 49))
-    assert 20 < planner.bytes_per_cell <= 40
+    compact, wide = DStarLite(field), DStarLite(field, wide=True)
+    for planner in (compact, wide):
+        planner.plan((0, 0), (49, 49))
+    assert 12 < compact.bytes_per_cell <= 20
+    assert wide.bytes_per_cell == pytest.approx(compact.bytes_per_cell + 8)
 
 
 def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:

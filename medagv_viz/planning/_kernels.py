@@ -24,7 +24,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 QUANTUM = 1048576.0  # 2^20
 INF = np.inf
@@ -250,29 +251,87 @@ def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
 
 
 # ---------------------------------------------------------------- D* Lite
-# D* Lite's g and rhs arrays hold +0.0 for +inf and -0.0 for 0 (the goal's states), every
-# other value as it is: exact, and the arrays start as np.zeros, whose pages the OS maps
-# only when written, so a search pays memory for the part of the map it touches.
+# D* Lite's g and rhs arrays start as zeros, whose pages the OS maps only when touched, so a
+# search pays memory for the part of the map it touches; 0 stands for +inf. They are uint32
+# counts of cost quanta (2^-20 cell lengths) plus one: exact, as every value is a sum of
+# quantized edge costs, and half the bytes of float64. A value of WIDE_LIMIT or more does not
+# fit: it is stored as SATURATED and read as +inf, which leaves every state whose cost is
+# below the limit exact (costs only grow along a path, so no cheaper value depends on it);
+# the planner re-plans with float64 arrays when the start reads +inf and some value
+# saturated. Float64 arrays hold +0.0 for +inf, -0.0 for 0 and every other value as it is.
+SATURATED = 0xFFFFFFFF
+WIDE_LIMIT = (SATURATED - 1) / QUANTUM  # the least cost a uint32 g or rhs cannot hold
+
+
+def _decode(x):  # compiled only, through its overload
+    """The cost an element of g or rhs stands for."""
+    raise NotImplementedError
+
+
+@overload(_decode, inline="always")
+def _decode_impl(x):
+    if isinstance(x, types.Integer):
+
+        def from_quanta(x):
+            if x == 0 or x == SATURATED:
+                return INF
+            return (np.float64(x) - 1.0) * (1.0 / QUANTUM)
+
+        return from_quanta
+
+    def from_float(x):
+        if x == 0.0 and math.copysign(1.0, x) > 0.0:
+            return INF
+        return np.float64(x)
+
+    return from_float
+
+
+def _encode(a, v):  # compiled only, through its overload
+    """The element of g or rhs (of `a`'s dtype) that stands for the cost `v`."""
+    raise NotImplementedError
+
+
+@overload(_encode, inline="always")
+def _encode_impl(a, v):
+    if isinstance(a.dtype, types.Integer):
+
+        def to_quanta(a, v):
+            if v == INF:
+                return np.uint32(0)
+            x = v * QUANTUM + 1.0
+            if x >= SATURATED:
+                return np.uint32(SATURATED)
+            return np.uint32(x)
+
+        return to_quanta
+
+    def to_float(a, v):
+        if v == INF:
+            return 0.0
+        if v == 0.0:
+            return -0.0
+        return v
+
+    return to_float
 
 
 @njit(cache=True, nogil=True, forceinline=True)
 def load(a, s):
     """The value of g or rhs of state `s`."""
-    x = a[s]
-    if x == 0.0 and math.copysign(1.0, x) > 0.0:
-        return INF
-    return x
+    return _decode(a[s])
 
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _store(a, s, v):
     """Set g or rhs of state `s` to `v`."""
-    if v == INF:
-        a[s] = 0.0
-    elif v == 0.0:
-        a[s] = -0.0
-    else:
-        a[s] = v
+    a[s] = _encode(a, v)
+
+
+@njit(cache=True, nogil=True)
+def store(a, s, v):
+    """`_store` for callers outside the kernels."""
+    _store(a, s, v)
 
 
 @njit(cache=True, nogil=True, forceinline=True)

@@ -252,18 +252,17 @@ def warm_up(notice_after: float = 2.0) -> None:
             CostModel(c=0.5, turn="deviation"),
         ):
             field = CostField(frame, np.zeros(frame.shape, dtype=np.bool_), model)
-            for planner in (DStarLite(field), AStar(field)):
+            for planner in (DStarLite(field), DStarLite(field, wide=True), AStar(field)):
                 planner.plan((0, 0), (5, 5))
                 handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
                 planner.notify_changed(changed)
                 planner.replan()
                 planner.notify_changed(field.remove_circle(handle))
                 planner.replan()
-            d = DStarLite(field)
-            d.plan((0, 0), (5, 5))
+                if isinstance(planner, DStarLite):
+                    planner.warm_up_repair()
             for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
                 FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
-            d.warm_up_repair()
     finally:
         timer.cancel()
 
@@ -309,20 +308,21 @@ class DStarLite(_GridSearch):
     Plan once with `plan(start, goal)`; afterwards tell it that the robot moved
     (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
     changed) and call `replan()`: only the affected part of the search is repaired.
-    State per cell on the plain grid: g and rhs (float64) and the heap slot (int32) = 20
-    bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 168
+    State per cell on the plain grid: g and rhs (uint32 counts of cost quanta, see
+    `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
+    12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
     bytes. The heap's two keys and node (float64, float64, int32: 20 bytes) are held per
     queued state only: its arrays grow as the search queues more.
     """
 
-    def __init__(self, field: CostField, model: CostModel | None = None) -> None:
+    def __init__(
+        self, field: CostField, model: CostModel | None = None, wide: bool = False
+    ) -> None:
         super().__init__(field, model)
-        n, dense = self.n_states, self.heads == 1
-        self._g = _lazy_zeros(n, np.float64, dense)  # +0.0 stands for +inf (see kernels.load)
-        self._rhs = _lazy_zeros(n, np.float64, dense)
-        self._hpos = _lazy_zeros(n, np.int32, dense)  # slot + 1; 0: not queued
+        self._wide = wide  # g and rhs in float64 (it turns True when a cost outgrows uint32)
+        self._new_state()
         # the heap: keys and nodes of the queued states, grown as the search needs
-        cap = min(HEAP_START, n)
+        cap = min(HEAP_START, self.n_states)
         self._hk1 = np.empty(cap)
         self._hk2 = np.empty(cap)
         self._hnode = np.empty(cap, dtype=np.int32)
@@ -341,20 +341,31 @@ class DStarLite(_GridSearch):
         self._pot_ready = False
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
 
+    def _new_state(self) -> None:
+        """Fresh g, rhs (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued)."""
+        n, dense = self.n_states, self.heads == 1
+        value = np.float64 if self._wide else np.uint32
+        self._g = _lazy_zeros(n, value, dense)
+        self._rhs = _lazy_zeros(n, value, dense)
+        self._hpos = _lazy_zeros(n, np.int32, dense)
+
     @property
     def bytes_per_cell(self) -> float:
+        """Allocated bytes of the search state per map cell (`state_arrays`)."""
+        return sum(a.nbytes for a in self.state_arrays()) / (self._rows * self._cols)
+
+    def state_arrays(self) -> tuple[NDArray[Any], ...]:
+        """The arrays of the search state: g, rhs, heap slots, the heap, and on the lattice
+        the potential (float64 per cell)."""
         arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
-        potential = self._pot.nbytes if self._ip[k.IP_POT] else 0  # float64 per cell
-        return (sum(a.nbytes for a in arrays) + potential) / (self._rows * self._cols)
+        return (*arrays, self._pot) if self._ip[k.IP_POT] else arrays
 
     def set_goal(self, goal: Cell) -> None:
         """A new goal invalidates every cost-to-goal: the search starts afresh."""
         goal = self._check(goal, "goal")
         self._set_goal_params(goal)
-        if not self._fresh:  # a new planner's first goal need not clear what it just filled
-            self._g.fill(0.0)
-            self._rhs.fill(0.0)
-            self._hpos.fill(0)
+        if not self._fresh:  # fresh untouched pages rather than writing zeros over them all
+            self._new_state()
         self._fresh = False
         self._cnt[:] = 0
         self._km = 0.0
@@ -363,7 +374,7 @@ class DStarLite(_GridSearch):
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
-            self._rhs[base + h] = -0.0  # 0 (+0.0 is +inf)
+            k.store(self._rhs, base + h, 0.0)
             self._queue(base + h)
 
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
@@ -529,10 +540,25 @@ class DStarLite(_GridSearch):
                 self._mult, self._emask, self._rows, self._cols, self._g, start, self._ip, self._fp
             )
             self._remember(start, states)
+        cost = k.load(self._g, start)
+        if cost == math.inf and self._saturated():
+            return self._widen()
         ms = (time.perf_counter() - t0) * 1e3
-        return self._result(
-            states, k.load(self._g, start), int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms
+        return self._result(states, cost, int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms)
+
+    def _saturated(self) -> bool:
+        """Whether a cost outgrew the uint32 quanta (so +inf at the start may be a false one)."""
+        return not self._wide and bool(
+            (self._g == k.SATURATED).any() or (self._rhs == k.SATURATED).any()
         )
+
+    def _widen(self) -> PlanResult:
+        """Plan the current query again from scratch with float64 g and rhs."""
+        assert self.goal is not None
+        log.info("costs beyond %.0f cell lengths: D* Lite switches to float64", k.WIDE_LIMIT)
+        self._wide = True
+        self.set_goal(self.goal)
+        return self.replan()
 
     def cost_to_goal(self, cell: Cell) -> float:
         """The settled cost-to-goal (m) of a cell (min over arrival headings on the lattice)."""
