@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from medagv_viz.paths._metrics import PathMetrics, RunMetrics, path_metrics
-from medagv_viz.planning._field import CostField
+from medagv_viz.planning._field import CostField, threat_cost
 from medagv_viz.planning._model import CostModel
 from medagv_viz.ward import Circle, GridFrame
 
@@ -126,12 +126,16 @@ def test_threat_exposure_is_zero_in_empty_space_and_positive_near_an_obstacle() 
 
 
 def test_threat_exposure_integrates_along_the_path() -> None:
-    # A uniform threat of 2 (one band cell) over a 3 m run gives 6.
+    # A 3 m run along a wall, 0.25 m from its surface all the way: J(0.25) times 3.
     frame = GridFrame(4, 20, 0.5)
-    field = CostField(frame, np.zeros(frame.shape, dtype=bool), CostModel())
-    field.threat[:] = 2.0
-    m = path_metrics([[1.0, 1.0], [4.0, 1.0]], field)
-    assert m.threat_exposure == pytest.approx(6.0)
+    wall = np.zeros(frame.shape, dtype=bool)
+    wall[0, :] = True
+    model = CostModel(robot_radius=0.0, threat_margin=1.0)
+    field = CostField(frame, wall, model)
+    m = path_metrics([[1.0, 0.75], [4.0, 0.75]], field)
+    j = float(threat_cost(0.25, model.threat_margin))
+    assert j > 1.0
+    assert m.threat_exposure == pytest.approx(3.0 * j)
 
 
 def test_min_clearance_beside_a_wall() -> None:

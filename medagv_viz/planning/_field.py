@@ -80,7 +80,9 @@ class CostField:
     at the reach of the threat; `clearance` subtracts the AGV radius; `blocked` is the
     configuration-space obstacle map (`distance < radius`, or inside); `edge_blocked` holds a
     bit per move whose swept disc would touch an obstacle; `multiplier` = 1 + d * J, +inf
-    where blocked.
+    where blocked. The planner reads only `blocked`, `edge_blocked` and `multiplier`, which
+    are kept; `distance`, `clearance` and `threat` (J) are derived when asked for, with the
+    same arithmetic (so bit for bit the same), rather than held as three more float64 arrays.
     """
 
     def __init__(
@@ -109,10 +111,8 @@ class CostField:
         self.reach = model.robot_radius + model.threat_margin + res
         self._xs = frame.origin[0] + (np.arange(frame.cols, dtype=np.float64) + 0.5) * res
         self._ys = frame.origin[1] + (np.arange(frame.rows, dtype=np.float64) + 0.5) * res
-        self.distance = np.empty(frame.shape, dtype=np.float64)
         self.blocked = np.empty(frame.shape, dtype=np.bool_)
         self.edge_blocked = np.zeros(frame.shape, dtype=np.uint8)
-        self.threat = np.empty(frame.shape, dtype=np.float64)
         self.multiplier = np.empty(frame.shape, dtype=np.float64)
         for circle in circles:
             self._circles[self._next_id] = circle
@@ -126,17 +126,29 @@ class CostField:
 
     def array_bytes(self) -> int:
         """Memory held by the field's per-cell arrays (the benchmark's bytes per cell)."""
-        arrays = (
+        arrays = [
             self._static,
             self._static_distance,
             self._static_edges,
-            self.distance,
             self.blocked,
             self.edge_blocked,
-            self.threat,
             self.multiplier,
-        )
+        ]
+        if self._threat_distance is not self._static_distance:
+            arrays.append(self._threat_distance)
         return sum(int(a.nbytes) for a in arrays)
+
+    @property
+    def distance(self) -> NDArray[np.float64]:
+        """Exact distance (m) from each cell centre to the nearest obstacle surface, capped at
+        the reach (a new array, computed from the walls' distances and the circles)."""
+        return self._distances(0, self.frame.rows, 0, self.frame.cols)[0]
+
+    @property
+    def threat(self) -> NDArray[np.float64]:
+        """The threat J of each cell (eq. 1; +inf where blocked), as the multiplier saw it."""
+        _, tdist = self._distances(0, self.frame.rows, 0, self.frame.cols)
+        return self._threat_of(tdist, self.blocked)
 
     @property
     def static_occupied(self) -> NDArray[np.bool_]:
@@ -282,13 +294,29 @@ class CostField:
         return (rows + r0) * f.cols + (cols + c0)
 
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
-        """Recompute distance, blocked, edges, threat and multiplier in rows r0:r1, cols c0:c1."""
-        f, m = self.frame, self.model
-        res, radius = f.resolution, m.robot_radius
+        """Recompute blocked, edges and multiplier in rows r0:r1, cols c0:c1."""
+        m = self.model
+        edges = self._static_edges[r0:r1, c0:c1].copy()
+        dist, tdist = self._distances(r0, r1, c0, c1, edges)
+        blocked = (dist < m.robot_radius) | (dist <= 0.0)
+        threat = self._threat_of(tdist, blocked)
+        self.blocked[r0:r1, c0:c1] = blocked
+        self.edge_blocked[r0:r1, c0:c1] = edges
+        with np.errstate(invalid="ignore"):
+            mult = 1.0 + m.d * threat if m.d > 0 else np.ones_like(threat)
+        mult[blocked] = np.inf
+        self.multiplier[r0:r1, c0:c1] = mult
+
+    def _distances(
+        self, r0: int, r1: int, c0: int, c1: int, edges: NDArray[np.uint8] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The distance and the threat's distance (m; specks radiate no threat) of a window
+        with the circles folded in, both capped at the reach; with `edges` (the window's
+        static edge bits, a copy), the circles' edge bits are folded into those too."""
+        res = self.frame.resolution
         dist = self._static_distance[r0:r1, c0:c1].copy()
         specks = self._threat_distance is not self._static_distance
         tdist = self._threat_distance[r0:r1, c0:c1].copy() if specks else dist
-        edges = self._static_edges[r0:r1, c0:c1].copy()
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
         for circle in self._circles.values():
@@ -303,18 +331,16 @@ class CostField:
             self._stamp(circle, xs, ys, dist, edges)
             if specks:
                 np.minimum(tdist, _circle_distance(circle, xs, ys), out=tdist)
-        dist = np.minimum(dist, self.reach)
-        blocked = (dist < radius) | (dist <= 0.0)
-        threat = threat_cost(np.minimum(tdist, self.reach) - radius, m.threat_margin, m.threat)
+        return np.minimum(dist, self.reach), np.minimum(tdist, self.reach)
+
+    def _threat_of(
+        self, tdist: NDArray[np.float64], blocked: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """J from the threat's distance (capped at the reach), +inf where blocked."""
+        m = self.model
+        threat = threat_cost(tdist - m.robot_radius, m.threat_margin, m.threat)
         threat[blocked] = np.inf
-        self.distance[r0:r1, c0:c1] = dist
-        self.blocked[r0:r1, c0:c1] = blocked
-        self.edge_blocked[r0:r1, c0:c1] = edges
-        self.threat[r0:r1, c0:c1] = threat
-        with np.errstate(invalid="ignore"):
-            mult = 1.0 + m.d * threat if m.d > 0 else np.ones_like(threat)
-        mult[blocked] = np.inf
-        self.multiplier[r0:r1, c0:c1] = mult
+        return threat
 
     def _stamp(
         self,
@@ -322,12 +348,14 @@ class CostField:
         xs: NDArray[np.float64],
         ys: NDArray[np.float64],
         dist: NDArray[np.float64],
-        edges: NDArray[np.uint8],
+        edges: NDArray[np.uint8] | None,
     ) -> None:
-        """Fold one circle into a window's distances and edge bits (in place)."""
+        """Fold one circle into a window's distances and (unless None) edge bits, in place."""
         res = self.frame.resolution
         d = np.hypot(xs[None, :] - circle.x, ys[:, None] - circle.y) - circle.radius
         np.minimum(dist, np.maximum(d, 0.0), out=dist)
+        if edges is None:
+            return
         limit = circle.radius + self.model.robot_radius
         near = d < self.model.robot_radius + 1.5 * res  # only these can have a move touch it
         if not near.any():
