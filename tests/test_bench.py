@@ -202,6 +202,8 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     assert click["ms_p50"] <= click["ms_p99"] and click["cpu_ms_p50"] <= click["cpu_ms_p99"]
     floor = report["floor"]
     assert floor["lattice_bytes_per_cell"] > floor["plain_bytes_per_cell"] > 0
+    # the lattice's state is paged in where the search wrote: less than was allocated
+    assert 0 < floor["lattice_resident_bytes_per_cell"] < floor["lattice_bytes_per_cell"]
     assert [r["model"] for r in report["scaling"]] == [PLAIN, IMPROVED]
     targets = {t["target"]: t for t in report["targets"]}
     p99 = targets["lattice repair p99, hospital_ward start -> lab (improved)"]

@@ -189,8 +189,14 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
             f"{_num(f['astar_ms'])} ms, {f['astar_expanded']:,} expanded; D*/A* "
             f"{_x(f['ratio_dstar_astar'])}",
             f"  planner + field memory: {_num(f['lattice_bytes_per_cell'])} B/cell on the "
-            f"lattice, {_num(f['plain_bytes_per_cell'])} B/cell plain",
+            f"lattice, {_num(f['plain_bytes_per_cell'])} B/cell plain (allocated)",
         ]
+        if f.get("lattice_resident_bytes_per_cell") is not None:
+            lines.append(
+                f"  of which written after the plan (resident pages): "
+                f"{_num(f['lattice_resident_bytes_per_cell'])} B/cell on the lattice, "
+                f"{_num(f['plain_resident_bytes_per_cell'])} B/cell plain"
+            )
         p = f["process"]
         if p:
             lines.append(

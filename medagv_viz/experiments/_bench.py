@@ -640,10 +640,43 @@ def floor_map(cells: int = 600_000, resolution: float = 0.05, seed: int = 0) -> 
 
 
 def planner_bytes_per_cell(planner: DStarLite) -> float:
-    """Planner state plus the cost field's arrays, per map cell."""
+    """Planner state plus the cost field's arrays, per map cell (allocated bytes)."""
     space = planner.field
     cells = space.frame.rows * space.frame.cols
     return planner.bytes_per_cell + space.array_bytes() / cells
+
+
+def resident_bytes(arrays: Iterable[NDArray[Any]]) -> int | None:
+    """Bytes of the arrays' pages the process has written, from /proc/self/pagemap (present
+    and exclusively mapped: a page only read maps the shared zero page, which costs no
+    memory); None where the pagemap cannot be read."""
+    page = os.sysconf("SC_PAGE_SIZE")
+    one = np.uint64(1)
+    total = 0
+    try:
+        with open("/proc/self/pagemap", "rb") as pagemap:
+            for a in arrays:
+                if a.nbytes == 0:
+                    continue
+                addr = a.__array_interface__["data"][0]
+                lo, hi = addr // page, (addr + a.nbytes - 1) // page + 1
+                pagemap.seek(lo * 8)
+                entries = np.frombuffer(pagemap.read((hi - lo) * 8), dtype=np.uint64)
+                written = ((entries >> np.uint64(63)) & one) & ((entries >> np.uint64(56)) & one)
+                total += int(written.sum()) * page
+    except OSError:
+        return None
+    return total
+
+
+def resident_bytes_per_cell(planner: DStarLite) -> float | None:
+    """`planner_bytes_per_cell` counting only the written pages of the planner's state (the
+    field's arrays are written whole)."""
+    resident = resident_bytes(planner.state_arrays())
+    if resident is None:
+        return None
+    space = planner.field
+    return (resident + space.array_bytes()) / (space.frame.rows * space.frame.cols)
 
 
 _PEAK_RSS = """
@@ -692,8 +725,9 @@ def floor_figures(
     for label in (PLAIN, IMPROVED):  # after a plan: the heap holds what the search queued
         planner = DStarLite(bmap.field(bmap.models[label]), bmap.models[label])
         planner.plan(bmap.start, bmap.goal, bmap.heading)
-        key = "plain_bytes_per_cell" if label == PLAIN else "lattice_bytes_per_cell"
-        out[key] = planner_bytes_per_cell(planner)
+        which = "plain" if label == PLAIN else "lattice"
+        out[f"{which}_bytes_per_cell"] = planner_bytes_per_cell(planner)
+        out[f"{which}_resident_bytes_per_cell"] = resident_bytes_per_cell(planner)
     out["map"] = bmap.describe()
     out["process"] = process_memory_mb(bmap.frame.rows * bmap.frame.cols) if memory else None
     return out
