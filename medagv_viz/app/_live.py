@@ -438,9 +438,10 @@ class LiveApp:
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
                 self.scene.set_goal(*plan.goal, sim.goal_yaw)
+                threat = sim.field.threat  # derived per call (a whole-map array): read it once
                 if self.panel.layers["Threat heat map"].value:
-                    self.scene.set_threat(sim.field.threat)
-                self.legend.set_top(threat_top(sim.field.threat))
+                    self.scene.set_threat(threat)
+                self.legend.set_top(threat_top(threat))
             self.scene.tick()
         if self.recording is not None:
             self.recording.frame(TICK_S)

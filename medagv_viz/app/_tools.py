@@ -238,12 +238,12 @@ def _reach_free(
 ) -> tuple[float, float]:
     """The point nearest (x, y) on the segment from free (x0, y0) up to where a body of
     `radius` would first touch a wall or obstacle (in steps of a quarter cell)."""
-    truth = sim.truth
-    frame = truth.frame
+    frame = sim.truth.frame
+    distance = sim.truth.distance  # derived per call (a whole-map array): read it once
 
     def free(px: float, py: float) -> bool:
         row, col = frame.world_to_cell(px, py)
-        return frame.contains_cell(row, col) and truth.distance[row, col] >= radius
+        return frame.contains_cell(row, col) and distance[row, col] >= radius
 
     length = math.hypot(x - x0, y - y0)
     if free(x, y) and length < frame.resolution:
