@@ -196,6 +196,7 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     for leg in report["legs"]:
         assert leg["dstar_ms_p50"] <= leg["dstar_ms_p99"]
         assert leg["ratio_astar_dstar"] == pytest.approx(leg["astar_ms_p50"] / leg["dstar_ms_p50"])
+        assert leg["band_states"] > 0 and leg["prepare_ms"] > 0  # the lattice's band, timed
     assert sum(d["events"] for d in report["distance"]) == 6
     click = report["live_click"]
     assert click["clicks"] >= 1

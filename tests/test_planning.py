@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -17,8 +18,10 @@ from medagv_viz.planning import (
     CostModel,
     DStarLite,
     PlanningError,
+    PlanResult,
     threat_cost,
 )
+from medagv_viz.planning import _kernels as kernels
 from medagv_viz.ward import Circle, GridFrame
 
 DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
@@ -140,6 +143,18 @@ MODELS = {
 }
 
 
+def planned_queries(
+    rng: np.random.Generator, n: int, max_size: int, max_circles: int
+) -> Iterator[tuple[CostField, Cell, Cell, DStarLite, PlanResult]]:
+    """Up to `n` random lattice queries, each planned by a fresh D* Lite."""
+    for _ in range(n):
+        query = random_query(rng, MODELS["lattice"], max_size, max_circles)
+        if query is not None:
+            field, start, goal = query
+            planner = DStarLite(field)
+            yield field, start, goal, planner, planner.plan(start, goal)
+
+
 @pytest.mark.parametrize("name", list(MODELS))
 def test_cost_equals_dijkstra_on_random_maps(name: str) -> None:
     model = MODELS[name]
@@ -171,15 +186,8 @@ def test_lattice_potential_is_the_capped_plain_dijkstra() -> None:
     the same model without turns), capped where the kernel stops settling cells."""
     model = MODELS["lattice"]
     plain = CostModel(d=model.d, robot_radius=model.robot_radius)
-    rng = np.random.default_rng(11)
     checked = 0
-    for _ in range(30):
-        query = random_query(rng, model, 40, 15)
-        if query is None:
-            continue
-        field, start, goal = query
-        planner = DStarLite(field)
-        planner.plan(start, goal)
+    for field, start, goal, planner, _ in planned_queries(np.random.default_rng(11), 30, 40, 15):
         cols = field.frame.cols
         s = start[0] * cols + start[1]
         expected = dijkstra(oracle_graph(field, plain, goal), indices=s) / field.frame.resolution
@@ -189,64 +197,174 @@ def test_lattice_potential_is_the_capped_plain_dijkstra() -> None:
     assert checked >= 20
 
 
+def random_edit(
+    rng: np.random.Generator,
+    field: CostField,
+    planner: DStarLite,
+    handles: list[CircleHandle],
+    result: PlanResult,
+    pose: tuple[Cell, float, Cell],
+) -> tuple[Cell, float, Cell]:
+    """One random step of the world: the robot moves along its path, an obstacle is added,
+    removed or moved, or the goal changes; returns the new (start, heading, goal)."""
+    start, heading, goal = pose
+    size = field.frame.rows * field.frame.resolution
+    action = rng.integers(5)
+    if action == 0 and result.reachable and len(result.cells) > 1:
+        nxt = result.cells[min(len(result.cells) - 1, int(rng.integers(1, 4)))]
+        d = result.cells[1] - result.cells[0]
+        heading = math.atan2(d[0], d[1])
+        start = (int(nxt[0]), int(nxt[1]))
+        planner.move_start(start, heading)
+    elif action == 1 or (action == 2 and not handles):
+        x, y = rng.uniform(0, size, 2)
+        handle, changed = field.add_circle(Circle(x, y, rng.uniform(0.5, 2.5)))
+        handles.append(handle)
+        planner.notify_changed(changed)
+    elif action == 2:
+        handle = handles.pop(int(rng.integers(len(handles))))
+        planner.notify_changed(field.remove_circle(handle))
+    elif action == 3 and handles:
+        i = int(rng.integers(len(handles)))
+        handle = handles[i]
+        dx, dy = rng.uniform(-1.5, 1.5, 2)
+        handles[i], changed = field.move_circle(handle, handle.circle.x + dx, handle.circle.y + dy)
+        planner.notify_changed(changed)
+    elif action == 4 and rng.random() < 0.3:
+        new_goal = free_cell(field, rng)
+        if new_goal != start:
+            goal = new_goal
+            planner.set_goal(goal)
+    return start, heading, goal
+
+
+def fresh_cost(
+    field: CostField, model: CostModel, start: Cell, goal: Cell, heading: float
+) -> float:
+    """A from-scratch plan's cost (m): A*, or the oracle when the start lies in an obstacle."""
+    if not field.blocked[start]:
+        return AStar(field).plan(start, goal, heading).cost
+    return oracle_cost(field, model, start, goal, round(heading / (math.pi / 4)) % 8)
+
+
+def planned_world(
+    rng: np.random.Generator, model: CostModel, max_size: int
+) -> tuple[CostField, tuple[Cell, float, Cell], DStarLite, PlanResult]:
+    """A random world of 1 m cells, a (start, heading, goal) in it and D* Lite's plan."""
+    frame, occupied, circles = random_world(rng, int(rng.integers(15, max_size)), 6)
+    field = CostField(frame, occupied, model, circles)
+    pose = free_cell(field, rng), 0.0, free_cell(field, rng)
+    planner = DStarLite(field)
+    return field, pose, planner, planner.plan(pose[0], pose[2])
+
+
+def checked_replans(
+    rng: np.random.Generator,
+    field: CostField,
+    planner: DStarLite,
+    result: PlanResult,
+    pose: tuple[Cell, float, Cell],
+    steps: int = 40,
+) -> Iterator[tuple[PlanResult, tuple[Cell, float, Cell]]]:
+    """`steps` random edits, each followed by a replan whose cost must equal a fresh plan's;
+    yields each replan and the (start, heading, goal) it was for."""
+    handles: list[CircleHandle] = []
+    for _step in range(steps):
+        pose = random_edit(rng, field, planner, handles, result, pose)
+        start, heading, goal = pose
+        if field.blocked[goal]:
+            continue
+        result = planner.replan()
+        expected = fresh_cost(field, planner.model, start, goal, heading)
+        assert result.cost == pytest.approx(expected, abs=1e-9)
+        yield result, pose
+
+
 def test_incremental_replans_equal_fresh_plans() -> None:
     """Random robot moves, obstacle insertions, removals, moves and goal changes."""
     rng = np.random.default_rng(7)
     for model in (MODELS["threat"], MODELS["lattice"], MODELS["traditional"]):
         for _ in range(6):
-            size = int(rng.integers(15, 35))
-            frame, occupied, circles = random_world(rng, size, 6)
-            field = CostField(frame, occupied, model, circles)
-            start, goal = free_cell(field, rng), free_cell(field, rng)
-            planner = DStarLite(field)
-            result = planner.plan(start, goal)
-            handles: list[CircleHandle] = []
-            heading = 0.0
-            for _step in range(40):
-                action = rng.integers(5)
-                if action == 0 and result.reachable and len(result.cells) > 1:
-                    nxt = result.cells[min(len(result.cells) - 1, int(rng.integers(1, 4)))]
-                    d = result.cells[1] - result.cells[0]
-                    heading = math.atan2(d[0], d[1])
-                    start = (int(nxt[0]), int(nxt[1]))
-                    planner.move_start(start, heading)
-                elif action == 1 or (action == 2 and not handles):
-                    x, y = rng.uniform(0, size, 2)
-                    handle, changed = field.add_circle(Circle(x, y, rng.uniform(0.5, 2.5)))
-                    handles.append(handle)
-                    planner.notify_changed(changed)
-                elif action == 2:
-                    handle = handles.pop(int(rng.integers(len(handles))))
-                    planner.notify_changed(field.remove_circle(handle))
-                elif action == 3 and handles:
-                    i = int(rng.integers(len(handles)))
-                    handle = handles[i]
-                    dx, dy = rng.uniform(-1.5, 1.5, 2)
-                    handles[i], changed = field.move_circle(
-                        handle, handle.circle.x + dx, handle.circle.y + dy
-                    )
-                    planner.notify_changed(changed)
-                elif action == 4 and rng.random() < 0.3:
-                    new_goal = free_cell(field, rng)
-                    if new_goal != start:
-                        goal = new_goal
-                        planner.set_goal(goal)
-                if field.blocked[goal]:
-                    continue
-                result = planner.replan()
-                fresh = (
-                    AStar(field).plan(start, goal, heading) if not field.blocked[start] else None
-                )
-                expected = (
-                    fresh.cost
-                    if fresh is not None
-                    else oracle_cost(field, model, start, goal, round(heading / (math.pi / 4)) % 8)
-                )
-                assert result.cost == pytest.approx(expected, abs=1e-9)
+            field, pose, planner, first = planned_world(rng, model, 35)
+            for result, (_, heading, _) in checked_replans(rng, field, planner, first, pose):
                 if result.reachable:
                     assert planner.path_cost(result.cells, heading) == pytest.approx(
                         result.cost, abs=1e-9
                     )
+
+
+def band_heuristic(planner: DStarLite, field: CostField) -> NDArray[np.float64]:
+    """The lattice heuristic of every state with the band on: max(P + T, E), in cell lengths."""
+    turn_w = planner.model.c / field.frame.resolution
+    turn45 = max(math.floor((turn_w * math.pi / 4 - 1 / Q) * Q), 0.0) / Q
+    anchor = int(planner._ip[kernels.IP_POT_HEAD])  # the potential's anchor heading
+    d = np.abs(np.arange(8) - anchor)
+    turns = np.minimum(d, 8 - d) * turn45
+    pt = (planner._pot[:, None] + turns[None, :]).reshape(-1)
+    return np.maximum(pt, planner._epot / Q)
+
+
+def lattice_edges(
+    field: CostField, model: CostModel, goal: Cell
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The oracle graph's edges (source, target, cost in cell lengths)."""
+    graph = oracle_graph(field, model, goal).tocoo()
+    return graph.row, graph.col, graph.data / field.frame.resolution
+
+
+def assert_band_consistent(planner: DStarLite, field: CostField, goal: Cell) -> None:
+    """Every edge p -> t of the lattice has h(t) <= h(p) + cost (D* Lite's keys need it)."""
+    h = band_heuristic(planner, field)
+    src, dst, cost = lattice_edges(field, planner.model, goal)
+    assert np.all(h[dst] <= h[src] + cost + 1e-9)
+
+
+def test_band_potential_is_consistent_and_exact_on_the_band() -> None:
+    """prepare_repairs' heuristic, against scipy's Dijkstra on the lattice: consistent,
+    a lower bound of the cost from the start, and exact on every state of a path at most
+    the margin dearer than the optimum (d + g* < C* + margin)."""
+    model = MODELS["lattice"]
+    rng = np.random.default_rng(21)
+    exact = 0
+    for field, _start, goal, planner, first in planned_queries(rng, 25, 30, 10):
+        margin_m = float(rng.uniform(0.5, 6.0)) * field.frame.resolution
+        settled = planner.prepare_repairs(margin_m)
+        assert (settled > 0) == first.reachable
+        if not first.reachable:
+            continue
+        assert_band_consistent(planner, field, goal)
+        graph = oracle_graph(field, model, goal)
+        s0 = planner._start_state()
+        res = field.frame.resolution
+        d = dijkstra(graph, indices=s0) / res
+        cols = field.frame.cols
+        goal_states = np.arange(8) + (goal[0] * cols + goal[1]) * 8
+        to_goal = dijkstra(graph.T, indices=goal_states, min_only=True) / res
+        h = band_heuristic(planner, field)
+        rel = h - h[s0]
+        reach = np.isfinite(d)
+        assert np.all(rel[reach] <= d[reach] + 1e-9)
+        band = (d + to_goal < first.cost / res + kernels.quantize(margin_m / res) - 1e-9) & reach
+        np.testing.assert_allclose(rel[band], d[band], atol=1e-9)
+        assert band.sum() <= settled  # the kernel's band is the same set, ties aside
+        exact += int(band.sum())
+    assert exact > 500
+
+
+def test_incremental_replans_with_the_band_equal_fresh_plans() -> None:
+    """The band potential through random edits (obstacles added, removed, moved), robot moves
+    and goal changes, prepared again now and then: every replan equals a fresh plan, and the
+    heuristic stays consistent (cheaper edges lower it)."""
+    model = MODELS["lattice"]
+    rng = np.random.default_rng(17)
+    for _ in range(10):
+        field, pose, planner, first = planned_world(rng, model, 30)
+        planner.prepare_repairs(float(rng.uniform(1.0, 8.0)))
+        for _, (_, _, goal) in checked_replans(rng, field, planner, first, pose):
+            if rng.random() < 0.15:
+                planner.prepare_repairs(float(rng.uniform(1.0, 8.0)))
+            if planner._ip[kernels.IP_BAND]:
+                assert_band_consistent(planner, field, goal)
 
 
 def test_replan_after_a_local_change_expands_little() -> None:

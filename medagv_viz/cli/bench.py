@@ -142,13 +142,15 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
             f"hospital_ward mission legs, improved model (heading lattice): a 0.3 m obstacle "
             f"dropped on the path, {n} events per leg",
             "(10-90 % along it, robot at the leg's start); D* = notify_changed + replan(), A* = "
-            "from scratch",
-            f"  {'leg':<20} {'path m':>7} {'D* p50':>8} {'D* p99':>8} {'D* exp':>8} "
-            f"{'A* p50':>8} {'A*/D*':>7}",
+            "from scratch; plan = D*'s initial plan, prep = prepare_repairs after it (once per "
+            "goal)",
+            f"  {'leg':<20} {'path m':>7} {'plan':>7} {'prep':>7} {'D* p50':>8} {'D* p99':>8} "
+            f"{'D* exp':>8} {'A* p50':>8} {'A*/D*':>7}",
         ]
         for leg in report["legs"]:
             lines.append(
-                f"  {leg['leg']:<20} {_num(leg['path_m'], 1):>7} {_num(leg['dstar_ms_p50']):>8} "
+                f"  {leg['leg']:<20} {_num(leg['path_m'], 1):>7} {_num(leg['plan_ms']):>7} "
+                f"{_num(leg['prepare_ms']):>7} {_num(leg['dstar_ms_p50']):>8} "
                 f"{_num(leg['dstar_ms_p99']):>8} {_num(leg['dstar_expanded_p50']):>8} "
                 f"{_num(leg['astar_ms_p50']):>8} {_x(leg['ratio_astar_dstar']):>7}"
             )

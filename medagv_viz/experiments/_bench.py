@@ -468,10 +468,12 @@ def leg_repair_figures(
     """Per mission leg, under the ward's own (lattice) model: the D* Lite repair after an
     obstacle is dropped on the path, `events` times along it, beside A* from scratch.
 
-    Each event drops a 0.3 m circle on a path cell between 10 % and 90 % of the path (the
-    robot stays at the leg's start), times `notify_changed` + `replan()` and an A* plan on
-    the same field, then takes the circle away again (untimed). Also returns every event's
-    distance from the change to the robot, for the cost-against-distance figure.
+    After the plan, D* Lite prepares its repairs (`prepare_repairs`, timed on its own: a
+    cost paid once per goal). Each event drops a 0.3 m circle on a path cell between 10 %
+    and 90 % of the path (the robot stays at the leg's start), times `notify_changed` +
+    `replan()` and an A* plan on the same field, then takes the circle away again
+    (untimed). Also returns every event's distance from the change to the robot, for the
+    cost-against-distance figure.
     """
     model = CostModel.preset("improved", ward.planner, ward.agv.radius)
     out = []
@@ -484,6 +486,7 @@ def leg_repair_figures(
         base = dstar.plan(start, goal)
         if not base.reachable:
             raise PlanningError(f"{ward.name}: no path from {a} to {b}")
+        band, band_ms = _timed(dstar.prepare_repairs)
         last = base.cells.shape[0] - 1
         spots = np.round(np.linspace(0.1, 0.9, events) * last).astype(np.int64)
         d_ms: list[float] = []
@@ -507,6 +510,9 @@ def leg_repair_figures(
             {
                 "leg": f"{a} -> {b}",
                 "path_m": base.length_m,
+                "plan_ms": base.plan_ms,
+                "prepare_ms": band_ms,
+                "band_states": band,
                 "events": len(d_ms),
                 "dstar_ms_p50": p50,
                 "dstar_ms_p99": _pct(d_ms, 99),

@@ -29,6 +29,7 @@ from numba.extending import overload
 
 QUANTUM = 1048576.0  # 2^20
 INF = np.inf
+BAND_CAP = 4294967295.0  # the largest band potential stored (uint32 quanta)
 
 # The 8 moves, counter-clockwise from east; heading k points at angle k * pi / 4.
 # Rows grow northwards (row 0 at the bottom), columns eastwards.
@@ -37,10 +38,12 @@ DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 # Orthogonal moves first, so that strict "<" prefers them on equal cost (paper §3.2).
 ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
 
-# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, and whether
+# Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, whether
 # D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile,
-# and the heading the potential's anchor state had.
+# the heading the potential's anchor state had, and whether the band potential (`band_potential`)
+# tightens it.
 IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C, IP_POT, IP_POT_HEAD = 0, 1, 2, 3, 4, 5, 6
+IP_BAND = 7
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
@@ -367,16 +370,16 @@ def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def _key_params(start, km, cols, ip, fp, pot, shift):
+def _key_params(start, km, cols, ip, fp, pot, epot, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
     whether the potential is the heuristic, the potential, cols, the anchor's heading, the
-    least cost of a 45 degree turn)."""
+    least cost of a 45 degree turn, whether the band potential is on, the band potential)."""
     scell = start >> shift
     sr = scell // cols
     turn45 = max(np.floor((fp[FP_TURN_W] * (math.pi / 4.0) - 1.0 / QUANTUM) * QUANTUM), 0.0)
     return (
         sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W], ip[IP_POT] != 0, pot,
-        cols, ip[IP_POT_HEAD], turn45 / QUANTUM,
+        cols, ip[IP_POT_HEAD], turn45 / QUANTUM, ip[IP_BAND] != 0, epot,
     )  # fmt: skip
 
 
@@ -393,14 +396,19 @@ def _h(r, c, head, key_params):
     -P(start) - T(start) is the same for every key, so keys store P(s) + T(s) and the start's
     key adds P(start) + T(start) instead: the robot moving changes no stored key and km
     stays 0. T(k) is a multiple of 2^-20 one quantum below the turn's price per 45 degrees,
-    so that rounding the edge costs cannot break consistency.
+    so that rounding the edge costs cannot break consistency. With the band potential on,
+    the heuristic is max(P + T, E): E a consistent lattice bound (see `band_potential`).
     """
-    sr, sc, km, qdiag, w, use_pot, pot, cols, anchor_head, turn45 = key_params
+    sr, sc, km, qdiag, w, use_pot, pot, cols, anchor_head, turn45, use_band, epot = key_params
     if use_pot:
         d = abs(head - anchor_head)
         if d > 4:
             d = 8 - d
-        return pot[r * cols + c] + turn45 * d
+        cell = r * cols + c
+        v = pot[cell] + turn45 * d
+        if use_band:
+            v = max(v, epot[(cell << 3) | head] / QUANTUM)
+        return v
     return _octile(sr, sc, r, c, qdiag, w)
 
 
@@ -422,12 +430,13 @@ def _key_at(s, r, c, g, rhs, key_params):
 
 
 @njit(cache=True, nogil=True)
-def key(s, g, rhs, start, km, cols, ip, fp, pot):
+def key(s, g, rhs, start, km, cols, ip, fp, pot, epot):
     """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
     shift = _state_shift(ip)
     cell = s >> shift
     r = cell // cols
-    return _key_at(s, r, cell - r * cols, g, rhs, _key_params(start, km, cols, ip, fp, pot, shift))
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+    return _key_at(s, r, cell - r * cols, g, rhs, key_params)
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -442,8 +451,9 @@ def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
 
 @njit(cache=True, nogil=True)
 def dstar_update_sources(
-    mult, emask, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
-):
+    mult, emask, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot,
+    epot,
+):  # fmt: skip
     """Re-derive rhs of every state of the `sources` cells, whose outgoing edges changed.
 
     A cell's multiplier prices the edges into it and, by the corner rule, the diagonals
@@ -456,7 +466,7 @@ def dstar_update_sources(
     shift = _state_shift(ip)
     hmask = heads - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
     for i in range(sources.shape[0]):
         cell = sources[i]
         r = cell // cols
@@ -469,20 +479,12 @@ def dstar_update_sources(
 
 
 @njit(cache=True, nogil=True)
-def dstar_notify(
-    mult, emask, rows, cols, cells, pot_ready, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip,
-    fp, pot,
-):  # fmt: skip
-    """Everything a change of the `cells`' multipliers asks of the search, in one call.
-
-    The edges that changed leave the cells' 8 neighbours and the cells themselves: each of
-    those is gathered once, the potential is kept a bound over them (`pot_ready`), and then
-    their states' rhs are re-derived.
-    """
+def _neighbourhood(cells, n, rows, cols):
+    """The first `n` of `cells` and their 8 neighbours, each once (sorted)."""
     n_cells = rows * cols
-    near = np.empty(cells.shape[0] * 9, dtype=np.int64)
+    near = np.empty(n * 9, dtype=np.int64)
     m = 0
-    for j in range(cells.shape[0]):
+    for j in range(n):
         for dr in range(-1, 2):
             for dc in range(-1, 2):
                 x = cells[j] + dr * cols + dc
@@ -495,17 +497,55 @@ def dstar_notify(
         if n == 0 or near[j] != near[n - 1]:
             near[n] = near[j]
             n += 1
-    sources = near[:n]
-    state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot)
+    return near[:n]
+
+
+@njit(cache=True, nogil=True)
+def dstar_notify(
+    mult, emask, rows, cols, cells, pot_ready, seen_mult, seen_emask, g, rhs, hk1, hk2, hnode,
+    hpos, cnt, start, km, ip, fp, pot, epot,
+):  # fmt: skip
+    """Everything a change of the `cells`' multipliers asks of the search, in one call.
+
+    The edges that changed leave the cells' 8 neighbours and the cells themselves: each of
+    those is gathered once and their states' rhs are re-derived. With the potential on
+    (`pot_ready`), the cells are compared with what the search last saw (`seen_mult`,
+    `seen_emask`, updated here): only where one got cheaper (a lower multiplier or a
+    cleared edge bit) can an edge be cheaper, and there the potential is kept a bound and
+    the band potential consistent.
+    """
+    state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot)
     if pot_ready:
-        potential_lower(mult, emask, rows, cols, sources, *state)
+        cheaper = np.empty(cells.shape[0], dtype=np.int64)
+        n = 0
+        for j in range(cells.shape[0]):
+            x = cells[j]
+            if mult[x] < seen_mult[x] or (seen_emask[x] & ~emask[x]) != 0:
+                cheaper[n] = x
+                n += 1
+            seen_mult[x] = mult[x]
+            seen_emask[x] = emask[x]
+        if n > 0:
+            sources = _neighbourhood(cheaper, n, rows, cols)
+            lowered = potential_lower(mult, emask, rows, cols, sources, *state)
+            if ip[IP_BAND] != 0:
+                if lowered > 0:  # the band's bound relied on the old P: drop it
+                    ip[IP_BAND] = 0
+                    dstar_rekey(cols, *state)
+                else:
+                    shift = _state_shift(ip)
+                    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+                    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+                    band_lower(mult, emask, rows, cols, sources, _model(ip, fp), dstar)
+    sources = _neighbourhood(cells, cells.shape[0], rows, cols)
     dstar_update_sources(mult, emask, rows, cols, sources, *state)
 
 
 @njit(cache=True, nogil=True)
 def dstar_compute(
-    mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, log
-):
+    mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot,
+    log,
+):  # fmt: skip
     """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
 
     Returns False, with the search consistent so far, when the heap arrays may not hold the
@@ -521,7 +561,7 @@ def dstar_compute(
     hmask = ip[IP_HEADS] - 1
     shift = _state_shift(ip)
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
     scell = start >> shift
     sr = scell // cols
     h_start = _h(sr, scell - sr * cols, start & ((1 << shift) - 1), key_params)
@@ -780,8 +820,9 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
 
 @njit(cache=True, nogil=True)
 def potential_lower(
-    mult, emask, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
-):
+    mult, emask, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot,
+    epot,
+):  # fmt: skip
     """Keep `pot` a consistent lower bound after edges into the `targets` cells changed.
 
     Dearer edges leave it a lower bound; where an edge got cheaper, the potential is lowered
@@ -808,16 +849,16 @@ def potential_lower(
             pot[t] = best
             keys, items, n = _lazy_push(keys, items, n, best, t)
     shift = _state_shift(ip)
-    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
     dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
     return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar)
 
 
 @njit(cache=True, nogil=True)
-def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot):
+def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot):
     """Give every queued state its key under the current heuristic (after a new potential)."""
     shift = _state_shift(ip)
-    key_params = _key_params(start, km, cols, ip, fp, pot, shift)
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
     n = cnt[C_HEAP]
     nodes = hnode[:n].copy()
     for i in range(n):
@@ -829,6 +870,179 @@ def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot
         r = cell // cols
         k1, k2 = _key_at(s, r, cell - r * cols, g, rhs, key_params)
         heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _row_col(cell, cols):
+    """The row and column of a flat cell."""
+    r = cell // cols
+    return r, cell - r * cols
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _to_fixed(v):
+    """A band potential value (a multiple of 2^-20, >= 0) as its uint32 count of quanta,
+    capped: min(E, cap) is as consistent as E."""
+    x = v * QUANTUM
+    return np.uint32(x) if x < BAND_CAP else np.uint32(BAND_CAP)
+
+
+@njit(cache=True, nogil=True)
+def band_potential(mult, emask, rows, cols, start, ip, fp, pot, epot, margin, g, closed, dist):
+    """Fill `epot` (zeros) with E, a lattice lower bound of the cost from `start` that is
+    exact near the optimal paths; returns the number of states where it is exact (0 if the
+    goal cannot be reached).
+
+    A backward A* from the goal (heuristic h = P + T) settles every state with
+    g* + h < K = C* + h(start) + `margin`; every other state has g* >= K - h, so
+    H = (g* where settled, else K - h) is a consistent lower bound of the cost to the goal.
+    E(s) = min(d(s), L - H(s)) + h(start), with d the lattice cost from the start and
+    L = C* + margin, is then consistent (a min of consistent functions) and never below h:
+    d on the band d + H < L (a forward A* from the start with H as its heuristic), K - g* on
+    the other settled states, h elsewhere (stored as 0, for which P + T stands). A repair
+    whose new cost stays below L then expands only states of old paths within its detour of
+    the optimum: every other state's key is at least L. D* Lite's own search is left as it
+    is, so its repairs touch no more states than before. `g`, `dist` (float64, stored as
+    D* Lite's g) and `closed` (uint8: 1 settled backwards, 2 forwards too) are zeroed
+    scratch arrays of one slot per state.
+    """
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    key_params = _key_params(start, 0.0, cols, ip, fp, pot, epot, shift)
+    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
+    scell = start >> shift
+    sr = scell // cols
+    h_start = _h(sr, scell - sr * cols, start & 7, key_params)
+    keys = np.empty(64, dtype=np.float64)
+    items = np.empty(64, dtype=np.int64)
+    n = 0
+    gr = ip[IP_GOAL_R]
+    gc = ip[IP_GOAL_C]
+    for head in range(8):
+        s = (goal_cell << shift) | head
+        _store(g, s, 0.0)
+        keys, items, n = _lazy_push(keys, items, n, _h(gr, gc, head, key_params), s)
+    bound = INF
+    while n > 0:
+        f, u, n = _lazy_pop(keys, items, n)
+        if f >= bound:
+            break
+        if closed[u]:
+            continue
+        closed[u] = 1
+        g_u = load(g, u)
+        if u == start:
+            bound = f + margin  # C* + h(start) + margin
+        cell = u >> shift
+        r = cell // cols
+        c = cell - r * cols
+        for k in range(8):
+            pr, pc, ph, move = _predecessor(rows, cols, r, c, u & 7, k, 7)
+            if pr < 0 or pr * cols + pc == goal_cell:
+                continue
+            p = ((pr * cols + pc) << shift) | ph
+            v = g_u + edge_cost(mult, emask, cols, pr, pc, ph, move, model)
+            if not closed[p] and v < load(g, p):
+                _store(g, p, v)
+                keys, items, n = _lazy_push(keys, items, n, v + _h(pr, pc, ph, key_params), p)
+    if bound == INF:
+        return 0
+    # every state settled so far has g + h < K: E = K - g there, until the band lowers it
+    for s in range(g.shape[0]):
+        if closed[s]:
+            epot[s] = _to_fixed(bound - load(g, s))
+    c_start = load(g, start)
+    limit = c_start + margin
+    _store(dist, start, 0.0)
+    keys, items, n = _lazy_push(keys, items, 0, c_start, start)
+    settled = 0
+    while n > 0:
+        f, u, n = _lazy_pop(keys, items, n)
+        if f >= limit:
+            break
+        if closed[u] == 2:
+            continue
+        closed[u] = 2
+        settled += 1
+        d_u = load(dist, u)
+        epot[u] = _to_fixed(d_u + h_start)
+        r, c = _row_col(u >> shift, cols)
+        for k in range(8):
+            nr = r + DR[k]
+            nc = c + DC[k]
+            if not _on_map(rows, cols, nr, nc):
+                continue
+            t = ((nr * cols + nc) << shift) | k
+            if closed[t] != 1:  # not settled backwards (H = K - h: outside the band) or done
+                continue
+            nd = d_u + edge_cost(mult, emask, cols, r, c, u & 7, k, model)
+            f_t = nd + load(g, t)
+            if f_t < limit and nd < load(dist, t):
+                _store(dist, t, nd)
+                keys, items, n = _lazy_push(keys, items, n, f_t, t)
+    return settled
+
+
+@njit(cache=True, nogil=True)
+def band_lower(mult, emask, rows, cols, sources, model, dstar):
+    """Keep the band potential consistent after the edges out of the `sources` cells changed.
+
+    Dearer edges leave it consistent. Where an edge p -> t now costs less than
+    h(t) - h(p), E(t) is lowered to h(p) + cost and the decrease spread along the edges out
+    of t (a state whose E is 0 uses P + T, which is kept consistent on its own); queued
+    D* Lite states whose E fell get their new keys (`dstar` as for `_spread_potential`).
+    Returns the number of states lowered.
+    """
+    g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
+    epot = key_params[-1]
+    keys = np.empty(64, dtype=np.float64)
+    items = np.empty(64, dtype=np.int64)
+    n = 0
+    for i in range(sources.shape[0]):
+        u = sources[i]
+        for head in range(8):
+            keys, items, n = _band_relax(
+                mult, emask, rows, cols, (u << shift) | head, epot, key_params, model, keys,
+                items, n,
+            )  # fmt: skip
+    lowered = 0
+    while n > 0:
+        v, t, n = _lazy_pop(keys, items, n)
+        if v * QUANTUM != epot[t]:
+            continue  # lowered again since
+        lowered += 1
+        if hpos[t] > 0:
+            cell = t >> shift
+            r = cell // cols
+            k1, k2 = _key_at(t, r, cell - r * cols, g, rhs, key_params)
+            heap_set(hk1, hk2, hnode, hpos, cnt, t, k1, k2)
+        keys, items, n = _band_relax(
+            mult, emask, rows, cols, t, epot, key_params, model, keys, items, n
+        )
+    return lowered
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _band_relax(mult, emask, rows, cols, p, epot, key_params, model, keys, items, n):
+    """Lower E of the successors of state `p` that its heuristic plus the edge now undercut,
+    queueing each on (keys, items, n)."""
+    cell = p >> 3
+    r = cell // cols
+    c = cell - r * cols
+    h_p = _h(r, c, p & 7, key_params)
+    for k in range(8):
+        nr = r + DR[k]
+        nc = c + DC[k]
+        if not _on_map(rows, cols, nr, nc):
+            continue
+        t = ((nr * cols + nc) << 3) | k
+        if epot[t] == 0:
+            continue
+        v = h_p + edge_cost(mult, emask, cols, r, c, p & 7, k, model)
+        if v * QUANTUM < epot[t]:
+            epot[t] = _to_fixed(v)
+            keys, items, n = _lazy_push(keys, items, n, v, t)
+    return keys, items, n
 
 
 @njit(cache=True, nogil=True, forceinline=True)

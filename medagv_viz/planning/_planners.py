@@ -24,6 +24,7 @@ from medagv_viz.planning._model import CostModel
 Cell = tuple[int, int]
 LOG_CAPACITY = 1 << 20
 HEAP_START = 256  # D* Lite's first heap capacity (states); it doubles as the search needs
+BAND_MARGIN_M = 2.5  # how much dearer (m) a repaired path may get and keep the band's focus
 COMPILE_NOTICE = "compiling the planner's kernels once (about 15 s; cached afterwards)"
 log = logging.getLogger(__name__)
 
@@ -104,7 +105,7 @@ class _GridSearch:
         if self.model.c > 0:
             turn = k.TURN_ANGLE if self.model.turn == "angle" else k.TURN_DEVIATION
         self._ip = np.array(
-            [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0, 0], dtype=np.int64
+            [self.heads, int(self.model.corner_cutting), turn, -1, -1, 0, 0, 0], dtype=np.int64
         )
         # The kernels count in cell lengths: a cost in metres divided by the resolution. The
         # model's c is in metres per radian turned (so c / res cell lengths), or in metres
@@ -261,6 +262,14 @@ def warm_up(notice_after: float = 2.0) -> None:
                 planner.replan()
                 if isinstance(planner, DStarLite):
                     planner.warm_up_repair()
+            for d in (DStarLite(field), DStarLite(field, wide=True)):
+                d.plan((0, 0), (5, 5))
+                if d.prepare_repairs():  # the lattice: its band kernels (band_lower on a change)
+                    handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
+                    d.notify_changed(changed)
+                    d.replan()
+                    d.notify_changed(field.remove_circle(handle))
+                    d.replan()
             for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
                 FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
     finally:
@@ -310,9 +319,11 @@ class DStarLite(_GridSearch):
     changed) and call `replan()`: only the affected part of the search is repaired.
     State per cell on the plain grid: g and rhs (uint32 counts of cost quanta, see
     `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
-    12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
-    bytes. The heap's two keys and node (float64, float64, int32: 20 bytes) are held per
-    queued state only: its arrays grow as the search queues more.
+    12 bytes; on the lattice 8 states per cell, the potential and the multiplier it last saw
+    (float64 per cell), the edge bits it saw (uint8) and the band potential (uint32 per
+    state, only written by `prepare_repairs`) = 145 bytes. The heap's two keys and node
+    (float64, float64, int32: 20 bytes) are held per queued state only: its arrays grow as
+    the search queues more.
     """
 
     def __init__(
@@ -339,6 +350,11 @@ class DStarLite(_GridSearch):
         self._ip[k.IP_POT] = int(use_pot)
         self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
         self._pot_ready = False
+        # the band potential (uint32 quanta), lazily paged like the lattice's g
+        self._epot = _lazy_zeros(self.n_states if use_pot else 1, np.uint32, False)
+        # the multipliers and edge bits as the potential last saw them (to tell cheaper edges)
+        self._seen_mult = np.empty(self._mult.shape[0] if use_pot else 1)
+        self._seen_emask = np.empty(self._emask.shape[0] if use_pot else 1, dtype=np.uint8)
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
 
     def _new_state(self) -> None:
@@ -356,9 +372,11 @@ class DStarLite(_GridSearch):
 
     def state_arrays(self) -> tuple[NDArray[Any], ...]:
         """The arrays of the search state: g, rhs, heap slots, the heap, and on the lattice
-        the potential (float64 per cell)."""
+        the potential and what it last saw of the field (float64 and uint8 per cell) and the
+        band potential (uint32 per state)."""
         arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
-        return (*arrays, self._pot) if self._ip[k.IP_POT] else arrays
+        band = (self._pot, self._epot, self._seen_mult, self._seen_emask)
+        return (*arrays, *band) if self._ip[k.IP_POT] else arrays
 
     def set_goal(self, goal: Cell) -> None:
         """A new goal invalidates every cost-to-goal: the search starts afresh."""
@@ -371,6 +389,7 @@ class DStarLite(_GridSearch):
         self._km = 0.0
         self._path = None
         self._pot_ready = False
+        self._drop_band()
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
@@ -404,6 +423,8 @@ class DStarLite(_GridSearch):
             self._cols,
             cells,
             self._pot_ready,
+            self._seen_mult,
+            self._seen_emask,
             *self._search_state(self._start_state()),
         )
 
@@ -505,7 +526,54 @@ class DStarLite(_GridSearch):
             self._ip,
             self._fp,
             self._pot,
+            self._epot,
         )
+
+    def _drop_band(self) -> None:
+        """Stop using the band potential and give its memory back (the kernels may have
+        stopped using it already); queued keys are the caller's to refresh."""
+        self._ip[k.IP_BAND] = 0
+        if self._ip[k.IP_POT]:
+            self._epot = _lazy_zeros(self._epot.shape[0], np.uint32, False)
+
+    def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
+        """Focus later repairs on the planned path (heading lattice only; call after a plan).
+
+        Computes the band potential (`kernels.band_potential`): a bound of the lattice cost
+        from the start, exact on the states of paths at most `margin_m` dearer than the
+        optimum, which tightens the heuristic. A repair whose path gets at most `margin_m`
+        dearer then expands only states on old paths within the detour of the optimum,
+        however far the change lies from the robot. Returns the number of states where the
+        bound is exact (0 when there is nothing to prepare).
+        """
+        if not self._ip[k.IP_POT] or self.start is None or self.goal is None:
+            return 0
+        start = self._start_state()
+        self._refresh_potential(start)
+        was_on = self._ip[k.IP_BAND]
+        self._drop_band()
+        if was_on:
+            k.dstar_rekey(self._cols, *self._search_state(start))
+        n = self.n_states
+        settled = k.band_potential(
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            start,
+            self._ip,
+            self._fp,
+            self._pot,
+            self._epot,
+            k.quantize(margin_m / self._res),
+            _lazy_zeros(n, np.float64, False),
+            _lazy_zeros(n, np.uint8, False),
+            _lazy_zeros(n, np.float64, False),
+        )
+        if settled:
+            self._ip[k.IP_BAND] = 1
+            k.dstar_rekey(self._cols, *self._search_state(start))
+        return int(settled)
 
     def _refresh_potential(self, start: int) -> None:
         """(Re)compute the potential from the start cell when it is missing or cannot bound
@@ -516,6 +584,9 @@ class DStarLite(_GridSearch):
         if self._pot_ready and self._pot[cell] < np.inf:
             return
         self._ip[k.IP_POT_HEAD] = start % self.heads
+        self._drop_band()  # it bounds the cost from the old anchor only through the old P
+        self._seen_mult[:] = self._mult
+        self._seen_emask[:] = self._emask
         k.potential_from(
             self._mult, self._emask, self._rows, self._cols, cell, self._pot, self._ip, self._fp
         )
@@ -569,7 +640,16 @@ class DStarLite(_GridSearch):
         self._reserve(1)
         start = self._start_state() if self.start is not None else s
         k1, k2 = k.key(
-            s, self._g, self._rhs, start, self._km, self._cols, self._ip, self._fp, self._pot
+            s,
+            self._g,
+            self._rhs,
+            start,
+            self._km,
+            self._cols,
+            self._ip,
+            self._fp,
+            self._pot,
+            self._epot,
         )
         k.heap_set(self._hk1, self._hk2, self._hnode, self._hpos, self._cnt, s, k1, k2)
 
