@@ -171,14 +171,13 @@ def test_wavefront_replays_slice_by_slice_holds_then_fades(scene: WardScene) -> 
     scene.tick(101.6)
     assert sum(layer._visible[:SLICES]) == 7 and not layer._visible[SLICES]
     scene.tick(103.1)  # replay over: every slice and the path band
-    assert all(layer._visible[g] for g in range(SLICES + 1) if layer._nodes[g])
+    assert all(layer._visible[g] for g in range(SLICES + 1) if layer.nodes()[g])
     scene.tick(107.9)  # held for 5 s after the replay
-    assert all(n.opacity == layer.opacity for nodes in layer._nodes for n in nodes)
+    opacity = scene.opacity["wavefront"]
+    assert all(n.opacity == opacity for nodes in layer.nodes() for n in nodes)
     scene.tick(108.6)  # halfway through the fade
     assert all(
-        n.opacity is not None and 0 < n.opacity < layer.opacity
-        for nodes in layer._nodes
-        for n in nodes
+        n.opacity is not None and 0 < n.opacity < opacity for nodes in layer.nodes() for n in nodes
     )
     scene.tick(109.2)
     assert not layer.showing
@@ -194,7 +193,7 @@ def test_wavefront_meshes_cover_exactly_the_expanded_cells(scene: WardScene) -> 
     raised = rng.random(3000) < 0.3
     scene.wavefront.show(cells, raised)
     drawn: dict[tuple[int, int], list[tuple[int, ...]]] = {}
-    for nodes in scene.wavefront._nodes:
+    for nodes in scene.wavefront.nodes():
         for node in nodes:
             quads = node.vertices.reshape(-1, 4, 3)
             for quad in quads:

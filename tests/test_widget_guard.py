@@ -41,7 +41,7 @@ WIDGETS: dict[str, tuple[Callable[[Live], Any], str]] = {
     "obstacle radius": (lambda live: live[0].panel.radius, "slider"),
     **{
         f"{layer} opacity": (
-            partial(lambda layer, live: live[0].panel.opacity[layer], layer),
+            partial(lambda layer, live: _view(live).opacity[layer], layer),
             "slider",
         )
         for layer in ("threat", "wavefront", "paths", "inflation", "conservative")

@@ -95,9 +95,6 @@ class Controller:
         def _(_event: object) -> None:
             app.scene.wavefront.hold = WAVEFRONT_HOLD[app.hold_choice()]
 
-        for layer, slider in panel.opacity.items():
-            slider.on_update(self._opacity_slider(layer))
-
     def wire_scene(self) -> None:
         """Attach what lives in the scene (again after a map switch cleared it)."""
         app = self.app
@@ -220,15 +217,6 @@ class Controller:
     def _queued(self, command: Callable[[], None]) -> Callable[[object], None]:
         """A callback that runs `command` on the simulation thread."""
         return lambda _event: self.app.run_in_sim_thread(command)
-
-    def _opacity_slider(self, layer: str) -> Callable[[object], None]:
-        app = self.app
-
-        def update(_event: object) -> None:
-            value = app.opacity[layer]()
-            app.run_in_sim_thread(lambda: app.scene.set_layer_opacity(layer, value))
-
-        return update
 
     def _layer_toggle(self, label: str) -> Callable[[object], None]:
         app = self.app

@@ -129,10 +129,6 @@ class LiveApp:
         accept_only_values(self.server)
         self.speed = guard_slider(panel.speed, panel.speed.min, panel.speed.max, refuse)
         self.radius = guard_slider(panel.radius, panel.radius.min, panel.radius.max, refuse)
-        self.opacity = {
-            layer: guard_slider(slider, slider.min, slider.max, refuse)
-            for layer, slider in panel.opacity.items()
-        }
         self.crowd_choice = guard_choice(panel.pedestrians, refuse)
         self.hold_choice = guard_choice(panel.wavefront_hold, refuse)
         self.map_choice = guard_choice(panel.map_picker, refuse)
@@ -163,6 +159,13 @@ class LiveApp:
                 lambda: self.tools.clear_mine(client)
             ),
             on_legend=self.legend.show,
+            on_join=lambda client, opacity: self.run_in_sim_thread(
+                lambda: self.scene.add_view(client, opacity)
+            ),
+            on_opacity=lambda client, layer, value: self.run_in_sim_thread(
+                lambda: self.scene.set_layer_opacity(layer, value, client.client_id)
+            ),
+            on_leave=lambda client_id: self.scene.drop_view(client_id),
             order=self.panel.status.order + 0.5,
         )
         self.tools = EditTools(
@@ -541,12 +544,15 @@ class LiveApp:
         self.ward = ward
         self.config = replace(self.config, planner=None)
         self.replay_session = None
+        views = self.views.opacities()  # each browser's own layers, redrawn on the new map
+        for key in views:
+            self.scene.drop_view(key, remove=True)
         self.server.scene.reset()
         self.legend.set_frame(ward.frame)
         self.scene = self._scene_for(ward)
         self.scene.wavefront.hold = WAVEFRONT_HOLD[self.hold_choice()]
-        for layer, opacity in self.opacity.items():
-            self.scene.set_layer_opacity(layer, opacity())
+        for client, opacity in views.values():
+            self.scene.add_view(client, opacity)
         self.controller.wire_scene()
         self.views.fit_all()
         self.views.clear_measures()

@@ -30,14 +30,6 @@ LAYERS = {
     "Threat heat map": "threat",
 }
 
-OPACITY = {  # slider label -> (WardScene opacity layer, initial value)
-    "Threat map opacity": ("threat", 1.0),
-    "Wavefront opacity": ("wavefront", 0.8),
-    "Path opacity": ("paths", 1.0),
-    "Halo opacity": ("inflation", 1.0),
-    "Conservative disc opacity": ("conservative", 1.0),
-}
-
 WAVEFRONT_HOLD = {"until the next replan": math.inf, "3 s": 3.0, "10 s": 10.0}
 """How long a replan's wavefront stays before it fades."""
 
@@ -59,7 +51,6 @@ class Panel:
     layers: dict[str, viser.GuiCheckboxHandle]
     replay_wavefront: viser.GuiButtonHandle
     wavefront_hold: viser.GuiDropdownHandle
-    opacity: dict[str, viser.GuiSliderHandle]  # scene layer -> its opacity slider
     metrics: viser.GuiMarkdownHandle
     plot: viser.GuiUplotHandle
     map_picker: viser.GuiDropdownHandle
@@ -108,10 +99,6 @@ def build_panel(
             label: gui.add_checkbox(label, initial_value=label != "Threat heat map")
             for label in LAYERS
         }
-        opacity = {
-            layer: gui.add_slider(label, min=0.0, max=1.0, step=0.05, initial_value=value)
-            for label, (layer, value) in OPACITY.items()
-        }
     with gui.add_folder("Metrics"):
         metrics = gui.add_markdown("")
         plot = gui.add_uplot(
@@ -156,7 +143,6 @@ def build_panel(
         layers=layers,
         replay_wavefront=replay_wavefront,
         wavefront_hold=wavefront_hold,
-        opacity=opacity,
         metrics=metrics,
         plot=plot,
         map_picker=map_picker,

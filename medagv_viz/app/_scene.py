@@ -22,6 +22,7 @@ import viser
 from numpy.typing import ArrayLike, NDArray
 
 from medagv_viz.app._assets import FOOTPRINT_RADIUS, agv_glb_bytes
+from medagv_viz.app._scopes import Scope, ScopeKey, atomic_all, client_scope, shared_scope
 from medagv_viz.app._wavefront import WavefrontLayer
 from medagv_viz.ward import Circle, GridFrame, Ward
 
@@ -70,8 +71,16 @@ _Z_AGV_ARROW = 0.05
 
 _HALO_OPACITY = 0.22
 _DISC_OPACITY = 0.2
-OPACITY_LAYERS = ("threat", "wavefront", "paths", "inflation", "conservative")
-"""The layers whose opacity can be set (`WardScene.set_layer_opacity`)."""
+DEFAULT_OPACITY = {
+    "threat": 1.0,
+    "wavefront": 0.8,
+    "paths": 1.0,
+    "inflation": 1.0,
+    "conservative": 1.0,
+}
+"""The layers whose opacity each browser sets itself (`WardScene.set_layer_opacity`), and
+their opacity until it does."""
+OPACITY_LAYERS = tuple(DEFAULT_OPACITY)
 
 CAMERA_FOV = math.radians(16.0)
 """Narrow vertical fov: viser has no orthographic camera, so look down from high above."""
@@ -282,7 +291,8 @@ def _as_circles(circles: Sequence[Circle] | NDArray[np.floating]) -> NDArray[np.
 
 
 class _Batch:
-    """A batched mesh whose instance count may change.
+    """A batched mesh whose instance count may change, drawn in one or more scopes (the shared
+    scene, and each browser's own for a layer whose opacity browsers set themselves).
 
     A count change re-creates the node with all its instances in one message: updating the
     instance arrays one by one let the client draw a frame with the new instance at the
@@ -292,7 +302,7 @@ class _Batch:
 
     def __init__(
         self,
-        server: viser.ViserServer,
+        scope: Scope,
         name: str,
         vertices: NDArray[np.floating],
         faces: NDArray[np.integer],
@@ -300,66 +310,104 @@ class _Batch:
         *,
         z: float = 0.0,
         opacity: float | None = None,
+        layer: str | None = None,
     ) -> None:
-        self._server, self._name = server, name
-        self._mesh = (vertices, faces, rgb, opacity, z)
+        """`opacity` is the mesh's own; a scope's opacity for `layer` scales it."""
+        self._name = name
+        self._mesh = (vertices, faces, rgb, z)
+        self._opacity, self._layer = opacity, layer
         self._drag_callbacks: list[Callable[..., Any]] = []
-        self.handle = self._create(np.zeros((1, 3)), np.ones((1, 3)), visible=False)
-        self._count = 0
+        self._positions = np.zeros((0, 3), dtype=np.float32)
+        self._scales = np.zeros((0, 3), dtype=np.float32)
+        self._scopes: dict[ScopeKey, Scope] = {}
+        self._handles: dict[ScopeKey, viser.BatchedMeshHandle] = {}
+        self.add_scope(scope)
 
-    def _create(
-        self, positions: NDArray[np.floating], scales: NDArray[np.floating], visible: bool
-    ) -> viser.BatchedMeshHandle:
-        vertices, faces, rgb, opacity, z = self._mesh
-        n = len(positions)
-        handle = self._server.scene.add_batched_meshes_simple(
+    def _shown_opacity(self, scope: Scope) -> float | None:
+        if self._opacity is None or self._layer is None:
+            return self._opacity
+        return self._opacity * scope.opacity[self._layer]
+
+    def _create(self, scope: Scope) -> viser.BatchedMeshHandle:
+        vertices, faces, rgb, z = self._mesh
+        n = len(self._positions)
+        positions = self._positions if n else np.zeros((1, 3), dtype=np.float32)
+        scales = self._scales if n else np.ones((1, 3), dtype=np.float32)
+        handle = scope.scene.add_batched_meshes_simple(
             self._name,
             vertices,
             faces,
-            batched_wxyzs=np.broadcast_to(_IDENTITY_WXYZ, (n, 4)),
-            batched_positions=np.asarray(positions, dtype=np.float32),
-            batched_scales=np.asarray(scales, dtype=np.float32),
+            batched_wxyzs=np.broadcast_to(_IDENTITY_WXYZ, (len(positions), 4)),
+            batched_positions=positions,
+            batched_scales=scales,
             batched_colors=rgb,
-            opacity=opacity,
+            opacity=self._shown_opacity(scope),
             flat_shading=True,  # smooth normals round a cylinder's cap into a dome
             lod="off",
             cast_shadow=False,
             receive_shadow=False,
             position=(0.0, 0.0, z),
-            visible=visible,
+            visible=n > 0,
         )
-        for callback in self._drag_callbacks:
-            handle.on_drag(callback)
+        if scope.key is None:
+            for callback in self._drag_callbacks:
+                handle.on_drag(callback)
+        self._handles[scope.key] = handle
         return handle
 
-    def set_opacity(self, opacity: float) -> None:
-        """The layer's opacity, kept for when a count change re-creates the node."""
-        vertices, faces, rgb, _, z = self._mesh
-        self._mesh = (vertices, faces, rgb, opacity, z)
-        self.handle.opacity = opacity
+    def add_scope(self, scope: Scope) -> None:
+        """Draw the batch in one more scope too, as it is now."""
+        self._scopes[scope.key] = scope
+        self._create(scope)
+
+    def drop_scope(self, key: ScopeKey, remove: bool) -> None:
+        """Stop drawing in a scope; `remove` its node too (else it went with its browser)."""
+        self._scopes.pop(key, None)
+        handle = self._handles.pop(key, None)
+        if handle is not None and remove:
+            handle.remove()
+
+    @property
+    def handle(self) -> viser.BatchedMeshHandle:
+        """The node in the shared scene."""
+        return self._handles[None]
+
+    def set_opacity(self, key: ScopeKey) -> None:
+        """Send one scope's opacity (after it changed there), kept for re-creations."""
+        scope = self._scopes.get(key)
+        if scope is not None:
+            self._handles[key].opacity = self._shown_opacity(scope)
 
     def on_drag(self, callback: Callable[..., Any]) -> None:
-        """Register a drag callback that survives re-creation."""
+        """Register a drag callback (on the shared node) that survives re-creation."""
         self._drag_callbacks.append(callback)
         self.handle.on_drag(callback)
 
     @property
     def visible(self) -> bool:
-        return self._count > 0
+        return len(self._positions) > 0
 
     def update(self, positions: NDArray[np.floating], scales: NDArray[np.floating]) -> None:
         """Positions `(N, 3)` relative to the node, scales `(N, 3)`; N = 0 hides the node."""
-        n = len(positions)
-        if n == self._count:
-            if n:
-                self.handle.batched_positions = positions
-                self.handle.batched_scales = scales
-            return
-        if n == 0:
-            self.handle.visible = False
-        else:
-            self.handle = self._create(positions, scales, visible=True)
-        self._count = n
+        n, count = len(positions), len(self._positions)
+        self._positions = np.asarray(positions, dtype=np.float32)
+        self._scales = np.asarray(scales, dtype=np.float32)
+        for key, scope in self._scopes.items():
+            if n == count:
+                if n:
+                    handle = self._handles[key]
+                    handle.batched_positions = self._positions
+                    handle.batched_scales = self._scales
+            elif n == 0:
+                self._handles[key].visible = False
+            else:
+                self._create(scope)
+
+    def move(self, positions: NDArray[np.floating]) -> None:
+        """New positions for as many instances as there are (a drag in progress)."""
+        self._positions = np.asarray(positions, dtype=np.float32)
+        for handle in self._handles.values():
+            handle.batched_positions = self._positions
 
 
 class WardScene:
@@ -386,8 +434,6 @@ class WardScene:
     _ped_names: list[str]
     _ped_labels: list[viser.LabelHandle]
     _label_xy: NDArray[np.float64]
-    _raw_path: viser.LineSegmentsHandle
-    _smooth_path: viser.LineSegmentsHandle
 
     def __init__(
         self,
@@ -426,9 +472,12 @@ class WardScene:
             )
         }
         self.layers["threat"].visible = False
-        self.opacity: dict[str, float] = dict.fromkeys(OPACITY_LAYERS, 1.0)
-        self.opacity["wavefront"] = 0.8
+        self.opacity: dict[str, float] = dict(DEFAULT_OPACITY)  # the shared scene's
+        self._shared = shared_scope(server, self.opacity)
+        self._scopes: dict[ScopeKey, Scope] = {None: self._shared}
         self._threat_values: NDArray[np.floating] | None = None
+        self._threat_nodes: dict[ScopeKey, viser.ImageHandle] = {}
+        self._path_nodes: dict[ScopeKey, tuple[viser.LineSegmentsHandle, ...]] = {}
         self._path_xy: tuple[NDArray[np.floating], NDArray[np.floating]] = (
             np.empty((0, 2)),
             np.empty((0, 2)),
@@ -443,7 +492,7 @@ class WardScene:
         self._add_places()
         self._add_goal()
         self._add_paths()
-        self.wavefront = WavefrontLayer(server, self.frame, "/wavefront", _Z_WAVE)
+        self.wavefront = WavefrontLayer(self._shared, self.frame, "/wavefront", _Z_WAVE)
 
     # -- camera ------------------------------------------------------------------------
 
@@ -527,13 +576,29 @@ class WardScene:
                 cast_shadow=False,
                 receive_shadow=False,
             )
-        self._threat = scene.add_image(
+        self._draw_threat(self._shared)
+
+    def _draw_threat(self, scope: Scope) -> None:
+        """The threat heat map in one scope, at that scope's opacity (re-sent whole: an
+        image has no opacity of its own)."""
+        f = self.frame
+        values = self._threat_values
+        rgba = (
+            np.zeros((1, 1, 4), dtype=np.uint8)
+            if values is None
+            else threat_image(values, scope.opacity["threat"])
+        )
+        node = self._threat_nodes.get(scope.key)
+        if node is not None:
+            node.image = rgba
+            return
+        self._threat_nodes[scope.key] = scope.scene.add_image(
             "/threat/heat",
-            np.zeros((1, 1, 4), dtype=np.uint8),
+            rgba,
             f.width_m,
             f.height_m,
             format="png",
-            position=(*centre, _Z_THREAT),
+            position=(f.origin[0] + f.width_m / 2, f.origin[1] + f.height_m / 2, _Z_THREAT),
             cast_shadow=False,
             receive_shadow=False,
         )
@@ -549,29 +614,71 @@ class WardScene:
             raise ValueError(f"threat has shape {threat.shape}, the map is {self.frame.shape}")
         with self._lock:
             self._threat_values = threat
-            self._threat.image = threat_image(threat, self.opacity["threat"])
+            for scope in self._scopes.values():
+                self._draw_threat(scope)
         return threat_top(threat)
 
-    def set_layer_opacity(self, layer: str, opacity: float) -> None:
-        """Opacity (0-1) of one of `OPACITY_LAYERS`, for every browser. Each layer is drawn
-        differently, so each takes it its own way: meshes by their opacity, the threat image
-        by its alpha (re-sent), the path lines by blending toward the floor's colour."""
+    # -- each browser's own view of the layers it sets the opacity of ---------------------
+
+    def _own_layers(self) -> list[_Batch]:
+        return [*self._circle_halos.values(), self._ped_discs]
+
+    def add_view(self, client: viser.ClientHandle, opacity: dict[str, float]) -> None:
+        """Draw the layers of `OPACITY_LAYERS` on this browser's own scene too, at its own
+        `opacity` (layer -> 0-1, the defaults for missing ones), as they are now."""
+        own = {**DEFAULT_OPACITY, **{k: v for k, v in opacity.items() if k in DEFAULT_OPACITY}}
+        scope = client_scope(client, own)
+        with self._lock, scope.atomic():
+            self._scopes[scope.key] = scope
+            self._draw_threat(scope)
+            self._draw_paths(scope)
+            for batch in self._own_layers():
+                batch.add_scope(scope)
+            self.wavefront.add_scope(scope)
+
+    def drop_view(self, client_id: int, remove: bool = False) -> None:
+        """Stop drawing for a browser: it left (its nodes went with it), or, with `remove`,
+        the scene is being replaced (a map switch) and its nodes must go."""
+        with self._lock:
+            scope = self._scopes.pop(client_id, None)
+            if scope is None:
+                return
+            for nodes in (
+                [self._threat_nodes.pop(client_id, None)],
+                self._path_nodes.pop(client_id, ()),
+            ):
+                for node in nodes:
+                    if node is not None and remove:
+                        node.remove()
+            for batch in self._own_layers():
+                batch.drop_scope(client_id, remove)
+            self.wavefront.drop_scope(client_id, remove)
+
+    def set_layer_opacity(self, layer: str, opacity: float, client_id: int | None = None) -> None:
+        """Opacity (0-1) of one of `OPACITY_LAYERS` in one browser's view (`client_id`), or
+        in the shared scene (what recordings capture). Each layer is drawn differently, so
+        each takes it its own way: meshes by their opacity, the threat image by its alpha
+        (re-sent), the path lines by blending toward the floor's colour."""
         if layer not in self.opacity:
             raise ValueError(f"no opacity for layer {layer!r}; one of {', '.join(self.opacity)}")
         opacity = float(np.clip(opacity, 0.0, 1.0))
-        with self._lock, self.server.atomic():
-            self.opacity[layer] = opacity
-            if layer == "threat" and self._threat_values is not None:
-                self._threat.image = threat_image(self._threat_values, opacity)
-            elif layer == "inflation":
-                for batch in self._circle_halos.values():
-                    batch.set_opacity(_HALO_OPACITY * opacity)
-            elif layer == "conservative":
-                self._ped_discs.set_opacity(_DISC_OPACITY * opacity)
-            elif layer == "wavefront":
-                self.wavefront.set_opacity(opacity)
-            elif layer == "paths":
-                self.set_paths(*self._path_xy)
+        with self._lock:
+            scope = self._scopes.get(client_id)
+            if scope is None:
+                return  # a browser that left
+            with scope.atomic():
+                scope.opacity[layer] = opacity
+                if layer == "threat" and self._threat_values is not None:
+                    self._draw_threat(scope)
+                elif layer == "inflation":
+                    for batch in self._circle_halos.values():
+                        batch.set_opacity(client_id)
+                elif layer == "conservative":
+                    self._ped_discs.set_opacity(client_id)
+                elif layer == "wavefront":
+                    self.wavefront.set_opacity(client_id, opacity)
+                elif layer == "paths":
+                    self._draw_paths(scope)
 
     # -- circles -----------------------------------------------------------------------
 
@@ -583,16 +690,17 @@ class WardScene:
         self._circle_halos = {}
         for kind, rgb in CIRCLE_RGB.items():
             self._circle_bodies[kind] = _Batch(
-                self.server, f"/obstacles/{kind}", cylinder.vertices, cylinder.faces, rgb
+                self._shared, f"/obstacles/{kind}", cylinder.vertices, cylinder.faces, rgb
             )
             self._circle_halos[kind] = _Batch(
-                self.server,
+                self._shared,
                 f"/inflation/{kind}",
                 disc_v,
                 disc_f,
                 rgb,
                 z=_Z_HALO,
                 opacity=_HALO_OPACITY,
+                layer="inflation",
             )
         self.set_circles("map", self.ward.static_obstacles)
 
@@ -674,19 +782,20 @@ class WardScene:
         head.apply_translation((0.0, 0.0, _PEDESTRIAN_HEIGHT + _HEAD_RADIUS * 0.8))
         disc_v, disc_f = _unit_disc()
         self._ped_bodies = _Batch(
-            self.server, "/pedestrians/bodies", body.vertices, body.faces, PEDESTRIAN_RGB
+            self._shared, "/pedestrians/bodies", body.vertices, body.faces, PEDESTRIAN_RGB
         )
         self._ped_heads = _Batch(
-            self.server, "/pedestrians/heads", head.vertices, head.faces, _HEAD_RGB
+            self._shared, "/pedestrians/heads", head.vertices, head.faces, _HEAD_RGB
         )
         self._ped_discs = _Batch(
-            self.server,
+            self._shared,
             "/pedestrians/conservative/discs",
             disc_v,
             disc_f,
             PEDESTRIAN_RGB,
             z=_Z_CONSERVATIVE,
             opacity=_DISC_OPACITY,
+            layer="conservative",
         )
         self._ped_xy = np.empty((0, 2))
         self._ped_names = []
@@ -797,10 +906,10 @@ class WardScene:
                 positions = np.column_stack((self._ped_xy, np.zeros(len(self._ped_xy)))).astype(
                     np.float32
                 )
-                with self.server.atomic():
+                with atomic_all(self._scopes.values()):
                     for batch in (self._ped_bodies, self._ped_heads, self._ped_discs):
                         if batch.visible:
-                            batch.handle.batched_positions = positions
+                            batch.move(positions)
         for callback in self._drag_callbacks:
             callback(index, x, y, event.phase)
 
@@ -844,7 +953,7 @@ class WardScene:
         marker = trimesh.creation.cone(radius=1.0, height=1.0, sections=24)
         marker.apply_transform(trimesh.transformations.rotation_matrix(math.pi, (1.0, 0.0, 0.0)))
         marker.apply_translation((0.0, 0.0, 1.0))  # an upside-down cone: a pin touching the floor
-        batch = _Batch(self.server, "/places/markers", marker.vertices, marker.faces, PLACE_RGB)
+        batch = _Batch(self._shared, "/places/markers", marker.vertices, marker.faces, PLACE_RGB)
         size = np.tile((0.18, 0.18, 0.45), (len(xy), 1))
         batch.update(np.column_stack((xy, np.zeros(len(xy)))), size)
         for i, (name, (x, y)) in enumerate(places.items()):
@@ -859,33 +968,34 @@ class WardScene:
     # -- paths -------------------------------------------------------------------------
 
     def _add_paths(self) -> None:
-        dummy = np.zeros((1, 2, 3), dtype=np.float32)
-        scene = self.server.scene
-        self._raw_path = scene.add_line_segments(
-            "/paths/raw/lines",
-            dummy,
-            RAW_PATH_RGB,
-            thickness=0.05,
-            position=(0, 0, _Z_RAW_PATH),
-            visible=False,
-        )
-        self._smooth_path = scene.add_line_segments(
-            "/paths/smoothed/lines",
-            dummy,
-            SMOOTH_PATH_RGB,
-            thickness=0.09,
-            position=(0, 0, _Z_SMOOTH_PATH),
-            visible=False,
-        )
+        self._draw_paths(self._shared)
 
     def set_paths(self, raw_xy: NDArray[np.floating], smoothed_xy: NDArray[np.floating]) -> None:
         """The planner's raw cell path and the smoothed curve, each `(N, 2)` world points."""
-        alpha = self.opacity["paths"]
-        with self._lock, self.server.atomic():
+        with self._lock:
             self._path_xy = (raw_xy, smoothed_xy)
-            for handle, xy, rgb in (
-                (self._raw_path, raw_xy, RAW_PATH_RGB),
-                (self._smooth_path, smoothed_xy, SMOOTH_PATH_RGB),
+            for scope in self._scopes.values():
+                self._draw_paths(scope)
+
+    def _draw_paths(self, scope: Scope) -> None:
+        """Both path lines in one scope, at that scope's opacity."""
+        nodes = self._path_nodes.get(scope.key)
+        if nodes is None:
+            dummy = np.zeros((1, 2, 3), dtype=np.float32)
+            nodes = tuple(
+                scope.scene.add_line_segments(
+                    name, dummy, rgb, thickness=thickness, position=(0, 0, z), visible=False
+                )
+                for name, rgb, thickness, z in (
+                    ("/paths/raw/lines", RAW_PATH_RGB, 0.05, _Z_RAW_PATH),
+                    ("/paths/smoothed/lines", SMOOTH_PATH_RGB, 0.09, _Z_SMOOTH_PATH),
+                )
+            )
+            self._path_nodes[scope.key] = nodes
+        alpha = scope.opacity["paths"]
+        with scope.atomic():
+            for handle, xy, rgb in zip(
+                nodes, self._path_xy, (RAW_PATH_RGB, SMOOTH_PATH_RGB), strict=True
             ):
                 xy = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
                 if len(xy) < 2 or alpha <= 0.0:

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import viser
 
-from medagv_viz.app._guard import guard_choice
+from medagv_viz.app._guard import guard_choice, guard_slider
+from medagv_viz.app._scene import DEFAULT_OPACITY
 
 TOOLS = (
     "Add obstacle",
@@ -30,6 +31,13 @@ TOOLS = (
     "Measure",
 )
 DEFAULT_TOOL = TOOLS[0]
+OPACITY_LABELS = {  # scene layer -> this browser's slider
+    "threat": "Threat map",
+    "wavefront": "Wavefront",
+    "paths": "Paths",
+    "inflation": "Inflation halos",
+    "conservative": "Conservative discs",
+}
 MEASURE_RGB = (20, 20, 24)
 _Z_MEASURE = 0.07  # above the paths
 
@@ -48,6 +56,8 @@ class ClientView:
     clear_mine: viser.GuiButtonHandle
     readout: viser.GuiMarkdownHandle
     measure: viser.GuiMarkdownHandle
+    opacity: dict[str, viser.GuiSliderHandle]  # scene layer -> this browser's slider
+    read_opacity: dict[str, Callable[[], float]]  # the same, read within [0, 1]
     measure_nodes: list[viser.SceneNodeHandle] = field(default_factory=list)
 
 
@@ -56,7 +66,9 @@ class ClientViews:
 
     `fit(client)` frames the ward for that browser's canvas (left of the panel);
     `on_clear_mine(client)` is called when a browser asks to clear the obstacles it placed;
-    `on_legend(client, shown)` shows or hides the legend on its canvas (on connection too).
+    `on_legend(client, shown)` shows or hides the legend on its canvas (on connection too);
+    `on_join(client, opacity)` draws its own copies of the layers at its opacities (layer ->
+    0-1), `on_opacity(client, layer, value)` sets one, `on_leave(client_id)` forgets it.
     """
 
     def __init__(
@@ -65,12 +77,18 @@ class ClientViews:
         fit: Callable[[viser.ClientHandle], None],
         on_clear_mine: Callable[[viser.ClientHandle], None],
         on_legend: Callable[[viser.ClientHandle, bool], None],
+        on_join: Callable[[viser.ClientHandle, dict[str, float]], None],
+        on_opacity: Callable[[viser.ClientHandle, str, float], None],
+        on_leave: Callable[[int], None],
         order: float,
     ) -> None:
         self.server = server
         self._fit = fit
         self._on_clear_mine = on_clear_mine
         self._on_legend = on_legend
+        self._on_join = on_join
+        self._on_opacity = on_opacity
+        self._on_leave = on_leave
         self._order = order
         self._lock = threading.Lock()
         self._views: dict[int, ClientView] = {}
@@ -90,8 +108,24 @@ class ClientViews:
                 " here (viser reports the cursor only on clicks and drags).*"
             )
             measure = gui.add_markdown("", visible=False)
-        view = ClientView(client, tool, follow, legend, reset_view, clear_mine, readout, measure)
-        guard_choice(tool, lambda _sender, title, body: _refuse(client, title, body))
+            with gui.add_folder("My layer opacity", expand_by_default=False):
+                opacity = {
+                    layer: gui.add_slider(
+                        label, min=0.0, max=1.0, step=0.05, initial_value=DEFAULT_OPACITY[layer]
+                    )
+                    for layer, label in OPACITY_LABELS.items()
+                }
+
+        def refuse(_sender: viser.ClientHandle | None, title: str, body: str) -> None:
+            _refuse(client, title, body)
+
+        guard_choice(tool, refuse)
+        read = {layer: guard_slider(slider, 0.0, 1.0, refuse) for layer, slider in opacity.items()}
+        view = ClientView(
+            client, tool, follow, legend, reset_view, clear_mine, readout, measure, opacity, read
+        )
+        for layer, slider in opacity.items():
+            slider.on_update(self._opacity_changed(client, layer, read[layer]))
 
         @reset_view.on_click
         def _(_event: object) -> None:
@@ -108,12 +142,22 @@ class ClientViews:
 
         with self._lock:
             self._views[client.client_id] = view
+        self._on_join(client, {layer: r() for layer, r in read.items()})
         self._on_legend(client, True)
         self._fit(client)
+
+    def _opacity_changed(
+        self, client: viser.ClientHandle, layer: str, read: Callable[[], float]
+    ) -> Callable[[object], None]:
+        def changed(_event: object) -> None:
+            self._on_opacity(client, layer, read())
+
+        return changed
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             self._views.pop(client.client_id, None)
+        self._on_leave(client.client_id)
 
     def view(self, client_id: int) -> ClientView | None:
         """This browser's widgets (None once it disconnected)."""
@@ -183,6 +227,15 @@ class ClientViews:
         """The browsers whose camera follows the AGV."""
         with self._lock:
             return [v.client for v in self._views.values() if v.follow.value]
+
+    def opacities(self) -> dict[int, tuple[viser.ClientHandle, dict[str, float]]]:
+        """Every browser's own layer opacities (to draw a new map's layers with)."""
+        with self._lock:
+            views = list(self._views.values())
+        return {
+            v.client.client_id: (v.client, {k: r() for k, r in v.read_opacity.items()})
+            for v in views
+        }
 
     def fit_all(self) -> None:
         """Frame the (new) ward in every browser, as after a map switch."""

@@ -12,11 +12,13 @@ from __future__ import annotations
 import math
 import threading
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import viser
 from numpy.typing import NDArray
 
+from medagv_viz.app._scopes import Scope, ScopeKey, atomic_all
 from medagv_viz.ward import GridFrame
 
 RGB = tuple[int, int, int]
@@ -26,6 +28,9 @@ RGB = tuple[int, int, int]
 WAVE_LOWERED_RGB: RGB = (20, 90, 200)
 WAVE_RAISED_RGB: RGB = (235, 105, 0)
 WAVE_PATH_RGB: RGB = (40, 150, 20)
+_WAVE_RGB = (WAVE_LOWERED_RGB, WAVE_RAISED_RGB)
+LAYER = "wavefront"
+"""The layer's name in a scope's opacities."""
 SLICES = 12
 """Slices of the expansion order; a replay reveals one after the other."""
 _QUAD_F = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
@@ -97,35 +102,49 @@ def wavefront_labels(
     return labels
 
 
+@dataclass
+class _Copy:
+    """The layer's meshes in one scope: every (slice, colour) mesh ever made there, reused by
+    later replans (creating a viser handle costs ~1 ms: it reads its type hints), and the ones
+    in use per slice."""
+
+    scope: Scope
+    pool: dict[tuple[int, int], viser.MeshHandle] = field(default_factory=dict)
+    nodes: list[list[viser.MeshHandle]] = field(
+        default_factory=lambda: [[] for _ in range(SLICES + 1)]
+    )
+
+    @property
+    def opacity(self) -> float:
+        return self.scope.opacity[LAYER]
+
+
 class WavefrontLayer:
     """The last replan's wavefront, under one scene node, shown until the next replan.
 
     `show()` sends the cells once; `tick()` (every frame) reveals slices during a replay,
-    then, if `hold` is finite, fades the layer out over `fade` seconds.
+    then, if `hold` is finite, fades the layer out over `fade` seconds. It is drawn in every
+    scope (`add_scope`: the shared scene and each browser's own), each at its own opacity.
     """
 
     def __init__(
         self,
-        server: viser.ViserServer,
+        scope: Scope,
         frame: GridFrame,
         root: str,
         z: float,
         *,
-        opacity: float = 0.8,
         hold: float = math.inf,
         fade: float = 1.0,
     ) -> None:
-        self.server, self.frame, self.root, self.z = server, frame, root, z
-        self.opacity = opacity
+        self.frame, self.root, self.z = frame, root, z
         self.hold = hold
         self.fade = fade
         self._lock = threading.RLock()
-        self._nodes: list[list[viser.MeshHandle]] = [[] for _ in range(SLICES + 1)]
-        # Every (slice, colour) mesh ever made, reused by later replans: creating a viser
-        # handle costs ~1 ms (it reads its type hints), updating one's arrays far less.
-        self._pool: dict[tuple[int, int], viser.MeshHandle] = {}
+        self._copies: dict[ScopeKey, _Copy] = {scope.key: _Copy(scope)}
+        self._geometry: dict[tuple[int, int], tuple[NDArray[np.float32], NDArray[np.uint32]]] = {}
         self._visible = [False] * (SLICES + 1)
-        self._shown_opacity = opacity
+        self._left = 1.0  # the share of each scope's opacity shown (the fade lowers it)
         self._t0: float | None = None  # when the layer (or its replay) started
         self._replay = 0.0  # seconds the current reveal takes (0: all at once)
         self.cells = 0  # expanded cells in the layer
@@ -134,6 +153,10 @@ class WavefrontLayer:
     @property
     def showing(self) -> bool:
         return any(self._visible)
+
+    def nodes(self, key: ScopeKey = None) -> list[list[viser.MeshHandle]]:
+        """The meshes in use per slice in one scope (the shared scene by default)."""
+        return self._copies[key].nodes
 
     def show(
         self,
@@ -172,84 +195,114 @@ class WavefrontLayer:
             ),
             axis=1,
         ).astype(np.float32)  # (B, 4, 3), counter-clockwise seen from above
-        with self._lock, self.server.atomic():
-            self._t0 = time.monotonic() if now is None else now
-            self._replay = replay
-            self._shown_opacity = self.opacity
-            expanded = np.zeros(frame.rows * frame.cols, dtype=bool)
-            expanded[cells] = True
-            self.cells, self.boxes = int(np.count_nonzero(expanded)), len(boxes)
-            for g in range(SLICES + 1):
-                self._nodes[g] = []
-                self._visible[g] = replay <= 0
-                for colour, rgb in enumerate(
-                    (WAVE_PATH_RGB,) if g == SLICES else (WAVE_LOWERED_RGB, WAVE_RAISED_RGB)
-                ):
-                    mine = lab == 1 + 2 * g + colour
-                    node = self._pool.get((g, colour))
-                    if not mine.any():
-                        if node is not None:
-                            node.visible = False
-                        continue
+        geometry = {}
+        for g in range(SLICES + 1):
+            for colour in range(1 if g == SLICES else 2):
+                mine = lab == 1 + 2 * g + colour
+                if mine.any():
                     quads = corners[mine]
                     faces = (
                         _QUAD_F[None, :, :]
                         + 4 * np.arange(len(quads), dtype=np.uint32)[:, None, None]
                     )
-                    vertices, faces = quads.reshape(-1, 3), faces.reshape(-1, 3)
-                    if node is None:
-                        node = self.server.scene.add_mesh_simple(
-                            f"{self.root}/slice_{g:02d}_{colour}",
-                            vertices,
-                            faces,
-                            color=rgb,
-                            opacity=self.opacity,
-                            flat_shading=True,
-                            cast_shadow=False,
-                            receive_shadow=False,
-                            position=(0.0, 0.0, self.z),
-                            visible=replay <= 0,
-                        )
-                        self._pool[(g, colour)] = node
-                    else:  # one atomic batch: the client never pairs new faces with old vertices
-                        node.vertices, node.faces = vertices, faces
-                        node.opacity, node.visible = self.opacity, replay <= 0
-                    self._nodes[g].append(node)
+                    geometry[(g, colour)] = (quads.reshape(-1, 3), faces.reshape(-1, 3))
+        with self._lock:
+            self._t0 = time.monotonic() if now is None else now
+            self._replay = replay
+            self._left = 1.0
+            expanded = np.zeros(frame.rows * frame.cols, dtype=bool)
+            expanded[cells] = True
+            self.cells, self.boxes = int(np.count_nonzero(expanded)), len(boxes)
+            self._geometry = geometry
+            self._visible = [replay <= 0] * (SLICES + 1)
+            for copy in self._copies.values():
+                self._draw(copy)
         self.tick(self._t0)
+
+    def _draw(self, copy: _Copy) -> None:
+        """Put the current geometry into one scope, reusing its meshes, in one batch there:
+        the browser never pairs new faces with old vertices."""
+        shown = round(copy.opacity * self._left, 2)
+        copy.nodes = [[] for _ in range(SLICES + 1)]
+        with copy.scope.atomic():
+            for key, unused in copy.pool.items():
+                if key not in self._geometry:
+                    unused.visible = False
+            for (g, colour), (vertices, faces) in self._geometry.items():
+                node = copy.pool.get((g, colour))
+                if node is None:
+                    node = copy.scope.scene.add_mesh_simple(
+                        f"{self.root}/slice_{g:02d}_{colour}",
+                        vertices,
+                        faces,
+                        color=WAVE_PATH_RGB if g == SLICES else _WAVE_RGB[colour],
+                        opacity=shown,
+                        flat_shading=True,
+                        cast_shadow=False,
+                        receive_shadow=False,
+                        position=(0.0, 0.0, self.z),
+                        visible=self._visible[g],
+                    )
+                    copy.pool[(g, colour)] = node
+                else:
+                    node.vertices, node.faces = vertices, faces
+                    node.opacity, node.visible = shown, self._visible[g]
+                copy.nodes[g].append(node)
+
+    def add_scope(self, scope: Scope) -> None:
+        """Draw the layer in one more scope (a browser that connected), as it is now."""
+        with self._lock:
+            copy = _Copy(scope)
+            self._copies[scope.key] = copy
+            self._draw(copy)
+
+    def drop_scope(self, key: ScopeKey, remove: bool) -> None:
+        """Stop drawing in a scope; `remove` its meshes too (else they went with it)."""
+        with self._lock:
+            copy = self._copies.pop(key, None)
+            if copy is not None and remove:
+                for node in copy.pool.values():
+                    node.remove()
 
     def replay(self, duration: float, now: float | None = None) -> None:
         """Reveal the layer again, slice by slice in expansion order, over `duration` s."""
         with self._lock:
-            if not any(self._nodes):
+            if not self._geometry:
                 return
             self._t0 = time.monotonic() if now is None else now
             self._replay = duration
-            self._set_opacity(self.opacity)
+            self._set_fade(1.0)
             for g in range(SLICES + 1):
                 self._set_visible(g, False)
         self.tick(self._t0)
 
-    def set_opacity(self, opacity: float) -> None:
-        """The layer's opacity while shown (a fade scales it down)."""
-        with self._lock, self.server.atomic():
-            self.opacity = float(opacity)
-            if self._t0 is not None:
-                self._set_opacity(self.opacity)
+    def set_opacity(self, key: ScopeKey, opacity: float) -> None:
+        """One scope's opacity while shown (a fade scales it down)."""
+        with self._lock:
+            copy = self._copies.get(key)
+            if copy is None:
+                return
+            copy.scope.opacity[LAYER] = float(opacity)
+            shown = round(copy.opacity * self._left, 2)
+            with copy.scope.atomic():
+                for nodes in copy.nodes:
+                    for node in nodes:
+                        node.opacity = shown
 
     def clear(self) -> None:
-        with self._lock, self.server.atomic():
-            for g, nodes in enumerate(self._nodes):
-                for node in nodes:
-                    node.visible = False
-                self._nodes[g] = []
-                self._visible[g] = False
+        with self._lock, atomic_all(c.scope for c in self._copies.values()):
+            for g in range(SLICES + 1):
+                self._set_visible(g, False)
+            for copy in self._copies.values():
+                copy.nodes = [[] for _ in range(SLICES + 1)]
+            self._geometry = {}
             self._t0 = None
             self.cells = self.boxes = 0
 
     def tick(self, now: float | None = None) -> None:
         """Reveal due slices, then fade out once `hold` seconds have passed since the reveal."""
         now = time.monotonic() if now is None else now
-        with self._lock, self.server.atomic():
+        with self._lock, atomic_all(c.scope for c in self._copies.values()):
             if self._t0 is None:
                 return
             age = now - self._t0
@@ -263,7 +316,7 @@ class WavefrontLayer:
                 self._set_visible(g, True)
             shown_for = age - max(self._replay, 0.0)
             if shown_for < self.hold:
-                self._set_opacity(self.opacity)
+                self._set_fade(1.0)
                 return
             left = 1.0 - (shown_for - self.hold) / self.fade if self.fade > 0 else 0.0
             if left <= 0:
@@ -271,19 +324,25 @@ class WavefrontLayer:
                     self._set_visible(g, False)
                 self._t0 = None
                 return
-            self._set_opacity(round(self.opacity * left, 2))
+            self._set_fade(round(left, 2))
 
     def _set_visible(self, g: int, visible: bool) -> None:
         if self._visible[g] == visible:
             return
-        for node in self._nodes[g]:
-            node.visible = visible
         self._visible[g] = visible
+        for copy in self._copies.values():
+            with copy.scope.atomic():
+                for node in copy.nodes[g]:
+                    node.visible = visible
 
-    def _set_opacity(self, opacity: float) -> None:
-        if opacity == self._shown_opacity:
+    def _set_fade(self, left: float) -> None:
+        """Show `left` (0-1) of every scope's opacity."""
+        if left == self._left:
             return
-        self._shown_opacity = opacity
-        for nodes in self._nodes:
-            for node in nodes:
-                node.opacity = opacity
+        self._left = left
+        for copy in self._copies.values():
+            shown = round(copy.opacity * left, 2)
+            with copy.scope.atomic():
+                for nodes in copy.nodes:
+                    for node in nodes:
+                        node.opacity = shown
