@@ -610,16 +610,19 @@ def dstar_compute(
             pcell = pr * cols + pc
             if pcell == goal_cell:
                 continue
+            p = (pcell << shift) | ph
+            rhs_p = load(rhs, p)
+            if lowered and rhs_p <= g_u + 1.0:
+                continue  # an edge costs at least 1: no cheaper way through u, whatever its price
             cost = edge_cost(mult, emask, cols, pr, pc, ph, move, model)
             if cost == INF:
                 continue
-            p = (pcell << shift) | ph
             if lowered:
                 v = cost + g_u
-                if not v < load(rhs, p):
+                if not v < rhs_p:
                     continue
                 _store(rhs, p, v)
-            elif load(rhs, p) == cost + g_old:
+            elif rhs_p == cost + g_old:
                 v = _best_rhs(mult, emask, rows, cols, pr, pc, ph, g, model, shift, hmask)
                 _store(rhs, p, v)
             else:
@@ -801,9 +804,11 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
             nc = c + DC[k]
             if not _on_map(rows, cols, nr, nc):
                 continue
-            nv = key + edge_cost(mult, emask, cols, r, c, 0, k, model)
             v = nr * cols + nc
             old = pot[v]
+            if old <= key + 1.0:
+                continue  # an edge costs at least 1: settled cells (half of them) need no price
+            nv = key + edge_cost(mult, emask, cols, r, c, 0, k, model)
             if nv < old:
                 if old < INF:
                     _bucket_unlink(head, nxt, prv, np.int64(old) & wrap, v)
