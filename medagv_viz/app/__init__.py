@@ -1,6 +1,7 @@
 """The app: the live viser view, its panel and interactions, and demo recordings."""
 
 from medagv_viz.app._live import LiveApp
+from medagv_viz.app._player import write_player
 from medagv_viz.app._port import PortBusyError, PortError, check_port
 from medagv_viz.app._recording import Recording, write_atomically
 from medagv_viz.app._scene import WardScene
@@ -13,4 +14,5 @@ __all__ = [
     "WardScene",
     "check_port",
     "write_atomically",
+    "write_player",
 ]

@@ -303,6 +303,23 @@ def legend_swatches(layout: LegendLayout) -> list[tuple[str, tuple[float, float]
     return points
 
 
+def add_legend(
+    scene: viser.SceneApi, layout: LegendLayout, image: NDArray[np.uint8], visible: bool = True
+) -> viser.ImageHandle:
+    """The legend's image node, lying on the floor where `layout` puts it."""
+    return scene.add_image(
+        CanvasLegend.NAME,
+        image,
+        layout.width_m,
+        layout.height_m,
+        format="png",
+        position=(*layout.centre, 0.0),
+        cast_shadow=False,
+        receive_shadow=False,
+        visible=visible,
+    )
+
+
 class CanvasLegend:
     """The legend on each browser's canvas: one image node per browser (on its own client
     scene, so each browser can hide its own), redrawn when the map or the top of the threat
@@ -358,18 +375,8 @@ class CanvasLegend:
         return union(ward, self.layout.box) if shown else ward
 
     def _draw(self, client: viser.ClientHandle, shown: bool) -> None:
-        layout = self.layout
-        self._nodes[client.client_id] = client.scene.add_image(
-            self.NAME,
-            self._image,
-            layout.width_m,
-            layout.height_m,
-            format="png",
-            position=(*layout.centre, 0.0),
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=shown,
-        )
+        node = add_legend(client.scene, self.layout, self._image, shown)
+        self._nodes[client.client_id] = node
 
     def _redraw(self) -> None:
         for client, shown in self._shown.values():

@@ -22,6 +22,7 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
+from medagv_viz.app._draw import draw_circles, draw_moving, draw_plan, show_wavefront
 from medagv_viz.app._guard import Faults, accept_only_values, guard_choice, guard_slider
 from medagv_viz.app._legend import CanvasLegend
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
@@ -378,13 +379,9 @@ class LiveApp:
                     self.notify(*NOTIFY[type(event)])
 
     def _show_wavefront(self, event: Replanned) -> None:
-        """Draw a replan's wavefront (an empty one keeps the last); replay a paused edit's."""
-        wavefront = event.wavefront
-        if len(wavefront) == 0:
-            return
-        path = event.result.cells if event.reachable else None
+        """Draw a replan's wavefront; replay a paused edit's in slow motion."""
         replay = REPLAY_S if not self.playing and event.reason == "edit" else 0.0
-        self.scene.wavefront.show(wavefront.cells, wavefront.raised, path, replay=replay)
+        show_wavefront(self.scene, event, replay)
 
     def _path_metrics(self) -> PathMetrics | None:
         """Metrics of the path on show, computed once per path."""
@@ -415,32 +412,20 @@ class LiveApp:
         assert sim is not None
         t0 = time.perf_counter()
         with self.server.atomic():
-            self.scene.set_agv(sim.agv.x, sim.agv.y, sim.agv.yaw)
+            draw_moving(self.scene, sim)
             self._follow_agv(sim.agv.x, sim.agv.y)
-            crowd = sim.crowd
-            tracked = sim.tracked_radii()
-            self.scene.set_pedestrians(
-                crowd.positions(),
-                crowd.radii(),
-                np.array([tracked.get(n, 0.0) for n in crowd.names]),
-                crowd.names,
-            )
             if self._circles_changed:
                 self._circles_changed = False
-                self.scene.set_circles("static", list(sim.user_obstacles.values()))
-                self.scene.set_circles("discovered", list(sim.discovered))
+                draw_circles(self.scene, sim)
             plan = self._plan
             if plan is not None and plan is not self._shown_plan:
                 self._shown_plan = plan
                 if self.clicked_at is not None:
                     self.click_to_path_ms.append((time.perf_counter() - self.clicked_at) * 1e3)
                     self.clicked_at = None
-                raw = plan.result.points
-                smooth = plan.smoothed.xy if plan.smoothed is not None else raw
-                self.scene.set_paths(raw, smooth)
+                draw_plan(self.scene, plan, sim.goal_yaw)
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
-                self.scene.set_goal(*plan.goal, sim.goal_yaw)
                 threat = sim.field.threat  # derived per call (a whole-map array): read it once
                 if self.panel.layers["Threat heat map"].value:
                     self.scene.set_threat(threat)

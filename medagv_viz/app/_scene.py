@@ -482,7 +482,7 @@ class WardScene:
             np.empty((0, 2)),
             np.empty((0, 2)),
         )
-        self._set_initial_camera(view_box or frame_box(self.frame))
+        self.set_initial_camera(view_box or frame_box(self.frame))
         self._set_lighting()
         self._add_map(wall_height)
         self._floor.on_drag(self._on_floor_drag)
@@ -496,8 +496,12 @@ class WardScene:
 
     # -- camera ------------------------------------------------------------------------
 
-    def _set_initial_camera(self, box: Box) -> None:
-        position, look_at = fitted_camera(box, *NOMINAL_CANVAS)
+    def set_initial_camera(
+        self, box: Box, canvas: tuple[int, int] = NOMINAL_CANVAS, panel_px: int = PANEL_PX
+    ) -> None:
+        """The view a page starts from (and a recording's player shows): `box` fitted to a
+        `canvas` of width x height px whose right `panel_px` are covered."""
+        position, look_at = fitted_camera(box, *canvas, panel_px=panel_px)
         cam = self.server.initial_camera
         cam.fov = CAMERA_FOV
         cam.up = (0.0, 0.0, 1.0)

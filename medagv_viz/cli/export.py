@@ -1,10 +1,12 @@
-"""`medagv-viz export`: a session log as MCAP (Foxglove), a ROS 2 bag or a video."""
+"""`medagv-viz export`: a session log as MCAP (Foxglove), a ROS 2 bag, a video or the HTML
+player with its report."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from importlib import resources
+from pathlib import Path
 
 from medagv_viz.cli._common import UsageError, print_json
 from medagv_viz.sessions import ExportError, SessionFormatError, export_session
@@ -13,13 +15,18 @@ from medagv_viz.sessions import ExportError, SessionFormatError, export_session
 def add_export_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "export",
-        help="re-run a session log and write it as MCAP, a ROS 2 bag, MP4 or GIF",
+        help="re-run a session log and write it as MCAP, a ROS 2 bag, MP4, GIF or HTML player",
         description="The format follows OUT: OUT.mcap (Foxglove), OUT.db3 or a directory "
-        "OUT/ (ROS 2 bag, sqlite3 storage), OUT.mp4 or OUT.gif (top-down video).",
+        "OUT/ (ROS 2 bag, sqlite3 storage), OUT.mp4 or OUT.gif (top-down video), OUT.html "
+        "(the live view's player with the run's metrics and plots, opens offline).",
     )
     p.add_argument("session", help="a session log (.jsonl, or a crashed run's .jsonl.part)")
-    p.add_argument("out", help="OUT.mcap, OUT.db3, OUT/ (bag directory), OUT.mp4 or OUT.gif")
-    p.add_argument("--fps", type=float, help="video frame rate (default: the session's, 1/dt)")
+    p.add_argument(
+        "out", help="OUT.mcap, OUT.db3, OUT/ (bag directory), OUT.mp4, OUT.gif or OUT.html"
+    )
+    p.add_argument(
+        "--fps", type=float, help="video or player frame rate (default: the session's, 1/dt)"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=run_export)
 
@@ -40,7 +47,12 @@ def run_export(args: argparse.Namespace) -> int:
         bar.update(done - bar.n)
 
     try:
-        result = export_session(args.session, args.out, progress=progress, fps=args.fps)
+        if Path(args.out).suffix.lower() == ".html":
+            from medagv_viz.app import write_player
+
+            result = write_player(args.session, args.out, progress=progress, fps=args.fps)
+        else:
+            result = export_session(args.session, args.out, progress=progress, fps=args.fps)
     except (SessionFormatError, ExportError) as exc:
         raise UsageError(str(exc)) from None
     finally:

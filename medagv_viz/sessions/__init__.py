@@ -10,7 +10,7 @@ from medagv_viz.sessions._exporters import (
     export_session,
     foxglove_server,
 )
-from medagv_viz.sessions._frames import Frame, SessionRun
+from medagv_viz.sessions._frames import MAX_SIM_TIME, Frame, SessionRun
 from medagv_viz.sessions._log import (
     RecordingError,
     Replayer,
@@ -22,12 +22,20 @@ from medagv_viz.sessions._log import (
     load_session,
     unique_stem,
 )
-from medagv_viz.sessions._report import RunSeries, metrics_rows, report_html, with_report
+from medagv_viz.sessions._report import (
+    REPORT_WIDTH_PX,
+    RunSeries,
+    metrics_rows,
+    report_html,
+    with_report,
+)
 from medagv_viz.sessions._trajectory import TrajectoryTable
 
 __all__ = [
     "TrajectoryTable",
     "FORMATS",
+    "MAX_SIM_TIME",
+    "REPORT_WIDTH_PX",
     "ExportError",
     "ExportResult",
     "Frame",
