@@ -326,6 +326,11 @@ class DStarLite(_GridSearch):
     the search queues more.
     """
 
+    # g, rhs and heap slots: made afresh by `_new_state` for each goal
+    _g: NDArray[Any]
+    _rhs: NDArray[Any]
+    _hpos: NDArray[np.int32]
+
     def __init__(
         self, field: CostField, model: CostModel | None = None, wide: bool = False
     ) -> None:
