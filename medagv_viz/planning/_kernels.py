@@ -509,13 +509,15 @@ def dstar_notify(
 
     The edges that changed leave the cells' 8 neighbours and the cells themselves: each of
     those is gathered once and their states' rhs are re-derived. With the potential on
-    (`pot_ready`), the cells are compared with what the search last saw (`seen_mult`,
-    `seen_emask`, updated here): only where one got cheaper (a lower multiplier or a
-    cleared edge bit) can an edge be cheaper, and there the potential is kept a bound and
-    the band potential consistent.
+    (`pot_ready`) it is kept a bound, and the band potential consistent, around the cells
+    that may have made an edge cheaper: all of them, or, where the planner keeps what the
+    search last saw (`seen_mult`, `seen_emask`, full-size once `prepare_repairs` ran;
+    updated here), those with a lower multiplier or a cleared edge bit.
     """
     state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot)
-    if pot_ready:
+    sources = _neighbourhood(cells, cells.shape[0], rows, cols)
+    cheap = sources
+    if seen_mult.shape[0] == mult.shape[0]:
         cheaper = np.empty(cells.shape[0], dtype=np.int64)
         n = 0
         for j in range(cells.shape[0]):
@@ -525,19 +527,17 @@ def dstar_notify(
                 n += 1
             seen_mult[x] = mult[x]
             seen_emask[x] = emask[x]
-        if n > 0:
-            sources = _neighbourhood(cheaper, n, rows, cols)
-            lowered = potential_lower(mult, emask, rows, cols, sources, *state)
-            if ip[IP_BAND] != 0:
-                if lowered > 0:  # the band's bound relied on the old P: drop it
-                    ip[IP_BAND] = 0
-                    dstar_rekey(cols, *state)
-                else:
-                    shift = _state_shift(ip)
-                    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
-                    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-                    band_lower(mult, emask, rows, cols, sources, _model(ip, fp), dstar)
-    sources = _neighbourhood(cells, cells.shape[0], rows, cols)
+        cheap = _neighbourhood(cheaper, n, rows, cols)
+    if pot_ready and cheap.shape[0] > 0:
+        lowered = potential_lower(mult, emask, rows, cols, cheap, *state)
+        if ip[IP_BAND] != 0 and lowered > 0:  # the band's bound relied on the old P: drop it
+            ip[IP_BAND] = 0
+            dstar_rekey(cols, *state)
+        elif ip[IP_BAND] != 0:
+            shift = _state_shift(ip)
+            key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+            dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+            band_lower(mult, emask, rows, cols, cheap, _model(ip, fp), dstar)
     dstar_update_sources(mult, emask, rows, cols, sources, *state)
 
 

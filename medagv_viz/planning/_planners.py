@@ -319,11 +319,11 @@ class DStarLite(_GridSearch):
     changed) and call `replan()`: only the affected part of the search is repaired.
     State per cell on the plain grid: g and rhs (uint32 counts of cost quanta, see
     `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
-    12 bytes; on the lattice 8 states per cell, the potential and the multiplier it last saw
-    (float64 per cell), the edge bits it saw (uint8) and the band potential (uint32 per
-    state, only written by `prepare_repairs`) = 145 bytes. The heap's two keys and node
-    (float64, float64, int32: 20 bytes) are held per queued state only: its arrays grow as
-    the search queues more.
+    12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
+    bytes, and once `prepare_repairs` ran, the band potential (uint32 per state, lazily
+    paged) and the multiplier and edge bits last seen (9 bytes per cell). The heap's two
+    keys and node (float64, float64, int32: 20 bytes) are held per queued state only: its
+    arrays grow as the search queues more.
     """
 
     # g, rhs and heap slots: made afresh by `_new_state` for each goal
@@ -355,11 +355,12 @@ class DStarLite(_GridSearch):
         self._ip[k.IP_POT] = int(use_pot)
         self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
         self._pot_ready = False
-        # the band potential (uint32 quanta), lazily paged like the lattice's g
-        self._epot = _lazy_zeros(self.n_states if use_pot else 1, np.uint32, False)
-        # the multipliers and edge bits as the potential last saw them (to tell cheaper edges)
-        self._seen_mult = np.empty(self._mult.shape[0] if use_pot else 1)
-        self._seen_emask = np.empty(self._emask.shape[0] if use_pot else 1, dtype=np.uint8)
+        # the band potential (uint32 quanta per state once `prepare_repairs` ran)
+        self._epot = np.zeros(1, dtype=np.uint32)
+        # what the search last saw of the field (kept once `prepare_repairs` ran: it tells
+        # the changes that can make edges cheaper)
+        self._seen_mult = np.empty(1)
+        self._seen_emask = np.empty(1, dtype=np.uint8)
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
 
     def _new_state(self) -> None:
@@ -538,7 +539,7 @@ class DStarLite(_GridSearch):
         """Stop using the band potential and give its memory back (the kernels may have
         stopped using it already); queued keys are the caller's to refresh."""
         self._ip[k.IP_BAND] = 0
-        if self._ip[k.IP_POT]:
+        if self._epot.shape[0] > 1:
             self._epot = _lazy_zeros(self._epot.shape[0], np.uint32, False)
 
     def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
@@ -555,6 +556,10 @@ class DStarLite(_GridSearch):
             return 0
         start = self._start_state()
         self._refresh_potential(start)
+        if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
+            self._seen_mult = self._mult.copy()
+            self._seen_emask = self._emask.copy()
+            self._epot = _lazy_zeros(self.n_states, np.uint32, False)
         was_on = self._ip[k.IP_BAND]
         self._drop_band()
         if was_on:
@@ -590,8 +595,6 @@ class DStarLite(_GridSearch):
             return
         self._ip[k.IP_POT_HEAD] = start % self.heads
         self._drop_band()  # it bounds the cost from the old anchor only through the old P
-        self._seen_mult[:] = self._mult
-        self._seen_emask[:] = self._emask
         k.potential_from(
             self._mult, self._emask, self._rows, self._cols, cell, self._pot, self._ip, self._fp
         )
