@@ -410,30 +410,49 @@ def test_no_path_then_path_incrementally() -> None:
     assert planner.replan().cost == pytest.approx(AStar(field).plan((1, 1), (18, 18)).cost)
 
 
+def serpentine(lanes: int, cols: int) -> tuple[GridFrame, NDArray[np.bool_]]:
+    """Lanes on the even rows, walled apart, each wall open at alternate ends: the route from
+    (0, 0) to the last lane's far end is ~lanes * cols cells, its straight distance small."""
+    frame = GridFrame(2 * lanes - 1, cols, 1.0)
+    occupied = np.zeros(frame.shape, bool)
+    for i in range(lanes - 1):
+        occupied[2 * i + 1, :] = True
+        occupied[2 * i + 1, cols - 1 if i % 2 == 0 else 0] = False
+    return frame, occupied
+
+
 @pytest.mark.parametrize("name", ["plain", "lattice"])
 def test_costs_beyond_the_compact_state_are_exact(
     name: str, caplog: pytest.LogCaptureFixture
 ) -> None:
-    """D* Lite's g and rhs count cost quanta in uint32 up to ~4096 cell lengths; a longer
-    route is planned again in float64 (logged) and stays exact when repaired, and an
-    unreachable start whose search saturated is still unreachable."""
+    """D* Lite's g and rhs count cost quanta in uint32 up to ~4096 cell lengths. A winding
+    route longer than that is planned again in float64 (logged) and stays exact when
+    repaired; a straight one that long is planned in float64 from the start; an unreachable
+    start whose search saturated is still unreachable."""
     model = MODELS[name]
-    frame = GridFrame(3, 4300, 1.0)
-    field = CostField(frame, np.zeros(frame.shape, bool), model)
-    start, goal = (1, 0), (1, 4299)
+    frame, occupied = serpentine(22, 200)
+    field = CostField(frame, occupied, model)
+    start, goal = (0, 0), (42, 0)
     planner = DStarLite(field)
     with caplog.at_level("INFO", logger="medagv_viz.planning._planners"):
         result = planner.plan(start, goal)
     assert any("float64" in r.getMessage() for r in caplog.records)
     assert result.cost == pytest.approx(oracle_cost(field, model, start, goal), abs=1e-9)
     assert result.cost > 4096
-    handle, changed = field.add_circle(Circle(2000.5, 0.5, 0.6))
+    handle, changed = field.add_circle(Circle(100.5, 20.5, 0.6))
     planner.notify_changed(changed)
     assert planner.replan().cost == pytest.approx(AStar(field).plan(start, goal).cost, abs=1e-9)
-    walled = np.zeros(frame.shape, bool)
-    walled[:, 4200] = True  # the goal's side holds costs beyond the limit; the start is cut off
-    cut = DStarLite(CostField(frame, walled, model))
-    assert not cut.plan((1, 4250), (1, 0)).reachable
+    cut = occupied.copy()
+    cut[42, 150] = True  # the last lane's near end is cut off from the route
+    with caplog.at_level("INFO", logger="medagv_viz.planning._planners"):
+        assert not DStarLite(CostField(frame, cut, model)).plan((42, 10), (0, 0)).reachable
+    caplog.clear()
+    straight = GridFrame(3, 4300, 1.0)
+    field = CostField(straight, np.zeros(straight.shape, bool), model)
+    with caplog.at_level("INFO", logger="medagv_viz.planning._planners"):
+        result = DStarLite(field).plan((1, 0), (1, 4299))
+    assert not caplog.records
+    assert result.cost == pytest.approx(oracle_cost(field, model, (1, 0), (1, 4299)), abs=1e-9)
 
 
 @pytest.mark.parametrize("where", ["start", "goal"])

@@ -362,6 +362,7 @@ class DStarLite(_GridSearch):
         self._seen_mult = np.empty(1)
         self._seen_emask = np.empty(1, dtype=np.uint8)
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
+        self._searched = False
 
     def _new_state(self) -> None:
         """Fresh g, rhs (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued)."""
@@ -391,6 +392,7 @@ class DStarLite(_GridSearch):
         if not self._fresh:  # fresh untouched pages rather than writing zeros over them all
             self._new_state()
         self._fresh = False
+        self._searched = False  # this goal's search has not run yet (`_choose_width`)
         self._cnt[:] = 0
         self._km = 0.0
         self._path = None
@@ -605,6 +607,8 @@ class DStarLite(_GridSearch):
         if self.start is None or self.goal is None:
             raise PlanningError("plan(start, goal) must come before replan()")
         t0 = time.perf_counter()
+        if not self._searched:
+            self._choose_width()
         self._cnt[k.C_LOG] = 0
         start = self._start_state()
         self._refresh_potential(start)
@@ -624,6 +628,18 @@ class DStarLite(_GridSearch):
             return self._widen()
         ms = (time.perf_counter() - t0) * 1e3
         return self._result(states, cost, int(self._cnt[k.C_EXP]), int(self._cnt[k.C_LOG]), ms)
+
+    def _choose_width(self) -> None:
+        """Before a goal's first search: float64 g and rhs from the start when the straight
+        (octile) cost alone reaches half of what uint32 quanta hold, since a route that long
+        would likely saturate and be planned twice."""
+        assert self.start is not None and self.goal is not None
+        dr, dc = abs(self.start[0] - self.goal[0]), abs(self.start[1] - self.goal[1])
+        octile = self.model.diagonal * min(dr, dc) + abs(dr - dc)
+        if not self._wide and octile >= k.WIDE_LIMIT / 2:
+            self._wide = True
+            self.set_goal(self.goal)
+        self._searched = True
 
     def _saturated(self) -> bool:
         """Whether a cost outgrew the uint32 quanta (so +inf at the start may be a false one)."""
