@@ -557,6 +557,8 @@ class DStarLite(_GridSearch):
         if not self._ip[k.IP_POT] or self.start is None or self.goal is None:
             return 0
         start = self._start_state()
+        if not k.load(self._g, start) < math.inf:
+            return 0  # no path (or no plan yet): its backward search would sweep the map
         self._refresh_potential(start)
         if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
             self._seen_mult = self._mult.copy()
