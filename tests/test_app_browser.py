@@ -29,7 +29,7 @@ from viser import ClientHandle
 from medagv_viz.app import LiveApp
 from medagv_viz.app._legend import LEGEND, legend_swatches
 from medagv_viz.sessions import export_session, load_session
-from medagv_viz.simulation import SimConfig
+from medagv_viz.simulation import SetAgvPose, SimConfig
 from medagv_viz.ward import bundled_maps_dir, load_ward
 
 MAPS = bundled_maps_dir()
@@ -513,19 +513,24 @@ def test_the_legend_is_on_the_canvas_follows_map_switches_and_hides(
     page.context.close()
 
 
-def _band_green(app: LiveApp, page: Page, client: ClientHandle) -> float:
-    """How much of the wavefront's green band along the new path shows on the ward: the
-    green excess (g - max(r, b), where above 40) summed over the ward's part of the canvas
-    (not the legend, which has a green swatch). Antialiasing conserves it when the view
-    settles by a pixel, which a count of green pixels along a 2 px band does not. No other
-    layer, the threat map's yellows and reds included, is that green."""
+def _ward_pixels(app: LiveApp, page: Page, client: ClientHandle) -> NDArray[np.int64]:
+    """The canvas pixels over the ward (not the legend beside it, whose swatches have every
+    layer's colour)."""
     f, box = app.ward.frame, canvas_box(page)
     u0, v0 = world_to_canvas(client, page, f.origin[0], f.origin[1] + f.height_m)
     u1, v1 = world_to_canvas(client, page, f.origin[0] + f.width_m, f.origin[1])
     px = canvas_pixels(page).astype(np.int64)
     rows = slice(max(0, int(v0 - box["y"])), int(v1 - box["y"]))
     cols = slice(max(0, int(u0 - box["x"])), int(u1 - box["x"]))
-    ward = px[rows, cols]
+    return px[rows, cols]
+
+
+def _band_green(app: LiveApp, page: Page, client: ClientHandle) -> float:
+    """How much of the wavefront's green band along the new path shows on the ward: the
+    green excess (g - max(r, b), where above 40) summed. Antialiasing conserves it when the
+    view settles by a pixel, which a count of green pixels along a 2 px band does not. No
+    other layer, the threat map's yellows and reds included, is that green."""
+    ward = _ward_pixels(app, page, client)
     excess = ward[..., 1] - np.maximum(ward[..., 0], ward[..., 2])
     return float(excess[excess > 40].sum())
 
@@ -591,3 +596,33 @@ def test_each_browser_sets_its_own_layer_opacity(app: LiveApp, browser: Browser)
     assert green[1]() > 0.95 * band[1]  # B saw it all along
     for p in pages:
         p.context.close()
+
+
+def _smoothed_path_pixels(app: LiveApp, page: Page, client: ClientHandle) -> int:
+    """Ward pixels in the smoothed path's pink as it shows (231, 130, 175)."""
+    px = _ward_pixels(app, page, client)
+    r, g, b = px[..., 0], px[..., 1], px[..., 2]
+    return int(((r > 200) & (g > 100) & (g < 160) & (b > 145) & (b < 205)).sum())
+
+
+def test_a_pose_set_after_the_mission_leaves_no_old_path(app: LiveApp, page: Page) -> None:
+    """Once the mission is done, a 2D Pose Estimate moves the AGV without a replan (nothing
+    is left to drive to): the finished mission's path no longer starts at the AGV, so none
+    is drawn any more (it was, up to the pose)."""
+    client = open_viser(page, app.port, app.server)
+    sim = running_sim(app)
+
+    def whole_mission() -> None:
+        sim.run(600.0)
+
+    app.run_in_sim_thread(whole_mission)  # at once: the view then draws its ~1000 replans
+    wait_for(lambda: sim.mode == "done", 120.0, "the mission to be done")
+    wait_for(lambda: _smoothed_path_pixels(app, page, client) > 300, 20.0, "the last path")
+    drawn = _smoothed_path_pixels(app, page, client)
+    replans = len(sim.replan_log)
+    sx, sy = app.ward.places["start"]
+    assert app.submit(SetAgvPose(sx, sy, 0.0))
+    wait_for(lambda: abs(sim.agv.x - sx) + abs(sim.agv.y - sy) < 1e-6, 90.0, "the new pose")
+    # The goal's pin and ring keep a few pinkish edge pixels.
+    wait_for(lambda: _smoothed_path_pixels(app, page, client) < drawn / 5, 20.0, "no path")
+    assert len(sim.replan_log) == replans and sim.mode == "done"

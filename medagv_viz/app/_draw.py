@@ -6,7 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from medagv_viz.app._scene import WardScene
-from medagv_viz.simulation import Replanned, Simulation
+from medagv_viz.simulation import EditApplied, Event, Replanned, SetAgvPose, Simulation
+
+_NO_PATH = np.empty((0, 2))
 
 
 def draw_moving(scene: WardScene, sim: Simulation) -> None:
@@ -45,3 +47,17 @@ def show_wavefront(
         return
     path = event.result.cells if event.reachable else None
     scene.wavefront.show(wavefront.cells, wavefront.raised, path, replay=replay, now=now)
+
+
+def leaves_no_path(event: Event, sim: Simulation) -> bool:
+    """A pose set while the AGV is done (or dwelling) moves it without a replan: the path on
+    show no longer starts where the AGV stands, and it follows none until its next plan."""
+    return (
+        isinstance(event, EditApplied)
+        and isinstance(event.edit, SetAgvPose)
+        and sim.mode in ("done", "dwelling")
+    )
+
+
+def clear_paths(scene: WardScene) -> None:
+    scene.set_paths(_NO_PATH, _NO_PATH)

@@ -22,7 +22,14 @@ import numpy as np
 import viser
 
 from medagv_viz.app._controller import Controller
-from medagv_viz.app._draw import draw_circles, draw_moving, draw_plan, show_wavefront
+from medagv_viz.app._draw import (
+    clear_paths,
+    draw_circles,
+    draw_moving,
+    draw_plan,
+    leaves_no_path,
+    show_wavefront,
+)
 from medagv_viz.app._guard import Faults, accept_only_values, guard_choice, guard_slider
 from medagv_viz.app._legend import CanvasLegend
 from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
@@ -142,6 +149,7 @@ class LiveApp:
         self._inbox: list[Event] = []  # the simulation's events, drained by the sim thread
         self._plan: Replanned | None = None  # the latest replan: the path on show
         self._shown_plan: Replanned | None = None
+        self._path_stale = False  # the plan on show no longer leads from the AGV: draw none
         self._replans = 0
         self._circles_changed = True
         self._plot: list[tuple[float, float, float]] = []
@@ -311,6 +319,7 @@ class LiveApp:
             self.sessions.finish()
         self._inbox = []
         self._plan = self._shown_plan = None
+        self._path_stale = False
         self._replans = 0
         self._circles_changed = True
         self._plot = []
@@ -356,6 +365,7 @@ class LiveApp:
             match event:
                 case Replanned():
                     self._plan = event
+                    self._path_stale = False
                     self._replans += 1
                     self._show_wavefront(event)
                     self._plot.append((event.time, event.ms, self._heading_change()))
@@ -367,6 +377,9 @@ class LiveApp:
                     self._circles_changed = True
                 case EditApplied():
                     self.controller.applied(event.edit)
+                    sim = self.simulation
+                    if sim is not None and leaves_no_path(event, sim):
+                        self._path_stale = True
                 case Refused():
                     self.controller.refused(event)
                     if isinstance(event.edit, SetPlanner):  # the panel shows what is in use
@@ -418,6 +431,10 @@ class LiveApp:
                 self._circles_changed = False
                 draw_circles(self.scene, sim)
             plan = self._plan
+            if self._path_stale:
+                self._path_stale = False
+                self._shown_plan = plan  # drawn no more, and not to be drawn again
+                clear_paths(self.scene)
             if plan is not None and plan is not self._shown_plan:
                 self._shown_plan = plan
                 if self.clicked_at is not None:

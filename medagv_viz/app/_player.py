@@ -18,7 +18,7 @@ from pathlib import Path
 
 import viser
 
-from medagv_viz.app._draw import draw_circles, draw_moving, draw_plan, show_wavefront
+from medagv_viz.app import _draw as draw
 from medagv_viz.app._legend import add_legend, legend_image, legend_layout
 from medagv_viz.app._recording import write_atomically
 from medagv_viz.app._scene import NOMINAL_CANVAS, WardScene, frame_box, threat_top, union
@@ -95,15 +95,17 @@ def write_player(
         while True:
             for event in inbox:
                 if isinstance(event, Replanned):
-                    draw_plan(scene, event, sim.goal_yaw)
-                    show_wavefront(scene, event, now=sim.time)
+                    draw.draw_plan(scene, event, sim.goal_yaw)
+                    draw.show_wavefront(scene, event, now=sim.time)
+                elif draw.leaves_no_path(event, sim):
+                    draw.clear_paths(scene)
             inbox.clear()
             if sim.steps % every == 0:
                 key = _circles_key(sim)
                 if key != circles:
                     circles = key
-                    draw_circles(scene, sim)
-                draw_moving(scene, sim)
+                    draw.draw_circles(scene, sim)
+                draw.draw_moving(scene, sim)
                 scene.tick(sim.time)
                 serializer.insert_sleep(every * dt)
                 series.sample()
