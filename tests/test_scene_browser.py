@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -312,7 +313,22 @@ def test_layer_opacity_fades_the_threat_map_and_the_paths_on_screen(
         diff = float(np.abs(patch(x, y, len(like) // 2) - like).max(axis=2).mean())
         return diff < 6 if close else diff > 25
 
-    bare = patch(6.0, 9.0)  # open floor: no path, no circle
+    def steady(x: float, y: float, half: int = 4) -> np.ndarray:
+        """The patch once two looks 0.3 s apart agree (the first frame may precede the
+        floor's texture on a loaded machine)."""
+        last = [patch(x, y, half)]
+
+        def same() -> bool:
+            time.sleep(0.3)
+            now = patch(x, y, half)
+            agree = float(np.abs(now - last[0]).max(axis=2).mean()) < 2
+            last[0] = now
+            return agree
+
+        wait_for(same, 10.0, "a steady view")
+        return last[0]
+
+    bare = steady(6.0, 9.0)  # open floor: no path, no circle
     threat = np.zeros(scene.frame.shape)
     threat[80:100, 50:70] = 15.0  # a 2 m x 2 m block of high threat around (6, 9)
     scene.set_threat(threat)
