@@ -29,6 +29,7 @@ from medagv_viz.sessions import (
     ExportResult,
     Replayer,
     RunSeries,
+    check_destination,
     load_session,
     report_html,
     with_report,
@@ -36,15 +37,6 @@ from medagv_viz.sessions import (
 from medagv_viz.simulation import Event, Replanned, Simulation
 
 Progress = Callable[[int, int | None], None]
-
-
-def _check_out(out: Path) -> None:
-    if out.suffix.lower() != ".html":
-        raise ExportError(f"{out}: the player is one HTML file; give a name ending in .html")
-    if not out.parent.is_dir():
-        raise ExportError(f"{out}: the folder {out.parent} does not exist; create it first")
-    if out.is_dir():
-        raise ExportError(f"{out}: is a directory; give a file name ending in .html")
 
 
 def _circles_key(sim: Simulation) -> tuple[object, ...]:
@@ -65,9 +57,9 @@ def write_player(
     before any work; `progress(steps_done, steps_total_or_None)` is called as it goes.
     """
     out = Path(out)
-    _check_out(out)
-    if fps is not None and not fps > 0:
-        raise ExportError(f"--fps {fps}: expected a positive number of frames per second")
+    if out.suffix.lower() != ".html":
+        raise ExportError(f"{out}: the player is one HTML file; give a name ending in .html")
+    check_destination(out, "html", fps)
     session = load_session(session_path)
     started = time.perf_counter()
     inbox: list[Event] = []

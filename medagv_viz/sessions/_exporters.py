@@ -66,7 +66,7 @@ def export_format(out: str | os.PathLike[str]) -> str:
     if suffix not in FORMATS:
         raise ExportError(
             f"{text}: unknown output suffix {suffix!r}; use OUT.mcap (Foxglove), OUT.db3 or "
-            f"a directory OUT/ (ROS 2 bag), OUT.mp4 or OUT.gif (video)"
+            f"a directory OUT/ (ROS 2 bag), OUT.mp4 or OUT.gif (video), OUT.html (player)"
         )
     return FORMATS[suffix]
 
@@ -77,7 +77,11 @@ def _size(path: Path) -> int:
     return path.stat().st_size
 
 
-def _check_destination(out: Path, fmt: str) -> None:
+def check_destination(out: Path, fmt: str, fps: float | None = None) -> None:
+    """ExportError, before any work, for an output `out` of format `fmt` that cannot be
+    written, or a frame rate `fps` that is not positive (every exporter checks the same)."""
+    if fps is not None and not fps > 0:
+        raise ExportError(f"--fps {fps}: expected a positive number of frames per second")
     if not out.parent.is_dir():
         raise ExportError(f"{out}: the folder {out.parent} does not exist; create it first")
     if fmt == "rosbag" and out.suffix == "" and out.exists():
@@ -103,9 +107,7 @@ def export_session(
     """
     fmt = export_format(out)
     out = Path(os.fspath(out).rstrip("/" + os.sep) or os.fspath(out))
-    _check_destination(out, fmt)
-    if fps is not None and not fps > 0:
-        raise ExportError(f"fps {fps}: expected a positive number of frames per second")
+    check_destination(out, fmt, fps)
     session = load_session(session_path)
     write: Callable[[SessionRun, Path, Progress | None], int]
     try:
