@@ -582,16 +582,24 @@ class WardScene:
             )
         self._draw_threat(self._shared)
 
-    def _draw_threat(self, scope: Scope) -> None:
+    def _draw_threat(
+        self, scope: Scope, coloured: dict[float, NDArray[np.uint8]] | None = None
+    ) -> None:
         """The threat heat map in one scope, at that scope's opacity (re-sent whole: an
-        image has no opacity of its own)."""
+        image has no opacity of its own); `coloured` keeps the images made for the other
+        scopes of one repaint, by opacity, so browsers at the same opacity share one."""
         f = self.frame
         values = self._threat_values
-        rgba = (
-            np.zeros((1, 1, 4), dtype=np.uint8)
-            if values is None
-            else threat_image(values, scope.opacity["threat"])
-        )
+        opacity = scope.opacity["threat"]
+        rgba = (coloured or {}).get(opacity)
+        if rgba is None:
+            rgba = (
+                np.zeros((1, 1, 4), dtype=np.uint8)
+                if values is None
+                else threat_image(values, opacity)
+            )
+            if coloured is not None:
+                coloured[opacity] = rgba
         node = self._threat_nodes.get(scope.key)
         if node is not None:
             node.image = rgba
@@ -618,8 +626,9 @@ class WardScene:
             raise ValueError(f"threat has shape {threat.shape}, the map is {self.frame.shape}")
         with self._lock:
             self._threat_values = threat
+            coloured: dict[float, NDArray[np.uint8]] = {}
             for scope in self._scopes.values():
-                self._draw_threat(scope)
+                self._draw_threat(scope, coloured)
         return threat_top(threat)
 
     # -- each browser's own view of the layers it sets the opacity of ---------------------
