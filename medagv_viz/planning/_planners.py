@@ -240,7 +240,7 @@ def warm_up(notice_after: float = 2.0) -> None:
     module's logger, which the CLI shows) says so while it runs.
     """
     from medagv_viz.planning._form_search import FormSearch
-    from medagv_viz.ward import Circle, GridFrame
+    from medagv_viz.ward import GridFrame
 
     timer = threading.Timer(notice_after, log.info, (COMPILE_NOTICE,))
     timer.daemon = True
@@ -255,25 +255,28 @@ def warm_up(notice_after: float = 2.0) -> None:
             field = CostField(frame, np.zeros(frame.shape, dtype=np.bool_), model)
             for planner in (DStarLite(field), DStarLite(field, wide=True), AStar(field)):
                 planner.plan((0, 0), (5, 5))
-                handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
-                planner.notify_changed(changed)
-                planner.replan()
-                planner.notify_changed(field.remove_circle(handle))
-                planner.replan()
+                _add_and_remove_a_circle(field, planner)
                 if isinstance(planner, DStarLite):
                     planner.warm_up_repair()
             for d in (DStarLite(field), DStarLite(field, wide=True)):
                 d.plan((0, 0), (5, 5))
                 if d.prepare_repairs():  # the lattice: its band kernels (band_lower on a change)
-                    handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
-                    d.notify_changed(changed)
-                    d.replan()
-                    d.notify_changed(field.remove_circle(handle))
-                    d.replan()
+                    _add_and_remove_a_circle(field, d)
             for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
                 FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
     finally:
         timer.cancel()
+
+
+def _add_and_remove_a_circle(field: CostField, planner: Planner) -> None:
+    """Replan after a circle appears near (3.5, 2.5) and again after it goes (warm-up)."""
+    from medagv_viz.ward import Circle
+
+    handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
+    planner.notify_changed(changed)
+    planner.replan()
+    planner.notify_changed(field.remove_circle(handle))
+    planner.replan()
 
 
 def _move_index(dr: int, dc: int) -> int:
