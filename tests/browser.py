@@ -114,15 +114,21 @@ def open_viser(
     server: viser.ViserServer,
     timeout: float = 20.0,
     collapse_panel: bool = True,
+    fixed_dpr: float | None = None,
 ) -> viser.ClientHandle:
     """Load the viser client, wait for its canvas, a live websocket and the new client's camera
     to settle looking down, and return that client.
 
     `collapse_panel` folds the floating control panel to its title bar: with its scene tree
     it otherwise covers the right side of the canvas and swallows clicks there.
+    `fixed_dpr` pins the canvas's pixel ratio (viser's `?fixedDpr=` URL setting): by default
+    viser's client lowers it to 0.75-0.875 after a run of slow frames (App.tsx,
+    AdaptiveDprMonitor), which blurs thin lines for the rest of the page's life, so a test
+    comparing pixels before and after a heavy update needs it pinned.
     """
     known = set(server.get_clients())
-    page.goto(f"http://127.0.0.1:{port}/", timeout=timeout * 1000)
+    query = "" if fixed_dpr is None else f"?fixedDpr={fixed_dpr}"
+    page.goto(f"http://127.0.0.1:{port}/{query}", timeout=timeout * 1000)
     page.wait_for_selector("canvas", state="attached", timeout=timeout * 1000)
     page.wait_for_selector(".tabler-icon-cloud-check", timeout=timeout * 1000)
     if collapse_panel:
@@ -235,10 +241,24 @@ def drag_world(
 def bytes_sent(port: int) -> int:
     """Bytes the server has sent on its established connections from `port` (`ss -tinH`):
     read before and after an action for what the browsers received meanwhile."""
+    return sum(bytes_sent_by_peer(port).values())
+
+
+def bytes_sent_by_peer(port: int) -> dict[str, int]:
+    """`bytes_sent` per established connection from `port`, keyed by the peer's address and
+    port: what each browser (each of its connections) has received so far."""
     out = subprocess.run(
         ["ss", "-tinH", "state", "established", f"( sport = :{port} )"],
         capture_output=True,
         text=True,
         check=True,
     ).stdout
-    return sum(int(n) for n in re.findall(r"bytes_sent:(\d+)", out))
+    sent: dict[str, int] = {}
+    peer = ""
+    for line in out.splitlines():
+        if line and not line[0].isspace():
+            peer = line.split()[-1]  # Recv-Q Send-Q Local:Port Peer:Port
+        found = re.search(r"bytes_sent:(\d+)", line)
+        if found and peer:
+            sent[peer] = int(found.group(1))
+    return sent

@@ -4,7 +4,7 @@ move people, Play drives the AGV, and two browsers share one world."""
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from functools import partial
 from pathlib import Path
 
@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from browser import (
     bytes_sent,
+    bytes_sent_by_peer,
     canvas_box,
     canvas_is_blank,
     canvas_pixels,
@@ -28,6 +29,7 @@ from viser import ClientHandle
 
 from medagv_viz.app import LiveApp
 from medagv_viz.app._legend import LEGEND, legend_swatches
+from medagv_viz.app._scene import LABEL_MIN_PX_PER_M, floor_px_per_metre
 from medagv_viz.sessions import export_session, load_session
 from medagv_viz.simulation import SetAgvPose, SimConfig
 from medagv_viz.ward import bundled_maps_dir, load_ward
@@ -120,7 +122,17 @@ def test_paused_click_shows_the_wavefront_for_seconds_at_little_cost(
     assert sent <= 2_000_000, f"{sent} bytes to the browser for one replan"
 
 
+VISER_PASSIVE_ERROR = "Unable to preventDefault inside passive event listener invocation."
+"""What viser 1.1.1's client logs at the start of every drag of a node with a drag callback:
+its scene node's onPointerDown (SceneTree.tsx) calls preventDefault in react-three-fiber's
+passive pointerdown listener. Harmless (the canvas has touch-action: none) and not ours."""
+
+
 def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:
+    """...and the page logs no error of ours on the way (only viser's own, above)."""
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
     client = open_viser(page, app.port, app.server)
     sim = running_sim(app)
     name = sim.crowd.names[0]
@@ -129,6 +141,8 @@ def test_drag_moves_a_pedestrian(app: LiveApp, page: Page) -> None:
     drag_world(page, client, (x0, y0, 1.0), (target[0], target[1], 1.0))
     wait_for(lambda: abs(sim.crowd[name].position[0] - target[0]) < 0.5, 10.0, "the drag")
     assert abs(sim.crowd[name].position[1] - y0) < 0.5
+    time.sleep(0.5)
+    assert [e for e in errors if e != VISER_PASSIVE_ERROR] == [], errors
 
 
 def test_play_makes_the_agv_move(app: LiveApp, page: Page) -> None:
@@ -542,7 +556,9 @@ def test_each_browser_sets_its_own_layer_opacity(app: LiveApp, browser: Browser)
     pages = [
         browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
     ]
-    clients = [open_viser(p, app.port, app.server) for p in pages]
+    # Pixel ratio pinned: viser's client lowers it after slow frames (a re-sent threat image
+    # on a loaded machine), which blurred A's thin band to ~30 % of its green excess.
+    clients = [open_viser(p, app.port, app.server, fixed_dpr=1.0) for p in pages]
     views = [client_view(app, c.client_id) for c in clients]
     wait_for(lambda: not canvas_is_blank(pages[1]), 20.0, "the ward")
     time.sleep(1.0)
@@ -581,18 +597,14 @@ def test_each_browser_sets_its_own_layer_opacity(app: LiveApp, browser: Browser)
     # fitted alike: each is judged against itself).
     green = [partial(_band_green, app, p, c) for p, c in zip(pages, clients, strict=True)]
     band = [g() for g in green]
-    assert min(band) > 0
+    assert min(band) > 0 and min(band) > 0.95 * max(band), band  # the same first view
     views[0].opacity["wavefront"].value = 0.0  # type: ignore[misc]
     wait_for(lambda: green[0]() < 0.2 * band[0], 20.0, "A's wavefront to go")
     assert green[1]() > 0.95 * band[1]  # B's wavefront stays
     views[0].opacity["threat"].value = 1.0  # type: ignore[misc]  # A's sliders back up
     views[0].opacity["wavefront"].value = 0.8  # type: ignore[misc]
     wait_for(lambda: off(pages[0], shown[0], threat[0]) < 5, 20.0, "A's threat map back")
-    # Back (hidden, ~1 % of the band's green showed), though not always all of it: after a
-    # browser's threat image was re-sent, its band showed about half its green (the path
-    # lines over it drawn otherwise?), and two browsers' first views already differed by
-    # up to 1.6x. See the session note.
-    wait_for(lambda: green[0]() > 0.35 * band[0], 20.0, "A's wavefront back")
+    wait_for(lambda: green[0]() > 0.95 * band[0], 20.0, "A's wavefront back")  # was ~1 %
     assert green[1]() > 0.95 * band[1]  # B saw it all along
     for p in pages:
         p.context.close()
@@ -626,3 +638,86 @@ def test_a_pose_set_after_the_mission_leaves_no_old_path(app: LiveApp, page: Pag
     # The goal's pin and ring keep a few pinkish edge pixels.
     wait_for(lambda: _smoothed_path_pixels(app, page, client) < drawn / 5, 20.0, "no path")
     assert len(sim.replan_log) == replans and sim.mode == "done"
+
+
+def _name_pixels(app: LiveApp, page: Page, client: ClientHandle) -> dict[str, int]:
+    """For each pedestrian whose name would lie inside the canvas: the pixels of a label's
+    white card (254, 254, 253) where its name goes, just right of its head. Nothing else
+    there is that white: the floor is 246, 246, 243 (unlit image), grid lines darker."""
+    box, px = canvas_box(page), canvas_pixels(page).astype(np.int64)
+    card = px.min(axis=2) >= 252
+    f = app.ward.frame  # the canvas beyond the ward is white too: judge on the floor only
+    right, _ = world_to_canvas(client, page, f.origin[0] + f.width_m, f.origin[1])
+    width = min(card.shape[1], int(right - box["x"]))
+    sim, counts = running_sim(app), {}
+    for name in sim.crowd.names:
+        x, y = sim.crowd[name].position
+        u, v = world_to_canvas(client, page, x + 0.3, y, 1.45)  # the label's anchor
+        c, r = int(u - box["x"]), int(v - box["y"])
+        if 0 <= c < width - 50 and 8 <= r < card.shape[0] - 8:
+            counts[name] = int(card[r - 8 : r + 8, c : c + 50].sum())
+    return counts
+
+
+def _wheel_until(page: Page, client: ClientHandle, zoomed: Callable[[float], bool]) -> None:
+    """Turn the mouse wheel (in for a negative step) over the canvas centre, as a user zooms,
+    until the view's scale (px per metre) satisfies `zoomed`."""
+    step = -300 if zoomed(1e9) else 300
+    for _ in range(60):
+        if zoomed(floor_px_per_metre(client.camera) or 0.0):
+            return
+        page.mouse.wheel(0, step)
+        time.sleep(0.3)
+    raise AssertionError(f"the wheel did not zoom the view to the scale wanted ({step:+})")
+
+
+def test_pedestrian_names_show_in_a_browser_zoomed_in_and_only_there(
+    app: LiveApp, browser: Browser
+) -> None:
+    """The whole-ward view shows no names (ten in a 3 m corridor overlapped); browser A zooms
+    in with the mouse wheel and sees every pedestrian in view named, B at the whole ward still
+    none; A zooms out and they go. A's zoom costs A one small message, B nothing."""
+    pages = [
+        browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
+    ]
+    a = open_viser(pages[0], app.port, app.server, fixed_dpr=1.0)
+    peers_a = set(bytes_sent_by_peer(app.port))
+    b = open_viser(pages[1], app.port, app.server, fixed_dpr=1.0)
+    for page in pages:
+        wait_for(partial(lambda p: not canvas_is_blank(p), page), 20.0, "the ward")
+    time.sleep(1.0)
+
+    def unnamed(page: Page, client: ClientHandle) -> bool:
+        counts = _name_pixels(app, page, client)
+        return len(counts) >= 3 and max(counts.values()) < 10
+
+    for page, client in zip(pages, (a, b), strict=True):
+        assert (floor_px_per_metre(client.camera) or 0.0) < LABEL_MIN_PX_PER_M
+        assert len(_name_pixels(app, page, client)) >= 8  # the whole corridor in view
+        assert unnamed(page, client), _name_pixels(app, page, client)
+    app.scene.centre_camera_on(a, 18.0, 11.7)  # over the corridor, as Follow AGV does
+    wait_for(lambda: abs(a.camera.look_at[0] - 18.0) < 0.1, 10.0, "A's view on the corridor")
+    time.sleep(1.0)
+    before = bytes_sent_by_peer(app.port)
+    pages[0].mouse.move(*world_to_canvas(a, pages[0], 18.0, 11.7))
+    _wheel_until(pages[0], a, lambda scale: scale >= 1.4 * LABEL_MIN_PX_PER_M)
+    time.sleep(1.5)
+    after = bytes_sent_by_peer(app.port)
+    to_a, to_b = (
+        sum(after[p] - before.get(p, 0) for p in after if (p in peers_a) == mine)
+        for mine in (True, False)
+    )
+
+    def named() -> dict[str, int]:
+        counts = _name_pixels(app, pages[0], a)
+        return counts if counts and min(counts.values()) >= 100 else {}
+
+    names = wait_for(named, 10.0, "every name in A's view")
+    print(f"A zoomed in: names {names}; sent to A {to_a} B, to B {to_b} B meanwhile")
+    assert len(names) >= 2
+    assert unnamed(pages[1], b)  # B: still none
+    assert to_a - to_b < 1500  # a visibility message, not labels per browser
+    _wheel_until(pages[0], a, lambda scale: scale < LABEL_MIN_PX_PER_M / 1.4)  # back out
+    wait_for(partial(unnamed, pages[0], a), 10.0, "A's names to go")
+    for page in pages:
+        page.context.close()

@@ -59,7 +59,7 @@ LEGEND: tuple[LegendEntry, ...] = (
     LegendEntry("start and places", "disc", (158, 218, 189)),
     LegendEntry("goal (drag the gizmo)", "disc", (236, 35, 76)),
     LegendEntry("goal heading (Nav Goal)", "arrow", (236, 55, 92)),
-    LegendEntry("pedestrian, named", "disc", (137, 215, 208)),
+    LegendEntry("pedestrian (zoom in: name)", "disc", (137, 215, 208)),
     LegendEntry("conservative disc", "disc", (217, 233, 228), PEDESTRIAN_RGB),
     LegendEntry("your obstacle", "disc", (224, 166, 227)),
     LegendEntry("map obstacle", "disc", (210, 149, 218)),

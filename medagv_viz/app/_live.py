@@ -175,6 +175,7 @@ class LiveApp:
                 lambda: self.scene.set_layer_opacity(layer, value, client.client_id)
             ),
             on_leave=lambda client_id: self.scene.drop_view(client_id),
+            on_camera=lambda client: self.scene.follow_zoom(client),
             order=self.panel.status.order + 0.5,
         )
         self.tools = EditTools(

@@ -87,6 +87,11 @@ CAMERA_FOV = math.radians(16.0)
 _VIEW_MARGIN = 1.06
 _MIN_FLOOR_PIXELS = 1200
 _PEDESTRIAN_HEIGHT = 1.45
+LABEL_MIN_PX_PER_M = 45.0
+"""Pedestrians' names show in a browser whose view spans at least this many pixels per metre
+(at its orbit target): about 1.7x the fitted whole-ward view of the hospital ward at
+1600 x 950 (27 px/m). Zoomed out, ten 12 px names in a 3 m corridor overlap each other and
+the path; zoomed in, each name has room beside its person."""
 _HEAD_RADIUS = 0.11
 _IDENTITY_WXYZ = np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32)
 
@@ -248,6 +253,19 @@ def threat_image(threat: NDArray[np.floating], opacity: float = 1.0) -> NDArray[
     rgba[~finite] = THREAT_INSIDE_RGBA
     rgba[..., 3] *= opacity
     return rgba.astype(np.uint8)
+
+
+def floor_px_per_metre(camera: viser.CameraHandle) -> float | None:
+    """Screen pixels per world metre at the camera's orbit target (None before the browser
+    has reported its camera): a perspective view's scale at the point it looks at."""
+    try:
+        distance = float(np.linalg.norm(np.subtract(camera.position, camera.look_at)))
+        height_px, fov = camera.image_height, camera.fov
+    except AssertionError:
+        return None
+    if distance <= 0 or height_px <= 0:
+        return None
+    return height_px / (2 * distance * math.tan(fov / 2))
 
 
 def planar_wxyz(yaw: float) -> NDArray[np.float64]:
@@ -434,6 +452,8 @@ class WardScene:
     _ped_names: list[str]
     _ped_labels: list[viser.LabelHandle]
     _label_xy: NDArray[np.float64]
+    _label_groups: dict[int, viser.FrameHandle]
+    _label_lock: threading.Lock
 
     def __init__(
         self,
@@ -648,6 +668,10 @@ class WardScene:
             for batch in self._own_layers():
                 batch.add_scope(scope)
             self.wavefront.add_scope(scope)
+        with self._label_lock:
+            self._label_groups[client.client_id] = client.scene.add_frame(
+                "/pedestrians/labels", show_axes=False, visible=self._names_shown(client)
+            )
 
     def drop_view(self, client_id: int, remove: bool = False) -> None:
         """Stop drawing for a browser: it left (its nodes went with it), or, with `remove`,
@@ -666,6 +690,10 @@ class WardScene:
             for batch in self._own_layers():
                 batch.drop_scope(client_id, remove)
             self.wavefront.drop_scope(client_id, remove)
+        with self._label_lock:
+            group = self._label_groups.pop(client_id, None)
+        if group is not None and remove:
+            group.remove()
 
     def set_layer_opacity(self, layer: str, opacity: float, client_id: int | None = None) -> None:
         """Opacity (0-1) of one of `OPACITY_LAYERS` in one browser's view (`client_id`), or
@@ -813,6 +841,14 @@ class WardScene:
         self._ped_xy = np.empty((0, 2))
         self._ped_names = []
         self._ped_labels = []
+        # The labels hang under one group; each browser's own node of that name shadows the
+        # shared one (viser 1.1.1 shows a browser's variant of a name in its place, whichever
+        # arrives first, and keeps the name's children), so its visibility is that browser's
+        # alone while the labels and their moves stay shared: a zoom costs that browser one
+        # visibility message, a pedestrian's move no more than before.
+        self.server.scene.add_frame("/pedestrians/labels", show_axes=False)
+        self._label_groups = {}
+        self._label_lock = threading.Lock()
         self._label_xy = np.empty((0, 2))
         self._ped_radii = np.empty(0)
         for batch in (self._ped_bodies, self._ped_heads):
@@ -857,7 +893,7 @@ class WardScene:
                         name,
                         position=(x + 0.3, y, _PEDESTRIAN_HEIGHT),
                         anchor="center-left",
-                        font_screen_scale=0.7,
+                        font_screen_scale=1.0,
                     )
                     for i, (name, (x, y)) in enumerate(zip(names, xy, strict=True))
                 ]
@@ -868,6 +904,20 @@ class WardScene:
             for i in np.flatnonzero(moved):
                 self._ped_labels[i].position = (xy[i, 0] + 0.3, xy[i, 1], _PEDESTRIAN_HEIGHT)
                 self._label_xy[i] = xy[i]
+
+    def _names_shown(self, client: viser.ClientHandle) -> bool:
+        """Whether this browser's view is zoomed in far enough for the names to fit."""
+        scale = floor_px_per_metre(client.camera)
+        return scale is not None and scale >= LABEL_MIN_PX_PER_M
+
+    def follow_zoom(self, client: viser.ClientHandle) -> None:
+        """Show or hide the pedestrians' names in this browser as its camera zooms (call on
+        each camera update; sends a message only when the answer changes)."""
+        with self._label_lock:
+            group = self._label_groups.get(client.client_id)
+            shown = self._names_shown(client)
+            if group is not None and group.visible != shown:
+                group.visible = shown
 
     def pick_pedestrian(self, x: float, y: float, tolerance: float = 0.15) -> int | None:
         """The pedestrian whose body, grown by `tolerance`, covers floor point (x, y)."""

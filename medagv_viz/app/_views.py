@@ -68,7 +68,9 @@ class ClientViews:
     `on_clear_mine(client)` is called when a browser asks to clear the obstacles it placed;
     `on_legend(client, shown)` shows or hides the legend on its canvas (on connection too);
     `on_join(client, opacity)` draws its own copies of the layers at its opacities (layer ->
-    0-1), `on_opacity(client, layer, value)` sets one, `on_leave(client_id)` forgets it.
+    0-1), `on_opacity(client, layer, value)` sets one, `on_leave(client_id)` forgets it;
+    `on_camera(client)` hears every camera move of a browser, in order (it runs on viser's
+    event loop: keep it short).
     """
 
     def __init__(
@@ -80,6 +82,7 @@ class ClientViews:
         on_join: Callable[[viser.ClientHandle, dict[str, float]], None],
         on_opacity: Callable[[viser.ClientHandle, str, float], None],
         on_leave: Callable[[int], None],
+        on_camera: Callable[[viser.ClientHandle], None],
         order: float,
     ) -> None:
         self.server = server
@@ -89,6 +92,7 @@ class ClientViews:
         self._on_join = on_join
         self._on_opacity = on_opacity
         self._on_leave = on_leave
+        self._on_camera = on_camera
         self._order = order
         self._lock = threading.Lock()
         self._views: dict[int, ClientView] = {}
@@ -139,6 +143,10 @@ class ClientViews:
         @legend.on_update
         def _(_event: object) -> None:
             self._on_legend(client, bool(legend.value))
+
+        @client.camera.on_update
+        async def _(_camera: viser.CameraHandle) -> None:
+            self._on_camera(client)
 
         with self._lock:
             self._views[client.client_id] = view
