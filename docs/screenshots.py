@@ -1,5 +1,6 @@
 """Retake the README's screenshots of the live view (first view, a paused edit with its
-wavefront, the legend on the canvas) in headless Chromium, 1600 x 950, hospital ward, seed 0.
+wavefront, the legend on the canvas, the corridor zoomed in with the pedestrians' names) in
+headless Chromium, 1600 x 950, hospital ward, seed 0, at a fixed pixel ratio.
 
 Run from the repository root: `python docs/screenshots.py` (needs the test extra: playwright
 and /usr/bin/chromium, as the browser tests do)."""
@@ -44,7 +45,7 @@ def main() -> None:
         with sync_playwright() as p:
             browser = launch_browser(p)
             page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
-            client = open_viser(page, app.port, app.server, collapse_panel=False)
+            client = open_viser(page, app.port, app.server, collapse_panel=False, fixed_dpr=1.0)
             wait_for(lambda: not canvas_is_blank(page), 20, "the ward")
             time.sleep(2)
             page.add_style_tag(content=".mantine-Notifications-root{visibility:hidden !important}")
@@ -67,6 +68,12 @@ def main() -> None:
             wait_for(lambda: len(app.simulation.replan_log) > replans, 10, "the replan")
             time.sleep(5.0)  # the slow-motion replay (3 s) is over
             page.screenshot(path=DOCS / "paused_edit_wavefront.png")
+            with client.atomic():  # zoomed in on the corridor: the names show
+                client.camera.position = (14.0, 11.7 - 1e-3, client.camera.position[2] / 3)
+                client.camera.look_at = (14.0, 11.7, 0.0)
+            time.sleep(3.0)
+            corridor = {"x": 0, "y": 200, "width": 1250, "height": 480}
+            page.screenshot(path=DOCS / "zoomed_names.png", clip=corridor)
             browser.close()
     finally:
         app.stop()
