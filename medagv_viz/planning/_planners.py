@@ -295,23 +295,36 @@ def _path_headings(points: NDArray[np.float64], start_yaw: float) -> NDArray[np.
     return np.append(yaw, yaw[-1])
 
 
-def _lazy_zeros(n: int, dtype: type[np.generic], dense: bool) -> NDArray[Any]:
-    """Zeros whose memory the OS maps only where a search writes or reads them.
+def _lazy_zeros(
+    n: int, dtypes: tuple[type[np.generic], ...], dense: bool
+) -> tuple[NDArray[Any], ...]:
+    """Arrays of `n` zeros of each of `dtypes`, views of one block whose memory the OS maps
+    only where a search writes or reads it.
 
     A `dense` search (the plain grid: it touches 50-90 % of the 4 KB pages of its state)
-    takes numpy's zeros, which ask for 2 MB huge pages: a few faults instead of thousands
-    (a 4 KB fault costs 2-3 us on this kind of VM, as much as the 1000² plan's whole
-    regression). A sparse one (the lattice: ~15 % of its pages) takes a private anonymous
-    mmap of 4 KB pages, so it pays memory for the part of the map it touches; huge pages
-    there would map nearly all of it, and asking for them on fresh memory can stall on
-    compaction (seen: 0.2 s -> 1.5 s plans). A shared mapping (mmap's default) would be
-    shmem, whose faults cost more still.
+    takes numpy's zeros, which ask for 2 MB huge pages for a block of 4 MiB or more: a few
+    faults instead of thousands (a 4 KB fault costs 2-3 us on this kind of VM, and a fresh
+    1000² plan reads, then writes, ~2,900 pages: ~5,400 faults, 8 ms of a 22 ms plan; one
+    block also gets huge pages where each array alone, 3.8 MiB of uint32, would not). A
+    sparse one (the lattice: ~15 % of its pages) takes a private anonymous mmap of 4 KB
+    pages, so it pays memory for the part of the map it touches; huge pages there would map
+    nearly all of it, and asking for them on fresh memory can stall on compaction (seen:
+    0.2 s -> 1.5 s plans). A shared mapping (mmap's default) would be shmem, whose faults
+    cost more still.
     """
+    sizes = [np.dtype(t).itemsize * n for t in dtypes]
+    total = sum(-(-size // 8) * 8 for size in sizes)  # each view 8-byte aligned
     if dense:
-        return np.zeros(n, dtype=dtype)
-    size = np.dtype(dtype).itemsize * n
-    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
-    return np.frombuffer(mmap.mmap(-1, max(size, 1), flags=flags), dtype=dtype, count=n)
+        block = np.zeros(max(total, 1), dtype=np.uint8)
+    else:
+        flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS
+        block = np.frombuffer(mmap.mmap(-1, max(total, 1), flags=flags), dtype=np.uint8)
+    out = []
+    offset = 0
+    for t, size in zip(dtypes, sizes, strict=True):
+        out.append(block[offset : offset + size].view(t))
+        offset += -(-size // 8) * 8
+    return tuple(out)
 
 
 class DStarLite(_GridSearch):
@@ -368,12 +381,12 @@ class DStarLite(_GridSearch):
         self._searched = False
 
     def _new_state(self) -> None:
-        """Fresh g, rhs (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued)."""
-        n, dense = self.n_states, self.heads == 1
+        """Fresh g, rhs (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued),
+        as views of one block of zeros (`_lazy_zeros`)."""
         value = np.float64 if self._wide else np.uint32
-        self._g = _lazy_zeros(n, value, dense)
-        self._rhs = _lazy_zeros(n, value, dense)
-        self._hpos = _lazy_zeros(n, np.int32, dense)
+        self._g, self._rhs, self._hpos = _lazy_zeros(
+            self.n_states, (value, value, np.int32), self.heads == 1
+        )
 
     @property
     def bytes_per_cell(self) -> float:
@@ -545,7 +558,7 @@ class DStarLite(_GridSearch):
         stopped using it already); queued keys are the caller's to refresh."""
         self._ip[k.IP_BAND] = 0
         if self._epot.shape[0] > 1:
-            self._epot = _lazy_zeros(self._epot.shape[0], np.uint32, False)
+            (self._epot,) = _lazy_zeros(self._epot.shape[0], (np.uint32,), False)
 
     def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
         """Focus later repairs on the planned path (heading lattice only; call after a plan).
@@ -566,7 +579,7 @@ class DStarLite(_GridSearch):
         if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
             self._seen_mult = self._mult.copy()
             self._seen_emask = self._emask.copy()
-            self._epot = _lazy_zeros(self.n_states, np.uint32, False)
+            (self._epot,) = _lazy_zeros(self.n_states, (np.uint32,), False)
         was_on = self._ip[k.IP_BAND]
         self._drop_band()
         if was_on:
@@ -583,9 +596,7 @@ class DStarLite(_GridSearch):
             self._pot,
             self._epot,
             k.quantize(margin_m / self._res),
-            _lazy_zeros(n, np.float64, False),
-            _lazy_zeros(n, np.uint8, False),
-            _lazy_zeros(n, np.float64, False),
+            *_lazy_zeros(n, (np.float64, np.uint8, np.float64), False),
         )
         if settled:
             self._ip[k.IP_BAND] = 1
