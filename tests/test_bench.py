@@ -219,3 +219,23 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
         "map size",
     ):
         assert needle in text
+
+
+def test_live_frames_time_the_apps_ticks_and_clicks(report: dict[str, Any]) -> None:
+    """The live app's frames while obstacles are clicked onto the path (paper_100 here): the
+    clicks replan and get drawn, the figures reach the targets and the report's text."""
+    from medagv_viz.app import live_frame_figures
+
+    frames = live_frame_figures(load_ward("paper_100"), clicks=3)
+    assert frames["frames"] == 90 and frames["clicks"] >= 2 and frames["replan_frames"] >= 2
+    assert 0 < frames["ms_p50"] <= frames["ms_p99"]
+    assert frames["replan_ms_p50"] <= frames["replan_ms_max"]
+    assert 0 < frames["replan_plan_ms_p50"] < frames["replan_ms_max"]
+    assert 0 < frames["click_ms_p50"] <= frames["click_ms_p99"]
+    with_frames = dict(report, live_frames=frames)
+    targets = {t["target"]: t for t in evaluate_targets(with_frames)}
+    slowest = targets["live view: slowest frame with a replan (hospital_ward, 1x)"]
+    assert slowest["value"] == frames["replan_ms_max"]
+    assert slowest["met"] == (frames["replan_ms_max"] <= 33.0)
+    text = format_report(with_frames)
+    assert "Live view frames" in text and f"{frames['replan_frames']} frames with a replan" in text

@@ -173,6 +173,16 @@ def test_local_updates_equal_a_fresh_field() -> None:
                 np.testing.assert_array_equal(field.distance, fresh.distance)
                 differ = (before_m != field.multiplier) | (before_e != field.edge_blocked)
                 assert set(np.flatnonzero(differ)) <= set(changed.tolist())
+            # the field without some of its circles, as a fresh field without them has it
+            keys = [h.id for h in handles if rng.random() < 0.5]
+            mult, edges = field.arrays_without(keys)
+            kept = [c for key, c in field.circles.items() if key not in keys]
+            fewer = CostField(frame, occ, model, kept)
+            np.testing.assert_array_equal(mult, fewer.multiplier)
+            np.testing.assert_array_equal(edges, fewer.edge_blocked)
+            fresh = CostField(frame, occ, model, list(field.circles.values()))
+            np.testing.assert_array_equal(field.multiplier, fresh.multiplier)  # left as it was
+            np.testing.assert_array_equal(field.edge_blocked, fresh.edge_blocked)
 
 
 def test_paper_100_inflation_blocks_cells_near_circles() -> None:

@@ -367,6 +367,47 @@ def test_incremental_replans_with_the_band_equal_fresh_plans() -> None:
                 assert_band_consistent(planner, field, goal)
 
 
+def test_the_band_survives_cheaper_cells() -> None:
+    """Obstacles that move away or go make cells cheaper and lower the potential P (people
+    walking past do so every step): the band stays on, consistent, and every replan equals
+    A*'s (band_lower follows the edges out of the cells whose P fell)."""
+    model = MODELS["lattice"]
+    rng = np.random.default_rng(5)
+    kept = 0
+    for _ in range(12):
+        frame, occupied, _circles = random_world(rng, int(rng.integers(15, 30)), 0)
+        field = CostField(frame, occupied, model)
+        handles = []
+        for _ in range(4):
+            x, y = rng.uniform(0, frame.cols, 2)
+            handles.append(field.add_circle(Circle(x, y, rng.uniform(0.8, 2.5)))[0])
+        start, goal = free_cell(field, rng), free_cell(field, rng)
+        planner = DStarLite(field)
+        if not planner.plan(start, goal).reachable or not planner.prepare_repairs(4.0):
+            continue
+        for step in range(8):
+            pot = planner._pot.copy()
+            i = int(rng.integers(len(handles)))
+            if step % 2:
+                dx, dy = rng.uniform(-2.0, 2.0, 2)
+                c = handles[i].circle
+                handles[i], changed = field.move_circle(handles[i], c.x + dx, c.y + dy)
+            else:
+                changed = field.remove_circle(handles[i])
+                x, y = rng.uniform(0, frame.cols, 2)
+                handles[i], added = field.add_circle(Circle(x, y, rng.uniform(0.8, 2.5)))
+                changed = np.union1d(changed, added)
+            planner.notify_changed(changed)
+            assert planner._ip[kernels.IP_BAND]
+            kept += int((planner._pot < pot).any())
+            assert_band_consistent(planner, field, goal)
+            if field.blocked[start] or field.blocked[goal]:
+                continue
+            result = planner.replan()
+            assert result.cost == pytest.approx(AStar(field).plan(start, goal).cost, abs=1e-9)
+    assert kept >= 20  # changes that lowered P with the band on
+
+
 def test_replan_after_a_local_change_expands_little() -> None:
     frame = GridFrame(200, 200, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel(d=1.0, threat_margin=2.0))

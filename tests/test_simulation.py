@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from medagv_viz.planning import AStar
+from medagv_viz.planning._kernels import IP_BAND
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -175,6 +176,46 @@ def test_same_seed_same_hash_other_seed_other_hash(hospital: Ward) -> None:
 
     assert run(3) == run(3)
     assert run(3) != run(4)
+
+
+def test_focused_repairs_keep_runs_reproducible_and_plans_exact(hospital: Ward) -> None:
+    """With the live app's focused repairs (D* Lite's band, prepared on a thread and put in
+    use at fixed points of the run), every replan costs what A* from scratch says, the band
+    is in use for most of them, and a run repeats itself exactly. Every second an obstacle
+    lands on the path ahead and the one before goes, as a person clicking does."""
+    config = SimConfig(seed=0, focused_repairs=True)
+
+    def run() -> tuple[str, int, int]:
+        checked = banded = 0
+
+        def check(event: Event) -> None:
+            nonlocal checked, banded
+            if not isinstance(event, Replanned) or not event.result.reachable:
+                return
+            frame = hospital.frame
+            astar = AStar(sim.field, sim.model).plan(
+                frame.world_to_cell(sim.agv.x, sim.agv.y),
+                frame.world_to_cell(*sim.goal),
+                sim.agv.yaw,
+            )
+            assert event.result.cost == pytest.approx(astar.cost, abs=1e-9)
+            checked += 1
+            banded += int(sim.planner._ip[IP_BAND])  # type: ignore[attr-defined]
+
+        sim = Simulation(hospital, config)
+        sim.subscribe(check)
+        for _ in range(25):
+            sim.run(sim.time + 1.0)
+            if sim.user_obstacles:
+                (circle,) = sim.user_obstacles.values()
+                sim.submit(RemoveObstacle(circle.x, circle.y, reach=0.01))
+            x, y = sim.result.points[min(30, len(sim.result.points) - 1)]
+            sim.submit(AddObstacle(float(x), float(y), 0.3), check=False)
+        return sim.run(sim.time + 1.0).trajectory_sha256, checked, banded
+
+    first, checked, banded = run()
+    assert checked >= 20 and banded >= checked // 2
+    assert run()[0] == first
 
 
 def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> None:

@@ -101,7 +101,7 @@ class LiveApp:
         check_port(host, port)
         self.foxglove = foxglove_server(foxglove_port, host) if foxglove_port is not None else None
         self.ward = ward
-        self.config = config or SimConfig()
+        self.config = config or SimConfig(focused_repairs=True)
         self.maps = sorted(maps_dir.glob("*.toml")) if maps_dir and maps_dir.is_dir() else []
         self.record_dir = record_dir or Path("recordings")
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
@@ -279,12 +279,7 @@ class LiveApp:
             if self.simulation is not None:
                 guard("stepping the simulation", self._tick)
                 guard("drawing the scene", self._render)
-            next_tick += TICK_S
-            delay = next_tick - time.perf_counter()
-            if delay > 0:
-                time.sleep(delay)
-            else:
-                next_tick = time.perf_counter()
+            next_tick = wait_for_tick(next_tick)
 
     def set_crowd(self, model: str) -> None:
         """Restart the run with another crowd model (oblivious or social)."""
@@ -568,6 +563,17 @@ class LiveApp:
     def frame_stats(self) -> dict[str, float]:
         ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)
         return {"p50_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}
+
+
+def wait_for_tick(due: float) -> float:
+    """Sleep until one tick after `due` (a `perf_counter` time); returns that time, or now
+    when the tick is overdue (a late frame is not made up with shorter ones)."""
+    due += TICK_S
+    delay = due - time.perf_counter()
+    if delay > 0:
+        time.sleep(delay)
+        return due
+    return time.perf_counter()
 
 
 def _describe(command: Callable[[], None]) -> str:

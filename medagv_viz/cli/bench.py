@@ -16,9 +16,10 @@ from medagv_viz.experiments import (
     SCALE_SIZES,
     SCENARIO_TITLES,
     SCENARIOS,
+    evaluate_targets,
     run_all,
 )
-from medagv_viz.ward import MAX_CELLS
+from medagv_viz.ward import MAX_CELLS, load_ward
 
 
 def _num(value: float | None, digits: int = 2) -> str:
@@ -166,6 +167,7 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
                 f"  {span:<14} {d['events']:>3} {_num(d['dstar_ms_p50']):>10} "
                 f"{_num(d['expanded_p50']):>11}"
             )
+    lines += _live_frame_lines(report.get("live_frames"))
     c = report.get("live_click")
     if c:
         lines += [
@@ -222,6 +224,28 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _live_frame_lines(f: dict[str, Any] | None) -> list[str]:
+    """The live view's frames while obstacles are clicked onto the path."""
+    if not f:
+        return []
+    return [
+        "",
+        f"Live view frames (hospital_ward, the app at 1x and 30 fps, no browser): "
+        f"{f['frames']} frames, an obstacle clicked onto the path ahead every second "
+        f"({f['clicks']} clicks drawn)",
+        "(a frame = one tick of the simulation thread: the sim steps due and their events, "
+        "then drawing)",
+        f"  every frame: p50 {_num(f['ms_p50'])} ms, p99 {_num(f['ms_p99'])} ms; "
+        f"{f['replan_frames']} frames with a replan: p50 {_num(f['replan_ms_p50'])} ms, "
+        f"p99 {_num(f['replan_ms_p99'])} ms, max {_num(f['replan_ms_max'])} ms, "
+        f"{f['over_33_ms']} over 33 ms",
+        f"  in those: the planner p50 {_num(f['replan_plan_ms_p50'])} ms, drawing p50 "
+        f"{_num(f['replan_draw_ms_p50'])} ms (the rest: field update, smoothing, wavefront); "
+        f"click -> path drawn p50 {_num(f['click_ms_p50'])} ms, p99 {_num(f['click_ms_p99'])} "
+        "ms",
+    ]
+
+
 def _parse_sizes(text: str) -> list[int]:
     try:
         sizes = [int(v) for v in text.split(",") if v.strip()]
@@ -262,6 +286,13 @@ def run_bench(args: argparse.Namespace) -> int:
         scale_sizes=() if args.quick else SCALE_SIZES,
         progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
     )
+    print("bench: hospital_ward live view frames (the app at 1x, no browser)", file=sys.stderr)
+    from medagv_viz.app import live_frame_figures  # viser: only once the figures need it
+
+    report["live_frames"] = live_frame_figures(
+        load_ward("hospital_ward"), clicks=5 if args.quick else 20
+    )
+    report["targets"] = evaluate_targets(report)
     if args.json:
         print_json(report)
     else:

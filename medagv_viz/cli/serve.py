@@ -73,6 +73,7 @@ def run_serve(args: argparse.Namespace) -> int:
             pedestrians=args.pedestrians,
             start=start,
             goal=goal,
+            focused_repairs=True,
         )
     folder = record_dir(args.record)
     try:

@@ -539,15 +539,15 @@ def live_click_figures(
     simulation does when a browser drops an obstacle on the path.
 
     One `Simulation` as the live app builds it (default config: the ward's planner settings,
-    improved model, pedestrians) drives `CLICK_STEPS` steps, then an `AddObstacle` of
-    `CLICK_RADIUS_M` is submitted on the path 2-8 m ahead of the AGV (seeded) and applied as
-    a paused app does (`apply_pending`). The time runs from `submit` to the `Replanned` event
-    on the stream: field update, D* Lite repair and smoothing. Thread CPU time is taken
-    beside wall time (it is what load does not inflate). The same changed field is then
-    planned from scratch by A* in this process; the obstacle is taken away (untimed) before
-    the next click, as a person trying spots does.
+    improved model, pedestrians, focused repairs) drives `CLICK_STEPS` steps, then an
+    `AddObstacle` of `CLICK_RADIUS_M` is submitted on the path 2-8 m ahead of the AGV
+    (seeded) and applied as a paused app does (`apply_pending`). The time runs from
+    `submit` to the `Replanned` event on the stream: field update, D* Lite repair and
+    smoothing. Thread CPU time is taken beside wall time (it is what load does not inflate).
+    The same changed field is then planned from scratch by A* in this process; the obstacle
+    is taken away (untimed) before the next click, as a person trying spots does.
     """
-    sim = Simulation(ward, SimConfig(seed=seed))
+    sim = Simulation(ward, SimConfig(seed=seed, focused_repairs=True))
     rng = np.random.default_rng(seed)
     heard: list[tuple[float, float]] = []
     sim.subscribe(
@@ -864,7 +864,31 @@ def evaluate_targets(report: dict[str, Any]) -> list[dict[str, Any]]:
             50.0,
             "ms",
         ),
+        *_live_frame_targets(report.get("live_frames")),
         *_real_map_targets(report),
+    ]
+
+
+def _live_frame_targets(frames: dict[str, Any] | None) -> list[dict[str, Any]]:
+    """The live view's targets, from the app's own frames (`app.live_frame_figures`, which
+    the bench command adds to the report: this layer cannot run the app)."""
+    if not frames:
+        return []
+    return [
+        _target(
+            "live view: click -> path drawn p99, server side (hospital_ward, 1x)",
+            frames["click_ms_p99"],
+            "≤",
+            50.0,
+            "ms",
+        ),
+        _target(
+            "live view: slowest frame with a replan (hospital_ward, 1x)",
+            frames["replan_ms_max"],
+            "≤",
+            33.0,
+            "ms",
+        ),
     ]
 
 

@@ -245,6 +245,22 @@ class CostField:
         self._circles[key] = new
         return CircleHandle(key, new), self._apply([old, new])
 
+    def arrays_without(self, keys: Iterable[int]) -> tuple[NDArray[np.float64], NDArray[np.uint8]]:
+        """Copies of the multiplier and edge bits as they would be without the circles
+        `keys` (a field nowhere dearer than this one); the field itself is left as it is."""
+        keys = list(keys)
+        circles = dict(self._circles)
+        gone = [circles[key] for key in keys if key in circles]
+        for key in keys:
+            self._circles.pop(key, None)
+        for circle in gone:
+            self._apply([circle])
+        arrays = (self.multiplier.copy(), self.edge_blocked.copy())
+        self._circles = circles
+        for circle in gone:
+            self._apply([circle])
+        return arrays
+
     def _corner_cut_edges(self) -> NDArray[np.uint8]:
         """Edge bits of the diagonals whose capsule touches a wall square.
 

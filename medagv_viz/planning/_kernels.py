@@ -524,6 +524,20 @@ def _neighbourhood(cells, n, rows, cols):
 
 
 @njit(cache=True, nogil=True)
+def cheaper_near(cells, mult, emask, ref_mult, ref_emask, rows, cols):
+    """The `cells` whose multiplier is below `ref_mult`'s or that lost an edge bit of
+    `ref_emask`, and their neighbours (each once): the edges that got cheaper leave them."""
+    cheaper = np.empty(cells.shape[0], dtype=np.int64)
+    n = 0
+    for j in range(cells.shape[0]):
+        x = cells[j]
+        if mult[x] < ref_mult[x] or (ref_emask[x] & ~emask[x]) != 0:
+            cheaper[n] = x
+            n += 1
+    return _neighbourhood(cheaper, n, rows, cols)
+
+
+@njit(cache=True, nogil=True)
 def dstar_notify(
     mult, emask, rows, cols, cells, pot_ready, seen_mult, seen_emask, g, rhs, hk1, hk2, hnode,
     hpos, cnt, start, km, ip, fp, pot, epot,
@@ -541,26 +555,15 @@ def dstar_notify(
     sources = _neighbourhood(cells, cells.shape[0], rows, cols)
     cheap = sources
     if seen_mult.shape[0] == mult.shape[0]:
-        cheaper = np.empty(cells.shape[0], dtype=np.int64)
-        n = 0
+        cheap = cheaper_near(cells, mult, emask, seen_mult, seen_emask, rows, cols)
         for j in range(cells.shape[0]):
             x = cells[j]
-            if mult[x] < seen_mult[x] or (seen_emask[x] & ~emask[x]) != 0:
-                cheaper[n] = x
-                n += 1
             seen_mult[x] = mult[x]
             seen_emask[x] = emask[x]
-        cheap = _neighbourhood(cheaper, n, rows, cols)
     if pot_ready and cheap.shape[0] > 0:
         lowered = potential_lower(mult, emask, rows, cols, cheap, *state)
-        if ip[IP_BAND] != 0 and lowered > 0:  # the band's bound relied on the old P: drop it
-            ip[IP_BAND] = 0
-            dstar_rekey(cols, *state)
-        elif ip[IP_BAND] != 0:
-            shift = _state_shift(ip)
-            key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
-            dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
-            band_lower(mult, emask, rows, cols, cheap, _model(ip, fp), dstar)
+        if ip[IP_BAND] != 0:
+            band_follow(mult, emask, rows, cols, cheap, lowered, *state)
     dstar_update_sources(mult, emask, rows, cols, sources, *state)
 
 
@@ -732,13 +735,20 @@ def _lazy_pop(keys, items, n):
 def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar):
     """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can; the
     queued D* Lite states of every lowered cell get their new keys (`dstar` = g, rhs, hk1,
-    hk2, hnode, hpos, cnt, key_params, shift, heads)."""
+    hk2, hnode, hpos, cnt, key_params, shift, heads). Returns the lowered cells (each once:
+    a cell is queued again only with a strictly lower value)."""
     g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
+    out = np.empty(16, dtype=np.int64)
     lowered = 0
     while n > 0:
         key, u, n = _lazy_pop(keys, items, n)
         if key > pot[u]:
             continue
+        if lowered == out.shape[0]:
+            grown = np.empty(2 * lowered, dtype=np.int64)
+            grown[:lowered] = out
+            out = grown
+        out[lowered] = u
         lowered += 1
         r = u // cols
         c = u - r * cols
@@ -758,7 +768,7 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
             if nv < pot[v]:
                 pot[v] = nv
                 keys, items, n = _lazy_push(keys, items, n, nv, v)
-    return lowered
+    return out[:lowered]
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -868,7 +878,7 @@ def potential_lower(
 
     Dearer edges leave it a lower bound; where an edge got cheaper, the potential is lowered
     and the decrease spread. Queued D* Lite states of a lowered cell are re-keyed, as their
-    keys must not exceed the current ones. Returns the number of cells lowered.
+    keys must not exceed the current ones. Returns the cells lowered.
     """
     model = _plain(_model(ip, fp))
     keys = np.empty(64, dtype=np.float64)
@@ -940,7 +950,10 @@ def band_potential(mult, emask, rows, cols, start, ip, fp, pot, epot, margin, g,
     E(s) = min(d(s), L - H(s)) + h(start), with d the lattice cost from the start and
     L = C* + margin, is then consistent (a min of consistent functions) and never below h:
     d on the band d + H < L (a forward A* from the start with H as its heuristic), K - g* on
-    the other settled states, h elsewhere (stored as 0, for which P + T stands). A repair
+    the other settled states, h elsewhere. It is consistent for this field and any dearer
+    one, so `mult` and `emask` may be a lower version of the planner's (without the people
+    it tracks, say), and `pot` a potential of them, not the planner's: people who walk away
+    later then make no edge cheaper than E knows (no lowering to spread). A repair
     whose new cost stays below L then expands only states of old paths within its detour of
     the optimum: every other state's key is at least L. D* Lite's own search is left as it
     is, so its repairs touch no more states than before. `g`, `dist` (float64, stored as
@@ -988,10 +1001,17 @@ def band_potential(mult, emask, rows, cols, start, ip, fp, pot, epot, margin, g,
                 keys, items, n = _lazy_push(keys, items, n, v + _h(pr, pc, ph, key_params), p)
     if bound == INF:
         return 0
-    # every state settled so far has g + h < K: E = K - g there, until the band lowers it
-    for s in range(g.shape[0]):
-        if closed[s]:
-            epot[s] = _to_fixed(bound - load(g, s))
+    # every state settled so far has g + h < K: E = K - g there, until the band lowers it;
+    # elsewhere E = h, written out so that E stands on its own (consistent on this field and
+    # on any dearer one, whatever becomes of `pot` later)
+    for cell in range(rows * cols):
+        r, c = _row_col(cell, cols)
+        for head in range(8):
+            s = (cell << shift) | head
+            if closed[s]:
+                epot[s] = _to_fixed(bound - load(g, s))
+            else:
+                epot[s] = _to_fixed(_h(r, c, head, key_params))
     c_start = load(g, start)
     limit = c_start + margin
     _store(dist, start, 0.0)
@@ -1022,6 +1042,23 @@ def band_potential(mult, emask, rows, cols, start, ip, fp, pot, epot, margin, g,
                 _store(dist, t, nd)
                 keys, items, n = _lazy_push(keys, items, n, f_t, t)
     return settled
+
+
+@njit(cache=True, nogil=True)
+def band_follow(
+    mult, emask, rows, cols, near, lowered, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp,
+    pot, epot,
+):  # fmt: skip
+    """Keep the band potential consistent after edges got cheaper and P fell: E must stay
+    below h(p) + cost on the edges out of the `near` cells (the cells that got cheaper and
+    their neighbours: the edges that got cheaper leave them) and out of the `lowered` cells,
+    whose h = max(P + T, E) may have fallen with P (where `band_lower` made E rely on it).
+    Returns the number of states lowered."""
+    sources = near if lowered.shape[0] == 0 else np.concatenate((near, lowered))
+    shift = _state_shift(ip)
+    key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+    return band_lower(mult, emask, rows, cols, sources, _model(ip, fp), dstar)
 
 
 @njit(cache=True, nogil=True)

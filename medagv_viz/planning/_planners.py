@@ -262,6 +262,7 @@ def warm_up(notice_after: float = 2.0) -> None:
                 d.plan((0, 0), (5, 5))
                 if d.prepare_repairs():  # the lattice: its band kernels (band_lower on a change)
                     _add_and_remove_a_circle(field, d)
+                    _prepare_in_the_background(field, d)
             for form in (replace(model, cost_form="paper"), replace(model, heuristic="euclidean")):
                 FormSearch(CostField(frame, field.occupied, form)).plan((0, 0), (5, 5))
     finally:
@@ -276,6 +277,19 @@ def _add_and_remove_a_circle(field: CostField, planner: Planner) -> None:
     planner.notify_changed(changed)
     planner.replan()
     planner.notify_changed(field.remove_circle(handle))
+    planner.replan()
+
+
+def _prepare_in_the_background(field: CostField, planner: DStarLite) -> None:
+    """A band begun on a given field in the background, put in use after a cell got cheaper
+    than that field (warm-up)."""
+    from medagv_viz.ward import Circle
+
+    handle, changed = field.add_circle(Circle(3.5, 2.5, 0.4))
+    planner.notify_changed(changed)
+    planner.begin_prepare(base=(field.multiplier.copy(), field.edge_blocked.copy()))
+    planner.notify_changed(field.remove_circle(handle))
+    planner.finish_prepare()
     planner.replan()
 
 
@@ -327,6 +341,18 @@ def _lazy_zeros(
     return tuple(out)
 
 
+@dataclass
+class _BandJob:
+    """A band potential being computed (`DStarLite.begin_prepare`) and the field it is
+    built on (flat multipliers and edge bits)."""
+
+    mult: NDArray[np.float64]
+    emask: NDArray[np.uint8]
+    epot: NDArray[np.uint32]
+    settled: int = 0
+    thread: threading.Thread | None = None
+
+
 class DStarLite(_GridSearch):
     """Incremental D* Lite (Koenig & Likhachev) searching back from the goal.
 
@@ -373,10 +399,12 @@ class DStarLite(_GridSearch):
         self._pot_ready = False
         # the band potential (uint32 quanta per state once `prepare_repairs` ran)
         self._epot = np.zeros(1, dtype=np.uint32)
+        self._pot_anchor = 0  # the cell the potential is the cost from
         # what the search last saw of the field (kept once `prepare_repairs` ran: it tells
         # the changes that can make edges cheaper)
         self._seen_mult = np.empty(1)
         self._seen_emask = np.empty(1, dtype=np.uint8)
+        self._band_job: _BandJob | None = None  # a band potential being prepared
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
         self._searched = False
 
@@ -414,6 +442,7 @@ class DStarLite(_GridSearch):
         self._path = None
         self._pot_ready = False
         self._drop_band()
+        self._band_job = None  # a band being prepared for the old goal
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
         for h in range(self.heads):
@@ -554,11 +583,10 @@ class DStarLite(_GridSearch):
         )
 
     def _drop_band(self) -> None:
-        """Stop using the band potential and give its memory back (the kernels may have
-        stopped using it already); queued keys are the caller's to refresh."""
+        """Stop using the band potential and give its memory back (the next one comes with
+        its own array); queued keys are the caller's to refresh."""
         self._ip[k.IP_BAND] = 0
-        if self._epot.shape[0] > 1:
-            (self._epot,) = _lazy_zeros(self._epot.shape[0], (np.uint32,), False)
+        self._epot = np.zeros(1, dtype=np.uint32)
 
     def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
         """Focus later repairs on the planned path (heading lattice only; call after a plan).
@@ -570,38 +598,103 @@ class DStarLite(_GridSearch):
         however far the change lies from the robot. Returns the number of states where the
         bound is exact (0 when there is nothing to prepare).
         """
+        self.begin_prepare(margin_m, background=False)
+        return self.finish_prepare()
+
+    def begin_prepare(
+        self,
+        margin_m: float = BAND_MARGIN_M,
+        background: bool = True,
+        base: tuple[NDArray[np.float64], NDArray[np.uint8]] | None = None,
+    ) -> bool:
+        """Start `prepare_repairs`' work; `finish_prepare` puts the band in use.
+
+        The band is built on copies of the multipliers and edge bits taken now, or on `base`
+        (copies shaped like the field's, nowhere dearer than it: the field without the people
+        a simulation tracks, say), with a potential of its own there: E is then consistent on
+        every field at least as dear, and only cells that get cheaper than those make it
+        follow. In the `background` (a thread: the kernels release the GIL) replans and
+        changes go on meanwhile with the heuristic as it was. Returns False when there is
+        nothing to prepare.
+        """
+        self._band_job = None
         if not self._ip[k.IP_POT] or self.start is None or self.goal is None:
-            return 0
+            return False
         start = self._start_state()
         if not k.load(self._g, start) < math.inf:
-            return 0  # no path (or no plan yet): its backward search would sweep the map
+            return False  # no path (or no plan yet): its backward search would sweep the map
         self._refresh_potential(start)
         if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
             self._seen_mult = self._mult.copy()
             self._seen_emask = self._emask.copy()
-            (self._epot,) = _lazy_zeros(self.n_states, (np.uint32,), False)
+        if base is None:
+            mult, emask = self._mult.copy(), self._emask.copy()
+            pot = self._pot.copy() if background else self._pot
+        else:
+            mult, emask = base[0].reshape(-1), base[1].reshape(-1)
+            pot = np.empty_like(self._pot)
+        ip = self._ip.copy()
+        ip[k.IP_BAND] = 0  # its own search reads P + T alone
+        n = self.n_states
+        (epot,) = _lazy_zeros(n, (np.uint32,), False)
+        job = _BandJob(mult, emask, epot)
+        rows, cols, fp, anchor = self._rows, self._cols, self._fp, self._pot_anchor
+        scratch = _lazy_zeros(n, (np.float64, np.uint8, np.float64), False)
+        margin = k.quantize(margin_m / self._res)
+
+        def run() -> None:
+            if base is not None:
+                k.potential_from(mult, emask, rows, cols, anchor, pot, ip, fp)
+            job.settled = int(
+                k.band_potential(
+                    mult, emask, rows, cols, start, ip, fp, pot, job.epot, margin, *scratch
+                )
+            )
+
+        if background:
+            job.thread = threading.Thread(target=run, name="medagv-band", daemon=True)
+            job.thread.start()
+        else:
+            run()
+        self._band_job = job
+        return True
+
+    @property
+    def preparing(self) -> bool:
+        """Whether a band begun by `begin_prepare` waits for `finish_prepare`."""
+        return self._band_job is not None
+
+    def finish_prepare(self) -> int:
+        """Put the band that `begin_prepare` computes in use (waiting for it if need be);
+        returns its `prepare_repairs` count, 0 when none is pending (a new goal or potential
+        since drops it: it would not fit)."""
+        job, self._band_job = self._band_job, None
+        if job is None:
+            return 0
+        if job.thread is not None:
+            job.thread.join()
+        start = self._start_state()
         was_on = self._ip[k.IP_BAND]
         self._drop_band()
-        if was_on:
-            k.dstar_rekey(self._cols, *self._search_state(start))
-        n = self.n_states
-        settled = k.band_potential(
-            self._mult,
-            self._emask,
-            self._rows,
-            self._cols,
-            start,
-            self._ip,
-            self._fp,
-            self._pot,
-            self._epot,
-            k.quantize(margin_m / self._res),
-            *_lazy_zeros(n, (np.float64, np.uint8, np.float64), False),
-        )
-        if settled:
-            self._ip[k.IP_BAND] = 1
-            k.dstar_rekey(self._cols, *self._search_state(start))
-        return int(settled)
+        if not job.settled:
+            if was_on:
+                k.dstar_rekey(self._cols, *self._search_state(start))
+            return 0
+        self._epot = job.epot
+        self._ip[k.IP_BAND] = 1
+        # what got cheaper than the band's field since (its copy was taken, or in `base`);
+        # from now on, cells cheaper than the search last saw (`notify_changed`)
+        cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
+        if cells.size:
+            near = k.cheaper_near(
+                cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
+            )
+            k.band_follow(
+                self._mult, self._emask, self._rows, self._cols, near, cells[:0],
+                *self._search_state(start),
+            )  # fmt: skip
+        k.dstar_rekey(self._cols, *self._search_state(start))
+        return job.settled
 
     def _refresh_potential(self, start: int) -> None:
         """(Re)compute the potential from the start cell when it is missing or cannot bound
@@ -612,7 +705,9 @@ class DStarLite(_GridSearch):
         if self._pot_ready and self._pot[cell] < np.inf:
             return
         self._ip[k.IP_POT_HEAD] = start % self.heads
-        self._drop_band()  # it bounds the cost from the old anchor only through the old P
+        self._drop_band()  # a new anchor: keys are refreshed below
+        self._band_job = None
+        self._pot_anchor = cell
         k.potential_from(
             self._mult, self._emask, self._rows, self._cols, cell, self._pot, self._ip, self._fp
         )

@@ -129,6 +129,13 @@ class Obstacles:
         tracked = self._tracked.pop(name, None)
         return None if tracked is None else self.field.remove_circle(tracked.handle)
 
+    def without_transient(self) -> tuple[NDArray[np.float64], NDArray[np.uint8]]:
+        """The planner field's multiplier and edge bits without the people it tracks and the
+        user's obstacles (copies): what comes and goes, so a bound built on them (D* Lite's
+        band potential) stays valid as they do."""
+        keys = [t.handle.id for t in self._tracked.values()] + list(self.user_obstacles)
+        return self.field.arrays_without(keys)
+
     def tracked_names(self) -> list[str]:
         return list(self._tracked)
 

@@ -25,6 +25,7 @@ from medagv_viz.paths import SmoothedPath, smooth_path
 from medagv_viz.planning import (
     CostField,
     CostModel,
+    DStarLite,
     Planner,
     PlanResult,
     make_planner,
@@ -80,6 +81,14 @@ from medagv_viz.ward import (
 log = logging.getLogger("medagv_viz.simulation")
 
 MAX_WEIGHT = 1e6  # a cost weight beyond this is a typo; it also keeps keys far from overflow
+# With `focused_repairs`, D* Lite prepares its repairs (the band potential, 40-180 ms on
+# hospital_ward) on a thread after a plan for a new goal and again every BAND_EVERY_S while
+# driving (the band focuses on the path and the robot's place when it was made); each is put
+# in use BAND_DELAY_S of sim time later (a new goal's first one also at the next batch of
+# edits if that comes first, so that a paused app gets it): fixed points of the run, so
+# replays repeat them.
+BAND_DELAY_S = 0.5
+BAND_EVERY_S = 2.0
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
 
@@ -103,6 +112,7 @@ class SimConfig:
     dynamic_count: int | None = None
     start: tuple[float, float] | None = None  # instead of the map's start place
     goal: tuple[float, float] | None = None  # instead of the map's mission: drive here
+    focused_repairs: bool = False  # D* Lite's band potential, kept fresh (the live app's)
 
     def __post_init__(self) -> None:
         """Refuse what would make the run meaningless or crash it later (a config read back
@@ -130,6 +140,9 @@ class SimConfig:
             )
         if self.planner is not None and not isinstance(self.planner, PlannerDefaults):
             raise ValueError(f"planner: expected planner settings, got {self.planner!r}")
+        if not isinstance(self.focused_repairs, bool):
+            got = self.focused_repairs
+            raise ValueError(f"focused_repairs: expected true or false, got {got!r}")
         count = self.dynamic_count
         if count is not None and (isinstance(count, bool) or not isinstance(count, int)):
             raise ValueError(f"dynamic_count: expected a whole number or null, got {count!r}")
@@ -257,6 +270,9 @@ class Simulation:
         self.goal_yaw: float | None = None  # a 2D Nav Goal's heading, faced on arrival
 
         self.planner: Planner = self._make_planner()
+        self._band_wanted = False  # prepare D* Lite's repairs once this goal has a path
+        self._band_at: float | None = None  # when the band is next begun or put in use
+        self._band_first = False  # the one being prepared is the goal's first
         self._result: PlanResult | None = None  # the first plan, below, sets it
         # the flat ids of the result's cells and their 4 neighbours, as a mask over the grid
         self._near_path: tuple[PlanResult | None, NDArray[np.bool_]] = (None, np.zeros(0, bool))
@@ -455,6 +471,7 @@ class Simulation:
         if not edits:
             return
         with self.lock:
+            self._tend_band(edits=True)  # the edits' repair should have it
             for edit in edits:
                 try:
                     self._validate(edit)  # against the world it is applied to, now
@@ -485,6 +502,7 @@ class Simulation:
         """Advance one time step; what happens is published on the event stream."""
         dt = self.config.dt
         with self.lock:
+            self._tend_band(edits=False)
             self.apply_pending()
             self._step_pedestrians(dt)
             self._sense()
@@ -637,7 +655,35 @@ class Simulation:
         self.planner.set_goal(goal)
         self.planner.move_start(cell, self.agv.yaw)
         self._needs_replan = True
+        self._band_wanted = self.config.focused_repairs
         self._replan(reason)
+
+    def _begin_band(self) -> None:
+        """Start preparing D* Lite's focused repairs (`DStarLite.begin_prepare`, on a thread)
+        from where the AGV is now."""
+        self._band_first = self._band_wanted
+        self._band_wanted = False
+        planner = self.planner
+        begun = isinstance(planner, DStarLite) and planner.begin_prepare(
+            base=self.obstacles.without_transient()
+        )
+        self._band_at = self.time + (BAND_DELAY_S if begun else BAND_EVERY_S)
+
+    def _tend_band(self, edits: bool) -> None:
+        """Put the band being prepared in use when it is due, or when `edits` come for a
+        goal's first (waiting for its thread if need be), and begin the next one when that is
+        due, while driving."""
+        planner = self.planner
+        if self._band_at is None or not isinstance(planner, DStarLite):
+            return
+        if not (edits and self._band_first) and self.time < self._band_at - 1e-9:
+            return
+        if planner.preparing:
+            planner.finish_prepare()
+            self._band_first = False
+            self._band_at = self.time + BAND_EVERY_S - BAND_DELAY_S
+        elif not edits and self.mode == "driving":
+            self._begin_band()
 
     def _replan(self, reason: str = "change") -> None:
         self._needs_replan = False
@@ -645,6 +691,8 @@ class Simulation:
         result = self.planner.replan()
         self._result = result
         self.replan_log.append((self.time, result.plan_ms, result.expanded))
+        if self._band_wanted and result.reachable:
+            self._begin_band()
         if not result.reachable:
             if self.mode != "waiting":
                 self.no_path_waits += 1
