@@ -58,7 +58,7 @@ def oracle_graph(field: CostField, model: CostModel, goal: Cell) -> csr_matrix:
     """
     rows, cols = field.frame.shape
     res = field.frame.resolution
-    mult = field.multiplier
+    mult = field.multiplier.astype(np.float64)  # float32 values, priced in float64
     lattice = model.uses_lattice
     heads = 8 if lattice else 1
     src, dst, wts = [], [], []

@@ -32,10 +32,11 @@ from scipy.signal import fftconvolve
 
 from medagv_viz.planning._geometry import (
     circle_clearance,
+    half_steps_to_m,
     segment_box_distance,
     segment_circle_distance,
     segments_squares_distance,
-    square_distance_at_centres,
+    square_half_steps_at_centres,
     squares_distance,
     squares_nearest,
 )
@@ -80,9 +81,11 @@ class CostField:
     at the reach of the threat; `clearance` subtracts the AGV radius; `blocked` is the
     configuration-space obstacle map (`distance < radius`, or inside); `edge_blocked` holds a
     bit per move whose swept disc would touch an obstacle; `multiplier` = 1 + d * J, +inf
-    where blocked. The planner reads only `blocked`, `edge_blocked` and `multiplier`, which
+    where blocked, in float32 (every planner reads these same values, so their costs agree
+    bit for bit). The planner reads only `blocked`, `edge_blocked` and `multiplier`, which
     are kept; `distance`, `clearance` and `threat` (J) are derived when asked for, with the
-    same arithmetic (so bit for bit the same), rather than held as three more float64 arrays.
+    same arithmetic (so bit for bit the same), from the walls' squared distances in half
+    cells (exact integers, 2 bytes per cell) rather than held as float64 arrays.
     """
 
     def __init__(
@@ -98,22 +101,24 @@ class CostField:
         self.model = model
         res = frame.resolution
         self._static = np.ascontiguousarray(occupied, dtype=np.bool_)
-        self._static_distance = square_distance_at_centres(self._static, res)
+        self.reach = model.robot_radius + model.threat_margin + res
+        # the walls' distances as exact squared half cells, beyond the reach as far
+        limit = math.ceil(2.0 * self.reach / res) + 1
+        self._static_steps = square_half_steps_at_centres(self._static, limit)
         unspecked = _without_specks(self._static, res, model.speck_area)
-        self._threat_distance = (
-            self._static_distance
+        self._threat_steps = (
+            self._static_steps
             if unspecked is self._static
-            else square_distance_at_centres(unspecked, res)
+            else square_half_steps_at_centres(unspecked, limit)
         )  # specks block but radiate no threat
         self._static_edges = self._corner_cut_edges()
         self._circles: dict[int, Circle] = {}
         self._next_id = 0
-        self.reach = model.robot_radius + model.threat_margin + res
         self._xs = frame.origin[0] + (np.arange(frame.cols, dtype=np.float64) + 0.5) * res
         self._ys = frame.origin[1] + (np.arange(frame.rows, dtype=np.float64) + 0.5) * res
         self.blocked = np.empty(frame.shape, dtype=np.bool_)
         self.edge_blocked = np.zeros(frame.shape, dtype=np.uint8)
-        self.multiplier = np.empty(frame.shape, dtype=np.float64)
+        self.multiplier = np.empty(frame.shape, dtype=np.float32)
         for circle in circles:
             self._circles[self._next_id] = circle
             self._next_id += 1
@@ -126,16 +131,12 @@ class CostField:
 
     def array_bytes(self) -> int:
         """Memory held by the field's per-cell arrays (the benchmark's bytes per cell)."""
-        arrays = [
-            self._static,
-            self._static_distance,
-            self._static_edges,
-            self.blocked,
-            self.edge_blocked,
-            self.multiplier,
-        ]
-        if self._threat_distance is not self._static_distance:
-            arrays.append(self._threat_distance)
+        arrays = [self._static, self._static_steps, self.blocked, self.edge_blocked]
+        arrays.append(self.multiplier)
+        if self._static_edges is not None:
+            arrays.append(self._static_edges)
+        if self._threat_steps is not self._static_steps:
+            arrays.append(self._threat_steps)
         return sum(int(a.nbytes) for a in arrays)
 
     @property
@@ -245,7 +246,7 @@ class CostField:
         self._circles[key] = new
         return CircleHandle(key, new), self._apply([old, new])
 
-    def arrays_without(self, keys: Iterable[int]) -> tuple[NDArray[np.float64], NDArray[np.uint8]]:
+    def arrays_without(self, keys: Iterable[int]) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
         """Copies of the multiplier and edge bits as they would be without the circles
         `keys` (a field nowhere dearer than this one); the field itself is left as it is."""
         keys = list(keys)
@@ -261,16 +262,16 @@ class CostField:
             self._apply([circle])
         return arrays
 
-    def _corner_cut_edges(self) -> NDArray[np.uint8]:
-        """Edge bits of the diagonals whose capsule touches a wall square.
+    def _corner_cut_edges(self) -> NDArray[np.uint8] | None:
+        """Edge bits of the diagonals whose capsule touches a wall square (None: none).
 
         Only a model that cuts corners needs them (see the module's docstring): a stencil of
         the squares within the radius of each diagonal's segment, correlated with the walls.
         """
         f, r = self.frame, self.model.robot_radius
-        edges = np.zeros(f.shape, dtype=np.uint8)
         if not self.model.corner_cutting or r <= 0 or not self._static.any():
-            return edges
+            return None
+        edges = np.zeros(f.shape, dtype=np.uint8)
         res = f.resolution
         m = math.ceil(r / res) + 2
         off = np.arange(-m, m + 1, dtype=np.float64)
@@ -312,7 +313,10 @@ class CostField:
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
         """Recompute blocked, edges and multiplier in rows r0:r1, cols c0:c1."""
         m = self.model
-        edges = self._static_edges[r0:r1, c0:c1].copy()
+        if self._static_edges is None:
+            edges = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
+        else:
+            edges = self._static_edges[r0:r1, c0:c1].copy()
         dist, tdist = self._distances(r0, r1, c0, c1, edges)
         blocked = (dist < m.robot_radius) | (dist <= 0.0)
         threat = self._threat_of(tdist, blocked)
@@ -330,9 +334,9 @@ class CostField:
         with the circles folded in, both capped at the reach; with `edges` (the window's
         static edge bits, a copy), the circles' edge bits are folded into those too."""
         res = self.frame.resolution
-        dist = self._static_distance[r0:r1, c0:c1].copy()
-        specks = self._threat_distance is not self._static_distance
-        tdist = self._threat_distance[r0:r1, c0:c1].copy() if specks else dist
+        dist = half_steps_to_m(self._static_steps[r0:r1, c0:c1], res)
+        specks = self._threat_steps is not self._static_steps
+        tdist = half_steps_to_m(self._threat_steps[r0:r1, c0:c1], res) if specks else dist
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
         for circle in self._circles.values():

@@ -16,33 +16,45 @@ from numpy.typing import NDArray
 from scipy.ndimage import binary_dilation, distance_transform_edt
 
 
-def square_distance_at_centres(
-    occupied: NDArray[np.bool_], resolution: float
-) -> NDArray[np.float64]:
-    """Exact distance (m) from every cell centre to the nearest occupied cell as a closed square.
+def square_half_steps_at_centres(
+    occupied: NDArray[np.bool_], limit: int
+) -> NDArray[np.unsignedinteger]:
+    """Squared distance from every cell centre to the nearest occupied cell as a closed square,
+    in half cells: an exact integer (`half_steps_to_m` gives metres), or `FAR` (the dtype's
+    largest value) where it is `limit` half cells or more, or nothing is occupied.
 
     The point of a grid-aligned square nearest to a cell centre has coordinates that are
     multiples of half a cell (a corner, or the foot on an edge), so a Euclidean distance
-    transform over the lattice of half-cell points that the squares cover is exact.
-    +inf when nothing is occupied.
+    transform over the lattice of half-cell points that the squares cover finds it exactly.
+    Held as uint16 (uint32 when `limit`² does not fit): a quarter of float64 distances.
     """
     rows, cols = occupied.shape
+    dtype = np.uint16 if limit * limit < np.iinfo(np.uint16).max else np.uint32
+    far = np.iinfo(dtype).max
     if not occupied.any():
-        return np.full((rows, cols), np.inf)
+        return np.full((rows, cols), far, dtype=dtype)
     lattice = np.zeros((2 * rows + 1, 2 * cols + 1), dtype=np.bool_)
     lattice[1::2, 1::2] = occupied
     lattice = binary_dilation(lattice, structure=np.ones((3, 3), dtype=np.bool_))
-    # only the nearest-point indices over the lattice, and distances at the centres alone:
+    # only the nearest-point indices over the lattice, and steps at the centres alone:
     # scipy's own distances would be 4x the cells in float64 (and twice that in temporaries)
-    near = distance_transform_edt(
-        ~lattice, sampling=0.5 * resolution, return_distances=False, return_indices=True
-    )
-    out = np.zeros((rows, cols))
+    near = distance_transform_edt(~lattice, return_distances=False, return_indices=True)
+    out = np.zeros((rows, cols), dtype=np.int64)
     for axis, centres in enumerate(np.ogrid[1 : 2 * rows : 2, 1 : 2 * cols : 2]):
-        step = (near[axis, 1::2, 1::2] - centres).astype(np.float64)
-        step *= 0.5 * resolution
-        out += step * step  # as scipy sums the axes: same rounding, same distances
-    return np.sqrt(out, out=out)
+        step = near[axis, 1::2, 1::2] - centres
+        out += step * step
+    out[out >= limit * limit] = far
+    return out.astype(dtype)
+
+
+def half_steps_to_m(squared: NDArray[np.unsignedinteger], resolution: float) -> NDArray[np.float64]:
+    """Metres (a new float64 array) from `square_half_steps_at_centres`' squared half cells;
+    +inf for `FAR`."""
+    far = np.iinfo(squared.dtype).max
+    out = np.sqrt(squared.astype(np.float64))
+    out *= 0.5 * resolution
+    out[squared == far] = np.inf
+    return out
 
 
 @njit(cache=True)

@@ -363,7 +363,7 @@ class DStarLite(_GridSearch):
     `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
     12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
     bytes, and once `prepare_repairs` ran, the band potential (uint32 per state, lazily
-    paged) and the multiplier and edge bits last seen (9 bytes per cell). The heap's two
+    paged) and the multiplier and edge bits last seen (5 bytes per cell). The heap's two
     keys and node (float64, float64, int32: 20 bytes) are held per queued state only: its
     arrays grow as the search queues more.
     """
@@ -402,7 +402,7 @@ class DStarLite(_GridSearch):
         self._pot_anchor = 0  # the cell the potential is the cost from
         # what the search last saw of the field (kept once `prepare_repairs` ran: it tells
         # the changes that can make edges cheaper)
-        self._seen_mult = np.empty(1)
+        self._seen_mult = np.empty(1, dtype=np.float32)
         self._seen_emask = np.empty(1, dtype=np.uint8)
         self._band_job: _BandJob | None = None  # a band potential being prepared
         self._fresh = True  # g, rhs and hpos hold their initial values (no goal set yet)
