@@ -346,7 +346,7 @@ class _BandJob:
     """A band potential being computed (`DStarLite.begin_prepare`) and the field it is
     built on (flat multipliers and edge bits)."""
 
-    mult: NDArray[np.float64]
+    mult: NDArray[np.float32]
     emask: NDArray[np.uint8]
     epot: NDArray[np.uint32]
     settled: int = 0
@@ -605,7 +605,7 @@ class DStarLite(_GridSearch):
         self,
         margin_m: float = BAND_MARGIN_M,
         background: bool = True,
-        base: tuple[NDArray[np.float64], NDArray[np.uint8]] | None = None,
+        base: tuple[NDArray[np.float32], NDArray[np.uint8]] | None = None,
     ) -> bool:
         """Start `prepare_repairs`' work; `finish_prepare` puts the band in use.
 

@@ -129,7 +129,7 @@ class Obstacles:
         tracked = self._tracked.pop(name, None)
         return None if tracked is None else self.field.remove_circle(tracked.handle)
 
-    def without_transient(self) -> tuple[NDArray[np.float64], NDArray[np.uint8]]:
+    def without_transient(self) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
         """The planner field's multiplier and edge bits without the people it tracks and the
         user's obstacles (copies): what comes and goes, so a bound built on them (D* Lite's
         band potential) stays valid as they do."""
