@@ -45,7 +45,7 @@ def main() -> None:
         with sync_playwright() as p:
             browser = launch_browser(p)
             page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
-            client = open_viser(page, app.port, app.server, collapse_panel=False, fixed_dpr=1.0)
+            client = open_viser(page, app.port, app.server, collapse_panel=False)
             wait_for(lambda: not canvas_is_blank(page), 20, "the ward")
             time.sleep(2)
             page.add_style_tag(content=".mantine-Notifications-root{visibility:hidden !important}")

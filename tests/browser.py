@@ -114,17 +114,18 @@ def open_viser(
     server: viser.ViserServer,
     timeout: float = 20.0,
     collapse_panel: bool = True,
-    fixed_dpr: float | None = None,
+    fixed_dpr: float | None = 1.0,
 ) -> viser.ClientHandle:
     """Load the viser client, wait for its canvas, a live websocket and the new client's camera
     to settle looking down, and return that client.
 
     `collapse_panel` folds the floating control panel to its title bar: with its scene tree
     it otherwise covers the right side of the canvas and swallows clicks there.
-    `fixed_dpr` pins the canvas's pixel ratio (viser's `?fixedDpr=` URL setting): by default
-    viser's client lowers it to 0.75-0.875 after a run of slow frames (App.tsx,
-    AdaptiveDprMonitor), which blurs thin lines for the rest of the page's life, so a test
-    comparing pixels before and after a heavy update needs it pinned.
+    `fixed_dpr` pins the canvas's pixel ratio (viser's `?fixedDpr=` URL setting; None leaves
+    it adaptive): viser's client lowers it to 0.875-0.75 after a run of slow frames (App.tsx,
+    AdaptiveDprMonitor), on a loaded machine at any moment, and raises it only after fast
+    ones, which blurs thin lines and grid lines: pixels compared before and after a heavy
+    update (a re-sent image) then differ though the scene does not.
     """
     known = set(server.get_clients())
     query = "" if fixed_dpr is None else f"?fixedDpr={fixed_dpr}"

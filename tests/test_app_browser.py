@@ -244,6 +244,25 @@ def _dark_box(pixels: np.ndarray) -> tuple[int, int, int, int, np.ndarray]:
 def test_whole_ward_is_visible_left_of_the_panel(app: LiveApp, browser: Browser) -> None:
     page = browser.new_context(viewport={"width": 1600, "height": 950}).new_page()
     client = open_viser(page, app.port, app.server, collapse_panel=False)
+    _assert_whole_ward_left_of_the_panel(app, page, client)
+    page.context.close()
+
+
+def test_every_browser_is_fitted_to_its_own_canvas(app: LiveApp, browser: Browser) -> None:
+    """Three browsers at 1000 x 700 connect one after another: each sees the whole ward left
+    of its panel. viser's client can apply the server's initial camera (fitted to 1600 x 950)
+    after the fit sent on connection; the app fits again then (1 to 3 of 8 connections here)."""
+    pages = [
+        browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(3)
+    ]
+    for page in pages:
+        client = open_viser(page, app.port, app.server, collapse_panel=False)
+        _assert_whole_ward_left_of_the_panel(app, page, client)
+    for page in pages:
+        page.context.close()
+
+
+def _assert_whole_ward_left_of_the_panel(app: LiveApp, page: Page, client: ClientHandle) -> None:
     wait_for(lambda: not canvas_is_blank(page), 20.0, "the ward")
     panel = page.evaluate(_PANEL_BOX)
     # The legend lies below this wide ward: judge the walls on the rows above it.
@@ -259,7 +278,6 @@ def test_whole_ward_is_visible_left_of_the_panel(app: LiveApp, browser: Browser)
     for x in (frame.origin[0], frame.origin[0] + frame.width_m):
         ux, _ = world_to_canvas(client, page, x, frame.origin[1] + frame.height_m / 2)
         assert 0 < ux < panel["x"]
-    page.context.close()
 
 
 def test_two_browsers_keep_their_own_tools(app: LiveApp, browser: Browser) -> None:
@@ -556,9 +574,9 @@ def test_each_browser_sets_its_own_layer_opacity(app: LiveApp, browser: Browser)
     pages = [
         browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
     ]
-    # Pixel ratio pinned: viser's client lowers it after slow frames (a re-sent threat image
-    # on a loaded machine), which blurred A's thin band to ~30 % of its green excess.
-    clients = [open_viser(p, app.port, app.server, fixed_dpr=1.0) for p in pages]
+    # open_viser pins the pixel ratio: viser's client lowers it after slow frames (a re-sent
+    # threat image on a loaded machine), which blurred A's thin band to ~30 % of its green.
+    clients = [open_viser(p, app.port, app.server) for p in pages]
     views = [client_view(app, c.client_id) for c in clients]
     wait_for(lambda: not canvas_is_blank(pages[1]), 20.0, "the ward")
     time.sleep(1.0)
@@ -680,9 +698,9 @@ def test_pedestrian_names_show_in_a_browser_zoomed_in_and_only_there(
     pages = [
         browser.new_context(viewport={"width": 1000, "height": 700}).new_page() for _ in range(2)
     ]
-    a = open_viser(pages[0], app.port, app.server, fixed_dpr=1.0)
+    a = open_viser(pages[0], app.port, app.server)
     peers_a = set(bytes_sent_by_peer(app.port))
-    b = open_viser(pages[1], app.port, app.server, fixed_dpr=1.0)
+    b = open_viser(pages[1], app.port, app.server)
     for page in pages:
         wait_for(partial(lambda p: not canvas_is_blank(p), page), 20.0, "the ward")
     time.sleep(1.0)

@@ -299,9 +299,8 @@ def test_the_legend_threat_scale_is_the_maps_own_colours_over_the_floor() -> Non
 def test_layer_opacity_fades_the_threat_map_and_the_paths_on_screen(
     page: Page, scene: WardScene
 ) -> None:
-    """Opacity 0 leaves the floor as it is without the layer; opacity 1 shows it (pixel
-    ratio pinned: viser lowers it after slow frames, blurring the floor's grid lines)."""
-    client = open_viser(page, scene.server.get_port(), scene.server, fixed_dpr=1.0)
+    """Opacity 0 leaves the floor as it is without the layer; opacity 1 shows it."""
+    client = open_viser(page, scene.server.get_port(), scene.server)
     assert client is not None
     wait_for(lambda: not canvas_is_blank(page), 10.0, "the first frame")
 

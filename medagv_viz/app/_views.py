@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -38,6 +39,12 @@ OPACITY_LABELS = {  # scene layer -> this browser's slider
     "inflation": "Inflation halos",
     "conservative": "Conservative discs",
 }
+SETTLE_S = 10.0
+"""For this long after a browser connects, its view is fitted once more if it reports the
+server's initial camera: viser 1.1.1's client applies the initial camera in a React effect
+(CameraControls.tsx, InitialCameraSetter -> resetCameraPose) that can run after the fit sent
+on connection and undo it (1 connection in 8 at 1000 x 700 here, which then showed the view
+fitted to 1600 x 950, the ward's right part under the panel)."""
 MEASURE_RGB = (20, 20, 24)
 _Z_MEASURE = 0.07  # above the paths
 
@@ -96,6 +103,7 @@ class ClientViews:
         self._order = order
         self._lock = threading.Lock()
         self._views: dict[int, ClientView] = {}
+        self._settling: dict[int, float] = {}  # client id -> until when to re-fit (SETTLE_S)
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
 
@@ -145,14 +153,28 @@ class ClientViews:
             self._on_legend(client, bool(legend.value))
 
         @client.camera.on_update
-        async def _(_camera: viser.CameraHandle) -> None:
+        async def _(camera: viser.CameraHandle) -> None:
+            until = self._settling.get(client.client_id)
+            if until is not None and (time.monotonic() > until or self._at_initial_view(camera)):
+                del self._settling[client.client_id]
+                if time.monotonic() <= until:
+                    self._fit(client)  # the initial camera undid the fit: once more
             self._on_camera(client)
 
         with self._lock:
             self._views[client.client_id] = view
         self._on_join(client, {layer: r() for layer, r in read.items()})
         self._on_legend(client, True)
+        self._settling[client.client_id] = time.monotonic() + SETTLE_S
         self._fit(client)
+
+    def _at_initial_view(self, camera: viser.CameraHandle) -> bool:
+        """Whether a browser shows the server's initial camera (not the fit for its canvas)."""
+        initial = self.server.initial_camera
+        return bool(
+            np.allclose(camera.position, initial.position, atol=1e-3)
+            and np.allclose(camera.look_at, initial.look_at, atol=1e-3)
+        )
 
     def _opacity_changed(
         self, client: viser.ClientHandle, layer: str, read: Callable[[], float]
@@ -165,6 +187,7 @@ class ClientViews:
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             self._views.pop(client.client_id, None)
+        self._settling.pop(client.client_id, None)
         self._on_leave(client.client_id)
 
     def view(self, client_id: int) -> ClientView | None:
