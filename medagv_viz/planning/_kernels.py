@@ -109,9 +109,21 @@ def edge_cost(mult, emask, cols, r, c, head, k, model):
     to match): the step (1 or the diagonal) times the multiplier of the entered cell, plus
     the turn term (turn_w times the heading change on the lattice, or times the step and the
     deviation from the bearing to the goal: a deviation is paid per metre travelled), is
-    quantized. Every kernel prices its edges here, so that the same edge
+    quantized. Every kernel prices its edges here (or, for the 8 headings of a cell at once,
+    through the same two parts: `_move_cost` and `_turn_cost`), so that the same edge
     always costs the same, bit for bit.
     """
+    cost = _move_cost(mult, emask, cols, r, c, k, model)
+    if cost == INF:
+        return INF
+    return quantize(cost + _turn_cost(head, k, model))
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _move_cost(mult, emask, cols, r, c, k, model):
+    """`edge_cost` before its heading-change term and the rounding: the step times the
+    entered cell's multiplier, plus the deviation term; +inf where there is no edge. The
+    same for every heading the move leaves with."""
     heads, corner, turn_model, gr, gc, diag, turn_w = model
     nr = r + DR[k]
     nc = c + DC[k]
@@ -128,14 +140,21 @@ def edge_cost(mult, emask, cols, r, c, head, k, model):
             return INF
         step = diag
     cost = step * m
+    if turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
+        cost += turn_w * step * _deviation(k, gr - nr, gc - nc)
+    return cost
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _turn_cost(head, k, model):
+    """`edge_cost`'s heading-change term of move `k` from `head` (lattice, angle model)."""
+    heads, corner, turn_model, gr, gc, diag, turn_w = model
     if turn_model == TURN_ANGLE and heads == 8:
         d = abs(head - k)
         if d > 4:
             d = 8 - d
-        cost += turn_w * d * (math.pi / 4.0)
-    elif turn_model == TURN_DEVIATION and (nr != gr or nc != gc):
-        cost += turn_w * step * _deviation(k, gr - nr, gc - nc)
-    return quantize(cost)
+        return turn_w * d * (math.pi / 4.0)
+    return 0.0
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -370,6 +389,31 @@ def _best_rhs(mult, emask, rows, cols, r, c, head, g, model, shift, hmask):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
+def _best_rhs_heads(mult, emask, rows, cols, r, c, g, model, shift, best):
+    """`_best_rhs` of all 8 headings at lattice cell (r, c), into `best`: they share the
+    successors' g and the moves' prices but for the heading change, so each is read and
+    priced once (8 edge prices instead of 64)."""
+    for h in range(8):
+        best[h] = INF
+    for k in range(8):
+        nr = r + DR[k]
+        nc = c + DC[k]
+        if not _on_map(rows, cols, nr, nc):
+            continue
+        g_next = load(g, ((nr * cols + nc) << shift) | k)
+        if g_next == INF:
+            continue
+        move = _move_cost(mult, emask, cols, r, c, k, model)
+        if move == INF:
+            continue
+        for h in range(8):
+            if g_next < best[h]:  # costs are >= 0: else this edge cannot win
+                v = quantize(move + _turn_cost(h, k, model)) + g_next
+                if v < best[h]:
+                    best[h] = v
+
+
+@njit(cache=True, nogil=True, forceinline=True)
 def _key_params(start, km, cols, ip, fp, pot, epot, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
     whether the potential is the heuristic, the potential, cols, the anchor's heading, the
@@ -482,7 +526,8 @@ def dstar_update_sources(
     A cell's multiplier prices the edges into it and, by the corner rule, the diagonals
     between its neighbours; its edge bits price the moves out of it (and, symmetric, the
     moves into it): all leave from the cell's 8 neighbours (and the cell), which the caller
-    gathers, once each, into `sources`.
+    gathers, once each, into `sources`. On the lattice a cell's 8 headings are derived
+    together (`_best_rhs_heads`).
     """
     model = _model(ip, fp)
     heads = ip[IP_HEADS]
@@ -490,14 +535,22 @@ def dstar_update_sources(
     hmask = heads - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+    best = np.empty(8)
     for i in range(sources.shape[0]):
         cell = sources[i]
         r = cell // cols
         c = cell - r * cols
+        if heads == 8 and cell != goal_cell:
+            _best_rhs_heads(mult, emask, rows, cols, r, c, g, model, shift, best)
         for h in range(heads):
             s = (cell << shift) | h
             if cell != goal_cell:
-                _store(rhs, s, _best_rhs(mult, emask, rows, cols, r, c, h, g, model, shift, hmask))
+                v = (
+                    best[h]
+                    if heads == 8
+                    else _best_rhs(mult, emask, rows, cols, r, c, 0, g, model, shift, hmask)
+                )
+                _store(rhs, s, v)
             _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
 
 
