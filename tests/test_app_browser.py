@@ -533,7 +533,11 @@ def test_the_legend_is_on_the_canvas_follows_map_switches_and_hides(
     app.panel.map_picker.value = "paper_100.toml"  # type: ignore[misc]  # as choosing it in the Session folder does
     wait_for(lambda: app.ward.frame.width_m == 100.0, 60.0, "the switch")
     square = app.ward.frame
-    assert app.legend.layout.x0 >= square.origin[0] + square.width_m  # right of the square map
+    wait_for(  # the switch sets the ward first, then lays the legend out for it
+        lambda: app.legend.layout.x0 >= square.origin[0] + square.width_m,
+        10.0,
+        "the legend right of the square map",
+    )
     wait_for(
         lambda: _legend_swatches_on_screen(app, page, client) == everything,
         30.0,
@@ -739,3 +743,16 @@ def test_pedestrian_names_show_in_a_browser_zoomed_in_and_only_there(
     wait_for(partial(unnamed, pages[0], a), 10.0, "A's names to go")
     for page in pages:
         page.context.close()
+
+
+def test_a_paused_view_sends_next_to_nothing(app: LiveApp, page: Page) -> None:
+    """Paused, nothing changes, so nothing need go to the browser: the replan plot was re-sent
+    four times a second (its arrays are sent whole), ~0.8 kB/s to every browser."""
+    open_viser(page, app.port, app.server)
+    wait_for(lambda: not canvas_is_blank(page), 20.0, "the ward")
+    time.sleep(2.0)  # the first frame's messages drain
+    sent0 = bytes_sent(app.port)
+    time.sleep(4.0)
+    sent = bytes_sent(app.port) - sent0
+    print(f"{sent} B in 4 s paused")
+    assert sent < 400, f"{sent} bytes to a paused view in 4 s"

@@ -153,6 +153,7 @@ class LiveApp:
         self._replans = 0
         self._circles_changed = True
         self._plot: list[tuple[float, float, float]] = []
+        self._plotted: tuple[float, float, float] | None = None  # the last point sent
         self._last_metrics = 0.0
         self._metrics_of: object = None
         self._metrics: PathMetrics | None = None
@@ -452,7 +453,8 @@ class LiveApp:
         if now - self._last_metrics > 0.25:
             self._last_metrics = now
             self.panel.metrics.content = self._metrics_text()
-            if self._plot:
+            if self._plot and self._plot[-1] is not self._plotted:  # arrays are re-sent whole
+                self._plotted = self._plot[-1]
                 data = np.asarray(self._plot[-300:]).T
                 self.panel.plot.data = (data[0], data[1], data[2])
 
