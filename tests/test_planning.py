@@ -408,6 +408,49 @@ def test_the_band_survives_cheaper_cells() -> None:
     assert kept >= 20  # changes that lowered P with the band on
 
 
+def test_a_band_built_without_the_passers_by_needs_no_lowering() -> None:
+    """A band prepared on a thread on the field without some circles (people walking):
+    while they move, are added and leave, it stays as built (nothing is cheaper than its
+    field), consistent, and every replan equals A*'s; a circle of its own field removed
+    makes it follow (lowered) and it stays consistent."""
+    model = MODELS["lattice"]
+    rng = np.random.default_rng(9)
+    checked = 0
+    for _ in range(10):
+        frame, occupied, circles = random_world(rng, int(rng.integers(15, 30)), 3)
+        field = CostField(frame, occupied, model, circles)
+        walkers = []
+        for _ in range(3):
+            x, y = rng.uniform(0, frame.cols, 2)
+            walkers.append(field.add_circle(Circle(x, y, rng.uniform(0.5, 1.5)))[0])
+        start, goal = free_cell(field, rng), free_cell(field, rng)
+        planner = DStarLite(field)
+        if not planner.plan(start, goal).reachable:
+            continue
+        base = field.arrays_without([h.id for h in walkers])
+        assert planner.begin_prepare(4.0, background=True, base=base)
+        for step in range(10):
+            i = int(rng.integers(len(walkers)))
+            c = walkers[i].circle
+            dx, dy = rng.uniform(-2.0, 2.0, 2)
+            walkers[i], changed = field.move_circle(walkers[i], c.x + dx, c.y + dy)
+            planner.notify_changed(changed)
+            if step == 2:
+                assert planner.finish_prepare() > 0
+            if step >= 2:
+                assert planner._ip[kernels.IP_BAND] == kernels.BAND_ALONE
+                assert_band_consistent(planner, field, goal)
+            if not (field.blocked[start] or field.blocked[goal]):
+                result = planner.replan()
+                assert result.cost == pytest.approx(AStar(field).plan(start, goal).cost, abs=1e-9)
+                checked += 1
+        for key in list(field.circles)[:3]:  # the band's own field gets cheaper
+            planner.notify_changed(field.remove_circle(key))
+            assert_band_consistent(planner, field, goal)
+        assert planner._ip[kernels.IP_BAND] != 0
+    assert checked >= 40
+
+
 def test_replan_after_a_local_change_expands_little() -> None:
     frame = GridFrame(200, 200, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel(d=1.0, threat_margin=2.0))

@@ -200,7 +200,7 @@ def test_focused_repairs_keep_runs_reproducible_and_plans_exact(hospital: Ward) 
             )
             assert event.result.cost == pytest.approx(astar.cost, abs=1e-9)
             checked += 1
-            banded += int(sim.planner._ip[IP_BAND])  # type: ignore[attr-defined]
+            banded += int(sim.planner._ip[IP_BAND] != 0)  # type: ignore[attr-defined]
 
         sim = Simulation(hospital, config)
         sim.subscribe(check)

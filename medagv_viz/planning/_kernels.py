@@ -41,9 +41,11 @@ ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
 # Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, whether
 # D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile,
 # the heading the potential's anchor state had, and whether the band potential (`band_potential`)
-# tightens it.
+# tightens it: BAND_ALONE while it is as built (consistent on its own field and any dearer
+# one), BAND_FOLLOWS once lowered on a cheaper one (then it relies on the field since and on P).
 IP_HEADS, IP_CORNER, IP_TURN, IP_GOAL_R, IP_GOAL_C, IP_POT, IP_POT_HEAD = 0, 1, 2, 3, 4, 5, 6
 IP_BAND = 7
+BAND_FOLLOWS, BAND_ALONE = 1, 2
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
@@ -592,17 +594,21 @@ def cheaper_near(cells, mult, emask, ref_mult, ref_emask, rows, cols):
 
 @njit(cache=True, nogil=True)
 def dstar_notify(
-    mult, emask, rows, cols, cells, pot_ready, seen_mult, seen_emask, g, rhs, hk1, hk2, hnode,
-    hpos, cnt, start, km, ip, fp, pot, epot,
+    mult, emask, rows, cols, cells, pot_ready, seen_mult, seen_emask, band_mult, band_emask, g,
+    rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot,
 ):  # fmt: skip
     """Everything a change of the `cells`' multipliers asks of the search, in one call.
 
     The edges that changed leave the cells' 8 neighbours and the cells themselves: each of
     those is gathered once and their states' rhs are re-derived. With the potential on
-    (`pot_ready`) it is kept a bound, and the band potential consistent, around the cells
-    that may have made an edge cheaper: all of them, or, where the planner keeps what the
-    search last saw (`seen_mult`, `seen_emask`, full-size once `prepare_repairs` ran;
-    updated here), those with a lower multiplier or a cleared edge bit.
+    (`pot_ready`) it is kept a bound around the cells that may have made an edge cheaper:
+    all of them, or, where the planner keeps what the search last saw (`seen_mult`,
+    `seen_emask`, full-size once `prepare_repairs` ran; updated here), those with a lower
+    multiplier or a cleared edge bit. The band potential is kept consistent: while it is as
+    built (BAND_ALONE) only around cells cheaper than the field it was built on
+    (`band_mult`, `band_emask`): people walking off a field built without them make none;
+    once that lowered it (BAND_FOLLOWS), around the cells cheaper than last seen and those
+    whose P fell.
     """
     state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot)
     sources = _neighbourhood(cells, cells.shape[0], rows, cols)
@@ -615,8 +621,12 @@ def dstar_notify(
             seen_emask[x] = emask[x]
     if pot_ready and cheap.shape[0] > 0:
         lowered = potential_lower(mult, emask, rows, cols, cheap, *state)
-        if ip[IP_BAND] != 0:
+        if ip[IP_BAND] == BAND_FOLLOWS:
             band_follow(mult, emask, rows, cols, cheap, lowered, *state)
+    if ip[IP_BAND] == BAND_ALONE:
+        near = cheaper_near(cells, mult, emask, band_mult, band_emask, rows, cols)
+        if near.shape[0] > 0 and band_follow(mult, emask, rows, cols, near, near[:0], *state):
+            ip[IP_BAND] = BAND_FOLLOWS
     dstar_update_sources(mult, emask, rows, cols, sources, *state)
 
 

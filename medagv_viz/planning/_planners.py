@@ -362,8 +362,9 @@ class DStarLite(_GridSearch):
     State per cell on the plain grid: g and rhs (uint32 counts of cost quanta, see
     `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
     12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
-    bytes, and once `prepare_repairs` ran, the band potential (uint32 per state, lazily
-    paged) and the multiplier and edge bits last seen (5 bytes per cell). The heap's two
+    bytes, and once `prepare_repairs` ran, the band potential (uint32 per state) and the
+    multiplier and edge bits last seen and those the band was built on (5 + 5 bytes per
+    cell). The heap's two
     keys and node (float64, float64, int32: 20 bytes) are held per queued state only: its
     arrays grow as the search queues more.
     """
@@ -397,8 +398,11 @@ class DStarLite(_GridSearch):
         self._ip[k.IP_POT] = int(use_pot)
         self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
         self._pot_ready = False
-        # the band potential (uint32 quanta per state once `prepare_repairs` ran)
+        # the band potential (uint32 quanta per state once `prepare_repairs` ran) and the
+        # multipliers and edge bits it was built on
         self._epot = np.zeros(1, dtype=np.uint32)
+        self._band_mult = np.empty(1, dtype=np.float32)
+        self._band_emask = np.empty(1, dtype=np.uint8)
         self._pot_anchor = 0  # the cell the potential is the cost from
         # what the search last saw of the field (kept once `prepare_repairs` ran: it tells
         # the changes that can make edges cheaper)
@@ -423,10 +427,13 @@ class DStarLite(_GridSearch):
 
     def state_arrays(self) -> tuple[NDArray[Any], ...]:
         """The arrays of the search state: g, rhs, heap slots, the heap, and on the lattice
-        the potential and what it last saw of the field (float64 and uint8 per cell) and the
-        band potential (uint32 per state)."""
+        the potential, what it last saw of the field and what the band was built on (float32
+        and uint8 per cell each) and the band potential (uint32 per state)."""
         arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
-        band = (self._pot, self._epot, self._seen_mult, self._seen_emask)
+        band = (
+            self._pot, self._epot, self._seen_mult, self._seen_emask, self._band_mult,
+            self._band_emask,
+        )  # fmt: skip
         return (*arrays, *band) if self._ip[k.IP_POT] else arrays
 
     def set_goal(self, goal: Cell) -> None:
@@ -478,6 +485,8 @@ class DStarLite(_GridSearch):
             self._pot_ready,
             self._seen_mult,
             self._seen_emask,
+            self._band_mult,
+            self._band_emask,
             *self._search_state(self._start_state()),
         )
 
@@ -587,6 +596,8 @@ class DStarLite(_GridSearch):
         its own array); queued keys are the caller's to refresh."""
         self._ip[k.IP_BAND] = 0
         self._epot = np.zeros(1, dtype=np.uint32)
+        self._band_mult = np.empty(1, dtype=np.float32)
+        self._band_emask = np.empty(1, dtype=np.uint8)
 
     def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
         """Focus later repairs on the planned path (heading lattice only; call after a plan).
@@ -680,19 +691,19 @@ class DStarLite(_GridSearch):
             if was_on:
                 k.dstar_rekey(self._cols, *self._search_state(start))
             return 0
-        self._epot = job.epot
-        self._ip[k.IP_BAND] = 1
-        # what got cheaper than the band's field since (its copy was taken, or in `base`);
-        # from now on, cells cheaper than the search last saw (`notify_changed`)
+        self._epot, self._band_mult, self._band_emask = job.epot, job.mult, job.emask
+        self._ip[k.IP_BAND] = k.BAND_ALONE
+        # what got cheaper than the band's field since (its copy was taken, or in `base`)
         cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
         if cells.size:
             near = k.cheaper_near(
                 cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
             )
-            k.band_follow(
+            if k.band_follow(
                 self._mult, self._emask, self._rows, self._cols, near, cells[:0],
                 *self._search_state(start),
-            )  # fmt: skip
+            ):  # fmt: skip
+                self._ip[k.IP_BAND] = k.BAND_FOLLOWS
         k.dstar_rekey(self._cols, *self._search_state(start))
         return job.settled
 
