@@ -53,15 +53,12 @@ def _drive(app: LiveApp, clicks: int, rng: np.random.Generator) -> dict[str, Any
         assert sim is not None
         if i % per_click == per_click // 2:
             placed = _click(app, sim, placed, rng)
-        before, planned = app._replans, app._plan
-        t0 = time.perf_counter()
-        app._tick()
-        t1 = time.perf_counter()
-        app._render()
-        ms = (time.perf_counter() - t0) * 1e3
-        frames.append(ms)
-        if app._replans > before and app._plan is not planned and app._plan is not None:
-            replanning.append((ms, app._plan.ms, (time.perf_counter() - t1) * 1e3))
+        before, planned = app.replans, app.plan
+        tick_ms, draw_ms = app.frame()
+        frames.append(tick_ms + draw_ms)
+        plan = app.plan
+        if app.replans > before and plan is not planned and plan is not None:
+            replanning.append((tick_ms + draw_ms, plan.ms, draw_ms))
         next_tick = wait_for_tick(next_tick)
     drawn = app.click_to_path_ms
     replans = np.asarray(replanning).reshape(-1, 3)

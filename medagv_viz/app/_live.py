@@ -289,6 +289,25 @@ class LiveApp:
         self.config = replace(self.config, pedestrians=model)  # type: ignore[arg-type]
         self.reset()
 
+    def frame(self) -> tuple[float, float]:
+        """One frame as the app's thread runs it, the tick and then its drawing, for a caller
+        that measures them (`live_frame_figures`); returns their wall times in ms."""
+        t0 = time.perf_counter()
+        self._tick()
+        t1 = time.perf_counter()
+        self._render()
+        return (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
+
+    @property
+    def replans(self) -> int:
+        """Replans since the last reset (the panel's count)."""
+        return self._replans
+
+    @property
+    def plan(self) -> Replanned | None:
+        """The latest replan: the path on show."""
+        return self._plan
+
     def _tick(self) -> None:
         """One frame's worth of simulation: the steps the wall clock owes, or (paused, or no
         viewer yet) just the edits waiting."""
