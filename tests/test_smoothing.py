@@ -209,6 +209,32 @@ def test_fallback_returns_the_raw_polyline_rather_than_a_colliding_curve() -> No
         np.testing.assert_allclose(out.yaw[1], math.pi / 4)
 
 
+@pytest.mark.parametrize("tangent_col", [13, 14, 21, 23])
+def test_a_path_tangent_to_the_clearance_is_smoothed_not_dropped(tangent_col: int) -> None:
+    # The path's floor runs along row 12 with a circle below it whose clearance (the AGV's
+    # radius) the row touches exactly at one cell centre: every curve through that point
+    # bulges into it, so the piece there is drawn straight (it had fallen back to the raw
+    # polyline after ~27 refits on these columns).
+    frame = GridFrame(24, 44, 0.25)
+    circle = Circle((tangent_col + 0.5) * 0.25, 12.5 * 0.25 - 0.75, 0.25)  # all exact in binary
+    field = CostField(frame, np.zeros(frame.shape, dtype=bool), CostModel(robot_radius=0.5))
+    field.add_circle(circle)
+    cells = (
+        [(16, c) for c in range(2, 10)]
+        + [(15, 10), (14, 11), (13, 12)]
+        + [(12, c) for c in range(13, 24)]
+        + [(13, 24), (14, 25), (15, 26)]
+        + [(16, c) for c in range(27, 40)]
+    )
+    points = cells_to_points(field, cells)
+    tangent = frame.cells_to_world(np.array([(12, tangent_col)]))
+    assert brute_distance(tangent, field)[0] == field.model.robot_radius
+    out = smooth_path(points, field)
+    assert not out.fallback
+    assert out.refits <= 8
+    assert blocked_samples(out.xy, field) == 0
+
+
 def test_a_start_inside_the_inflation_zone_may_be_left() -> None:
     # The AGV starts closer to the circle than its radius: its own cell is blocked.
     frame = GridFrame(30, 30, 0.2)

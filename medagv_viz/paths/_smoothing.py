@@ -3,7 +3,8 @@
 A spline through a grid path's turning points is smooth but may cut into obstacles, so every
 curve is checked against the field's exact geometry (the AGV's disc swept along each segment
 of a dense polyline that follows it, against wall squares and circles) and refitted with more
-of the original grid points where it touches one; the raw polyline is the last resort.
+of the original grid points where it touches one (a piece between two neighbouring grid points
+that still touches is drawn as their straight move); the raw polyline is the last resort.
 
 Two fits are offered:
 
@@ -96,11 +97,12 @@ def smooth_path(
     refits = 0
     for heading in dict.fromkeys((start_heading, None)):  # clamped first, then free
         mask = knots0.copy()
+        straight = np.zeros(len(pts) - 1, dtype=bool)  # chord: pieces drawn as the grid's
         for _ in range(_MAX_REFITS):
             curve = (
                 _paper_curve(pts, heading, res)
                 if method == "paper"
-                else _chord_curve(pts[mask], heading)
+                else _straighten(_chord_curve(pts[mask], heading), pts, mask, straight)
             )
             sampled, bad = _sample_and_check(curve, pts[mask], field.frame, allowed, spacing)
             if sampled is not None:
@@ -108,7 +110,7 @@ def smooth_path(
                 xy[0], xy[-1] = pts[0], pts[-1]
                 return SmoothedPath(xy, yaw, method, refits, False, pts[mask])
             refits += 1
-            if not _add_knots(mask, bad):
+            if not _add_knots(mask, bad, straight if method == "chord" else None):
                 break
     xy, yaw = _polyline(pts, spacing, None)
     return SmoothedPath(xy, yaw, method, refits, True, pts)
@@ -317,20 +319,52 @@ def _invert_arc(
     return out
 
 
-def _add_knots(mask: NDArray[np.bool_], bad: NDArray[np.int64]) -> bool:
-    """Bisect each colliding knot interval with an original point; False if none is left.
+def _add_knots(
+    mask: NDArray[np.bool_], bad: NDArray[np.int64], straight: NDArray[np.bool_] | None
+) -> bool:
+    """Bisect each colliding knot interval with an original point; False if nothing changed.
 
-    An interval with no original point inside widens to the nearest intervals that have one
-    (the spline is global: moving a neighbouring knot reshapes it too).
+    A colliding interval between two neighbouring grid points has no point to add: with
+    `straight` (original intervals to draw as the grid's straight move, which is free) it
+    becomes one; without, the nearest intervals that have a point widen instead (the spline
+    is global: moving a neighbouring knot reshapes it too). A path that hugs an obstacle at
+    exactly the AGV's radius, tangent to it at a grid point, needs the straight piece: any
+    curve through that point bulges into the clearance, and widening would add every point
+    of the path as a knot before falling back (128 fits, ~150 ms on hospital_ward).
     """
     knot_idx = np.flatnonzero(mask)
-    splittable = np.flatnonzero(np.diff(knot_idx) > 1)
+    gaps = np.diff(knot_idx)
+    if straight is not None:
+        stuck = bad[gaps[bad] == 1]
+        fresh = stuck[~straight[knot_idx[stuck]]]
+        straight[knot_idx[fresh]] = True
+        bad = bad[gaps[bad] > 1]
+        if bad.size == 0:
+            return fresh.size > 0
+    splittable = np.flatnonzero(gaps > 1)
     if splittable.size == 0:
         return False
     dist = np.abs(splittable[None, :] - bad[:, None])
     chosen = splittable[np.nonzero(dist == dist.min(axis=1, keepdims=True))[1]]
     mask[(knot_idx[chosen] + knot_idx[chosen + 1]) // 2] = True
     return True
+
+
+def _straighten(
+    curve: PPoly, pts: NDArray[np.float64], mask: NDArray[np.bool_], straight: NDArray[np.bool_]
+) -> PPoly:
+    """The curve with its pieces between neighbouring grid points marked `straight` replaced
+    by the straight segment between them (knot j sits at tau = j)."""
+    knot_idx = np.flatnonzero(mask)
+    pieces = np.flatnonzero((np.diff(knot_idx) == 1) & straight[knot_idx[:-1]])
+    if pieces.size == 0:
+        return curve
+    c = curve.c.copy()
+    a, b = pts[knot_idx[pieces]], pts[knot_idx[pieces] + 1]
+    c[:2, pieces] = 0.0
+    c[2, pieces] = b - a
+    c[3, pieces] = a
+    return PPoly(c, curve.x)
 
 
 class _Clearance:
