@@ -60,20 +60,24 @@ def main() -> None:
                 path=DOCS / "legend.png",
                 clip={"x": u0 - 6, "y": v0 - 6, "width": u1 - u0 + 12, "height": v1 - v0 + 12},
             )
-            points = app.simulation.result.points
+            sim = app.simulation
+            assert sim is not None
+            points = sim.result.points
             x, y = (float(v) for v in points[len(points) // 2])
-            replans = len(app.simulation.replan_log)
-            app.panel.radius.value = 0.8
+            replans = len(sim.replan_log)
+            app.panel.radius.value = 0.8  # type: ignore[misc]
             click_world(page, client, x, y)
-            wait_for(lambda: len(app.simulation.replan_log) > replans, 10, "the replan")
+            wait_for(lambda: len(sim.replan_log) > replans, 10, "the replan")
             time.sleep(5.0)  # the slow-motion replay (3 s) is over
             page.screenshot(path=DOCS / "paused_edit_wavefront.png")
             with client.atomic():  # zoomed in on the corridor: the names show
                 client.camera.position = (14.0, 11.7 - 1e-3, client.camera.position[2] / 3)
                 client.camera.look_at = (14.0, 11.7, 0.0)
             time.sleep(3.0)
-            corridor = {"x": 0, "y": 200, "width": 1250, "height": 480}
-            page.screenshot(path=DOCS / "zoomed_names.png", clip=corridor)
+            page.screenshot(
+                path=DOCS / "zoomed_names.png",
+                clip={"x": 0, "y": 200, "width": 1250, "height": 480},  # the corridor
+            )
             browser.close()
     finally:
         app.stop()
