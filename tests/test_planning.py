@@ -112,6 +112,14 @@ def random_world(
     return frame, occupied, circles
 
 
+def random_circle(
+    rng: np.random.Generator, frame: GridFrame, radius: tuple[float, float]
+) -> Circle:
+    """A circle anywhere on a 1 m-cell map, its radius drawn from `radius` (low, high)."""
+    x, y = rng.uniform(0, frame.cols, 2)
+    return Circle(x, y, rng.uniform(*radius))
+
+
 def free_cell(field: CostField, rng: np.random.Generator) -> Cell:
     free = np.argwhere(~field.blocked)
     r, c = free[rng.integers(len(free))]
@@ -379,8 +387,7 @@ def test_the_band_survives_cheaper_cells() -> None:
         field = CostField(frame, occupied, model)
         handles = []
         for _ in range(4):
-            x, y = rng.uniform(0, frame.cols, 2)
-            handles.append(field.add_circle(Circle(x, y, rng.uniform(0.8, 2.5)))[0])
+            handles.append(field.add_circle(random_circle(rng, frame, (0.8, 2.5)))[0])
         start, goal = free_cell(field, rng), free_cell(field, rng)
         planner = DStarLite(field)
         if not planner.plan(start, goal).reachable or not planner.prepare_repairs(4.0):
@@ -394,8 +401,7 @@ def test_the_band_survives_cheaper_cells() -> None:
                 handles[i], changed = field.move_circle(handles[i], c.x + dx, c.y + dy)
             else:
                 changed = field.remove_circle(handles[i])
-                x, y = rng.uniform(0, frame.cols, 2)
-                handles[i], added = field.add_circle(Circle(x, y, rng.uniform(0.8, 2.5)))
+                handles[i], added = field.add_circle(random_circle(rng, frame, (0.8, 2.5)))
                 changed = np.union1d(changed, added)
             planner.notify_changed(changed)
             assert planner._ip[kernels.IP_BAND]
@@ -421,8 +427,7 @@ def test_a_band_built_without_the_passers_by_needs_no_lowering() -> None:
         field = CostField(frame, occupied, model, circles)
         walkers = []
         for _ in range(3):
-            x, y = rng.uniform(0, frame.cols, 2)
-            walkers.append(field.add_circle(Circle(x, y, rng.uniform(0.5, 1.5)))[0])
+            walkers.append(field.add_circle(random_circle(rng, frame, (0.5, 1.5)))[0])
         start, goal = free_cell(field, rng), free_cell(field, rng)
         planner = DStarLite(field)
         if not planner.plan(start, goal).reachable:
