@@ -131,8 +131,13 @@ class CostField:
 
     def array_bytes(self) -> int:
         """Memory held by the field's per-cell arrays (the benchmark's bytes per cell)."""
-        arrays = [self._static, self._static_steps, self.blocked, self.edge_blocked]
-        arrays.append(self.multiplier)
+        arrays = [
+            self._static,
+            self._static_steps,
+            self.blocked,
+            self.edge_blocked,
+            self.multiplier,
+        ]
         if self._static_edges is not None:
             arrays.append(self._static_edges)
         if self._threat_steps is not self._static_steps:
