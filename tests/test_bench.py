@@ -205,6 +205,11 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     assert floor["lattice_bytes_per_cell"] > floor["plain_bytes_per_cell"] > 0
     # the lattice's state is paged in where the search wrote: less than was allocated
     assert 0 < floor["lattice_resident_bytes_per_cell"] < floor["lattice_bytes_per_cell"]
+    smoothing = floor["smoothing"]  # the floor's improved path, smoothed beside a bare spline
+    assert smoothing["points"] == floor["path_cells"] and not smoothing["fallback"]
+    assert smoothing["ratio_to_bare_spline"] == pytest.approx(
+        smoothing["ms_p50"] / smoothing["bare_spline_ms_p50"]
+    )
     assert [r["model"] for r in report["scaling"]] == [PLAIN, IMPROVED]
     targets = {t["target"]: t for t in report["targets"]}
     p99 = targets["lattice repair p99, hospital_ward start -> lab (improved)"]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import heapq
 import math
-import time
 
 import numpy as np
 import pytest
@@ -453,7 +452,9 @@ def test_invalid_arguments_fail_clearly() -> None:
         smooth_path(points, field, spacing=0.0)
 
 
-def test_a_long_path_smooths_quickly() -> None:
+def test_a_long_path_smooths_in_a_few_fits() -> None:
+    """Each refit fits and checks the whole path again, so a long winding path must settle
+    in a few of them (its speed is the bench's smoothing figure, not a timed test)."""
     frame = GridFrame(250, 400, 0.05)
     occ = np.zeros(frame.shape, dtype=bool)
     for k, c in enumerate(range(50, 400, 80)):  # a serpentine: ~1100 path points
@@ -462,9 +463,6 @@ def test_a_long_path_smooths_quickly() -> None:
     cells = grid_path(~field.blocked, (10, 10), (240, 390))
     assert cells is not None and len(cells) > 1000
     points = frame.cells_to_world(cells)
-    smooth_path(points, field)
-    t0 = time.perf_counter()
     out = smooth_path(points, field)
-    elapsed = time.perf_counter() - t0
     assert blocked_samples(out.xy, field) == 0
-    assert elapsed < 0.1  # a few ms on a quiet machine; generous for CI
+    assert not out.fallback and out.refits <= 8

@@ -201,6 +201,15 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
                 f"{_num(f['lattice_resident_bytes_per_cell'])} B/cell on the lattice, "
                 f"{_num(f['plain_resident_bytes_per_cell'])} B/cell plain"
             )
+        sm = f.get("smoothing")
+        if sm:
+            lines.append(
+                f"  smoothing that path ({sm['points']:,} points, {_num(sm['length_m'], 1)} m): "
+                f"{_num(sm['ms_p50'])} ms, {sm['refits']} refits"
+                f"{', fell back to the polyline' if sm['fallback'] else ''}; the bare cubic "
+                f"spline through the same points {_num(sm['bare_spline_ms_p50'])} ms: "
+                f"{_x(sm['ratio_to_bare_spline'])}"
+            )
         p = f["process"]
         if p:
             lines.append(

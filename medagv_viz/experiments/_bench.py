@@ -26,9 +26,20 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
+from scipy.interpolate import CubicSpline
 
 from medagv_viz.experiments._floorplan import hospital_floor
-from medagv_viz.planning import AStar, Cell, CostField, CostModel, DStarLite, PlanningError, warm_up
+from medagv_viz.paths import smooth_path
+from medagv_viz.planning import (
+    AStar,
+    Cell,
+    CostField,
+    CostModel,
+    DStarLite,
+    PlanningError,
+    PlanResult,
+    warm_up,
+)
 from medagv_viz.simulation import (
     AddObstacle,
     EditRefused,
@@ -730,13 +741,42 @@ def floor_figures(
     out = initial_plan_figures(bmap, model, repeat, check, f"{bmap.name} {IMPROVED}")
     for label in (PLAIN, IMPROVED):  # after a plan: the heap holds what the search queued
         planner = DStarLite(bmap.field(bmap.models[label]), bmap.models[label])
-        planner.plan(bmap.start, bmap.goal, bmap.heading)
+        planned = planner.plan(bmap.start, bmap.goal, bmap.heading)
         which = "plain" if label == PLAIN else "lattice"
         out[f"{which}_bytes_per_cell"] = planner_bytes_per_cell(planner)
         out[f"{which}_resident_bytes_per_cell"] = resident_bytes_per_cell(planner)
+        if label == IMPROVED:
+            out["smoothing"] = smoothing_figures(planned, planner.field, repeat)
     out["map"] = bmap.describe()
     out["process"] = process_memory_mb(bmap.frame.rows * bmap.frame.cols) if memory else None
     return out
+
+
+def smoothing_figures(result: PlanResult, field_: CostField, repeat: int) -> dict[str, Any]:
+    """Smoothing a long planned path with its clearance checks, beside the bare cubic spline
+    through the same points sampled at the same spacing (no checks, no refits)."""
+    pts = result.points
+    smooth_path(pts, field_)  # first call: the field's clearance arrays
+    times: list[float] = []
+    for _ in range(repeat):
+        out, ms = _timed(partial(smooth_path, pts, field_))
+        times.append(ms)
+    spacing = field_.frame.resolution
+
+    def bare_spline() -> NDArray[np.float64]:
+        t = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))))
+        return np.asarray(CubicSpline(t, pts, axis=0)(np.arange(0.0, t[-1], spacing)))
+
+    bare = [_timed(bare_spline)[1] for _ in range(repeat)]
+    return {
+        "points": len(pts),
+        "length_m": result.length_m,
+        "refits": out.refits,
+        "fallback": out.fallback,
+        "ms_p50": _pct(times, 50),
+        "bare_spline_ms_p50": _pct(bare, 50),
+        "ratio_to_bare_spline": _ratio(_pct(times, 50), _pct(bare, 50)),
+    }
 
 
 def scaling_figures(
