@@ -80,7 +80,6 @@ def test_model_figures_agree_with_astar_on_both_models(tiny: BenchMap) -> None:
 
 
 def test_pyastar2d_only_on_the_plain_grid(tiny: BenchMap) -> None:
-    pytest.importorskip("pyastar2d")
     check = CostCheck()
     plain = model_figures(tiny, PLAIN, repeat=1, check=check, moves=2, placements=1)
     lattice = model_figures(tiny, IMPROVED, repeat=1, check=check, moves=2, placements=1)
