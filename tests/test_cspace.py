@@ -101,6 +101,12 @@ def check_field(
     # exact distance, as reported, up to the reach
     near = d < field.reach - TIE
     np.testing.assert_allclose(field.distance[near], d[near], atol=1e-9)
+    # ... and at single cells (a path's samples), without the whole map
+    rr, cc = np.nonzero(near)
+    np.testing.assert_allclose(field.distance_at(rr, cc), d[near], atol=1e-9)
+    every = np.indices(frame.shape).reshape(2, -1)
+    np.testing.assert_array_equal(field.distance_at(*every), field.distance.ravel())
+    np.testing.assert_array_equal(field.threat_at(*every), field.threat.ravel())
     rows, cols = frame.shape
     checked = 0
     t = np.linspace(0.0, 1.0, 65)

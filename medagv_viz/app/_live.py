@@ -152,6 +152,7 @@ class LiveApp:
         self._path_stale = False  # the plan on show no longer leads from the AGV: draw none
         self._replans = 0
         self._circles_changed = True
+        self._threat_due = False  # the heat map and the legend's top wait for the next frame
         self._plot: list[tuple[float, float, float]] = []
         self._plotted: tuple[float, float, float] | None = None  # the last point sent
         self._last_metrics = 0.0
@@ -338,6 +339,7 @@ class LiveApp:
         self._path_stale = False
         self._replans = 0
         self._circles_changed = True
+        self._threat_due = False
         self._plot = []
         self.tools.forget()
         self.controller.forget()
@@ -459,10 +461,12 @@ class LiveApp:
                 draw_plan(self.scene, plan, sim.goal_yaw)
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
-                threat = sim.field.threat  # derived per call (a whole-map array): read it once
-                if self.panel.layers["Threat heat map"].value:
-                    self.scene.set_threat(threat)
-                self.legend.set_top(threat_top(threat))
+                # The field changed with the plan; its threat is a whole-map array (2-11 ms,
+                # an image re-sent): drawn in the next frame, so the path shows first.
+                self._threat_due = True
+            elif self._threat_due:
+                self._threat_due = False
+                self.show_threat()
             self.scene.tick()
         if self.recording is not None:
             self.recording.frame(TICK_S)
@@ -543,8 +547,13 @@ class LiveApp:
         return self.simulation.goal_yaw if self.simulation is not None else None
 
     def show_threat(self) -> None:
-        if self.simulation is not None:
-            self.legend.set_top(self.scene.set_threat(self.simulation.field.threat))
+        """The threat heat map (when its layer is on) and the legend's top, as the field is."""
+        if self.simulation is None:
+            return
+        threat = self.simulation.field.threat  # derived per call: read it once
+        if self.panel.layers["Threat heat map"].value:
+            self.scene.set_threat(threat)
+        self.legend.set_top(threat_top(threat))
 
     def replay_last_wavefront(self) -> None:
         self.scene.wavefront.replay(REPLAY_S)

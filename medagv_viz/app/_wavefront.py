@@ -43,17 +43,23 @@ def label_boxes(labels: NDArray[np.integer]) -> tuple[NDArray[np.int64], NDArray
     Returns `(B, 4)` half-open `[row0, row1, col0, col1]` boxes that tile the non-zero
     cells exactly, and each box's label `(B,)`.
     """
-    rows_n, cols_n = labels.shape
-    padded = np.zeros((rows_n, cols_n + 2), dtype=np.int64)
-    padded[:, 1:-1] = labels
-    r, j = np.nonzero(padded[:, 1:] != padded[:, :-1])  # run boundaries, row-major order
-    same_row = r[:-1] == r[1:]
-    rows, c0, c1 = r[:-1][same_row], j[:-1][same_row], j[1:][same_row]
-    lab = padded[rows, c0 + 1]
-    keep = lab != 0
-    rows, c0, c1, lab = rows[keep], c0[keep], c1[keep], lab[keep]
-    if rows.size == 0:
+    flat = np.flatnonzero(labels)
+    return cell_boxes(flat, np.asarray(labels).reshape(-1)[flat], labels.shape[1])
+
+
+def cell_boxes(
+    flat: NDArray[np.int64], labels: NDArray[np.int64], cols: int
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """`label_boxes` of the cells `flat` (`row * cols + col`, ascending, unique) labelled
+    `labels` (non-zero), all others 0: the work grows with the cells, not with the map."""
+    if flat.size == 0:
         return np.empty((0, 4), dtype=np.int64), np.empty(0, dtype=np.int64)
+    rows, col = np.divmod(flat, cols)
+    start = np.ones(flat.size, dtype=bool)  # where a row run of one label begins
+    start[1:] = (flat[1:] != flat[:-1] + 1) | (rows[1:] != rows[:-1]) | (labels[1:] != labels[:-1])
+    first = np.flatnonzero(start)
+    last = np.append(first[1:], flat.size) - 1
+    rows, c0, c1, lab = rows[first], col[first], col[last] + 1, labels[first]
     order = np.lexsort((rows, c0, c1, lab))
     rows, c0, c1, lab = rows[order], c0[order], c1[order], lab[order]
     new = np.ones(rows.size, dtype=bool)
@@ -76,30 +82,35 @@ def wavefront_labels(
     path_cells: NDArray[np.integer] | None = None,
     slices: int = SLICES,
     path_halo: int = 1,
-) -> NDArray[np.int64]:
-    """Label each grid cell by its last expansion: `1 + 2 * slice + raised`, 0 if never
-    expanded, and `1 + 2 * slices` for the new path's cells and the `path_halo` cells around
-    them (which win over both), so that the band shows on either side of the path's line."""
-    n = int(shape[0] * shape[1])
-    labels = np.zeros(n, dtype=np.int64)
+) -> tuple[NDArray[np.int64], NDArray[np.int64], int]:
+    """Label each labelled cell by its last expansion: `1 + 2 * slice + raised`, and
+    `1 + 2 * slices` for the new path's cells and the `path_halo` cells around them (which
+    win over both), so that the band shows on either side of the path's line. Returns the
+    labelled flat cells (ascending), their labels (every other cell is 0) and how many
+    cells were expanded. No map-sized array: a replan frame pays for the cells it shows
+    (the page faults of fresh map-sized arrays were most of the layer's cost)."""
+    rows_n, cols_n = shape
     cells = np.asarray(cells, dtype=np.int64).reshape(-1)
     raised = np.asarray(raised, dtype=bool).reshape(-1)
     k = len(cells)
+    expanded = np.empty(0, dtype=np.int64)
+    labels = np.empty(0, dtype=np.int64)
     if k:
-        flipped, first = np.unique(cells[::-1], return_index=True)
+        expanded, first = np.unique(cells[::-1], return_index=True)
         last = k - 1 - first  # index of each cell's last expansion
-        labels[flipped] = 1 + 2 * (last * slices // k) + raised[last]
-    labels = labels.reshape(shape)
-    if path_cells is not None and len(path_cells):
-        on_path = np.zeros(n, dtype=bool)
-        on_path[np.asarray(path_cells, dtype=np.int64).reshape(-1)] = True
-        band = np.pad(on_path.reshape(shape), path_halo)
-        wide = np.zeros(shape, dtype=bool)
-        for dr in range(2 * path_halo + 1):
-            for dc in range(2 * path_halo + 1):
-                wide |= band[dr : dr + shape[0], dc : dc + shape[1]]
-        labels[wide] = 1 + 2 * slices
-    return labels
+        labels = 1 + 2 * (last * slices // k) + raised[last].astype(np.int64)
+    if path_cells is None or len(path_cells) == 0:
+        return expanded, labels, expanded.size
+    r, c = np.divmod(np.asarray(path_cells, dtype=np.int64).reshape(-1), cols_n)
+    span = np.arange(-path_halo, path_halo + 1)
+    hr = (r[:, None, None] + span[None, :, None]).repeat(len(span), axis=2).reshape(-1)
+    hc = (c[:, None, None] + span[None, None, :]).repeat(len(span), axis=1).reshape(-1)
+    inside = (hr >= 0) & (hr < rows_n) & (hc >= 0) & (hc < cols_n)
+    halo = hr[inside] * cols_n + hc[inside]
+    both = np.concatenate((halo, expanded))
+    marks = np.concatenate((np.full(halo.size, 1 + 2 * slices, dtype=np.int64), labels))
+    flat, pick = np.unique(both, return_index=True)  # the first: the halo wins
+    return flat, marks[pick], expanded.size
 
 
 @dataclass
@@ -180,8 +191,8 @@ class WavefrontLayer:
         if path_cells is not None:
             rc = np.asarray(path_cells, dtype=np.int64).reshape(-1, 2)
             flat = rc[:, 0] * frame.cols + rc[:, 1]
-        labels = wavefront_labels(frame.shape, cells, raised, flat)
-        boxes, lab = label_boxes(labels)
+        labelled, labels, expanded = wavefront_labels(frame.shape, cells, raised, flat)
+        boxes, lab = cell_boxes(labelled, labels, frame.cols)
         res, (ox, oy) = frame.resolution, frame.origin
         x0, y0 = ox + boxes[:, 2] * res, oy + boxes[:, 0] * res
         x1, y1 = ox + boxes[:, 3] * res, oy + boxes[:, 1] * res
@@ -210,9 +221,7 @@ class WavefrontLayer:
             self._t0 = time.monotonic() if now is None else now
             self._replay = replay
             self._left = 1.0
-            expanded = np.zeros(frame.rows * frame.cols, dtype=bool)
-            expanded[cells] = True
-            self.cells, self.boxes = int(np.count_nonzero(expanded)), len(boxes)
+            self.cells, self.boxes = expanded, len(boxes)
             self._geometry = geometry
             self._visible = [replay <= 0] * (SLICES + 1)
             for copy in self._copies.values():

@@ -7,7 +7,7 @@ alike, so that planners and smoothers are measured by one rule.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -135,22 +135,26 @@ def _along(
     ends = np.vstack((pts[seg] + rank[:, None] * step, pts[-1:]))
     middles = pts[seg] + (rank[:, None] + 0.5) * step
     ds = (lengths / counts)[seg]
-    threat = _lookup(field.threat, frame, middles, np.inf)
+    threat = _lookup(field.threat_at, frame, middles, np.inf)
     moving = ds > 0  # a repeated point has no length to weigh its cell's threat by
     exposure = float(np.sum(threat[moving] * ds[moving]))
-    clearance = float(_lookup(field.distance, frame, ends, 0.0).min())
+    clearance = float(_lookup(field.distance_at, frame, ends, 0.0).min())
     return exposure, clearance
 
 
 def _lookup(
-    grid: NDArray[np.float64], frame: GridFrame, xy: NDArray[np.float64], outside: float
+    at: Callable[[NDArray[np.int64], NDArray[np.int64]], NDArray[np.float64]],
+    frame: GridFrame,
+    xy: NDArray[np.float64],
+    outside: float,
 ) -> NDArray[np.float64]:
-    """Values of a `[row, col]` grid in the cells under world points; `outside` off the map."""
+    """A field's values (`at(rows, cols)`, only those cells: not the whole map) in the cells
+    under world points; `outside` off the map."""
     cols = np.floor((xy[:, 0] - frame.origin[0]) / frame.resolution).astype(np.int64)
     rows = np.floor((xy[:, 1] - frame.origin[1]) / frame.resolution).astype(np.int64)
     inside = (rows >= 0) & (rows < frame.rows) & (cols >= 0) & (cols < frame.cols)
     out = np.full(len(xy), outside)
-    out[inside] = grid[rows[inside], cols[inside]]
+    out[inside] = at(rows[inside], cols[inside])
     return out
 
 

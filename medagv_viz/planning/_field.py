@@ -26,7 +26,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import label
 from scipy.signal import fftconvolve
 
@@ -345,18 +345,48 @@ class CostField:
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
         for circle in self._circles.values():
+            # Only the circle's own box can change: beyond radius + reach its distance is
+            # capped away and no move touches it (a whole-map call stamps ~1 % of the map).
             ext = circle.radius + reach
-            if (
-                circle.x + ext < xs[0]
-                or circle.x - ext > xs[-1]
-                or circle.y + ext < ys[0]
-                or circle.y - ext > ys[-1]
-            ):
+            i0, i1 = np.searchsorted(ys, (circle.y - ext, circle.y + ext), side="right")
+            j0, j1 = np.searchsorted(xs, (circle.x - ext, circle.x + ext), side="right")
+            if i0 >= i1 or j0 >= j1:
                 continue
-            self._stamp(circle, xs, ys, dist, edges)
+            box = (slice(i0, i1), slice(j0, j1))
+            self._stamp(
+                circle, xs[j0:j1], ys[i0:i1], dist[box], None if edges is None else edges[box]
+            )
             if specks:
-                np.minimum(tdist, _circle_distance(circle, xs, ys), out=tdist)
+                np.minimum(
+                    tdist[box], _circle_distance(circle, xs[j0:j1], ys[i0:i1]), out=tdist[box]
+                )
         return np.minimum(dist, self.reach), np.minimum(tdist, self.reach)
+
+    def _distances_at(
+        self, rows: NDArray[np.int64], cols: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """`_distances` at single cells (index arrays): the same values, without the map."""
+        res = self.frame.resolution
+        dist = half_steps_to_m(self._static_steps[rows, cols], res)
+        specks = self._threat_steps is not self._static_steps
+        tdist = half_steps_to_m(self._threat_steps[rows, cols], res) if specks else dist
+        xs, ys = self._xs[cols], self._ys[rows]
+        for circle in self._circles.values():
+            gap = np.maximum(_gap(circle, xs, ys), 0.0)
+            np.minimum(dist, gap, out=dist)
+            if specks:
+                np.minimum(tdist, gap, out=tdist)
+        return np.minimum(dist, self.reach), np.minimum(tdist, self.reach)
+
+    def distance_at(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.float64]:
+        """`distance` at the cells `rows`, `cols` only (a path's samples: no whole map)."""
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        return self._distances_at(rows, cols)[0]
+
+    def threat_at(self, rows: ArrayLike, cols: ArrayLike) -> NDArray[np.float64]:
+        """`threat` at the cells `rows`, `cols` only (a path's samples: no whole map)."""
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        return self._threat_of(self._distances_at(rows, cols)[1], self.blocked[rows, cols])
 
     def _threat_of(
         self, tdist: NDArray[np.float64], blocked: NDArray[np.bool_]
@@ -377,7 +407,7 @@ class CostField:
     ) -> None:
         """Fold one circle into a window's distances and (unless None) edge bits, in place."""
         res = self.frame.resolution
-        d = np.hypot(xs[None, :] - circle.x, ys[:, None] - circle.y) - circle.radius
+        d = _gap(circle, xs[None, :], ys[:, None])
         np.minimum(dist, np.maximum(d, 0.0), out=dist)
         if edges is None:
             return
@@ -400,8 +430,12 @@ def _circle_distance(
     circle: Circle, xs: NDArray[np.float64], ys: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """Distance (m, >= 0) from the cell centres of a window to a circle's surface."""
-    d = np.hypot(xs[None, :] - circle.x, ys[:, None] - circle.y) - circle.radius
-    return np.maximum(d, 0.0)
+    return np.maximum(_gap(circle, xs[None, :], ys[:, None]), 0.0)
+
+
+def _gap(circle: Circle, xs: NDArray[np.float64], ys: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Signed distance (m) from points (broadcast `xs`, `ys`) to a circle's surface."""
+    return np.hypot(xs - circle.x, ys - circle.y) - circle.radius
 
 
 def _without_specks(static: NDArray[np.bool_], resolution: float, area: float) -> NDArray[np.bool_]:

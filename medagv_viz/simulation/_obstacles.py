@@ -129,12 +129,14 @@ class Obstacles:
         tracked = self._tracked.pop(name, None)
         return None if tracked is None else self.field.remove_circle(tracked.handle)
 
-    def without_people(self) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
-        """The planner field's multiplier and edge bits without the people it tracks
-        (copies): a bound built on them (D* Lite's band potential) stays valid as they walk.
-        The user's obstacles stay in: one left on the path should shape the band, and
-        taking one away makes the band follow only once (measured: the same live clicks)."""
-        return self.field.arrays_without([t.handle.id for t in self._tracked.values()])
+    def without_transient(self) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
+        """The planner field's multiplier and edge bits without the people it tracks and the
+        user's obstacles (copies): what comes and goes, so that a bound built on them (D* Lite's
+        band potential) stays valid as people walk and obstacles come and go. With the user's
+        obstacles in it, taking one away made cells cheaper than the band's field, and
+        lowering E over the band beyond it cost 22-150 ms in that frame (hospital_ward)."""
+        keys = [t.handle.id for t in self._tracked.values()] + list(self.user_obstacles)
+        return self.field.arrays_without(keys)
 
     def tracked_names(self) -> list[str]:
         return list(self._tracked)

@@ -665,7 +665,7 @@ class Simulation:
         self._band_wanted = False
         planner = self.planner
         begun = isinstance(planner, DStarLite) and planner.begin_prepare(
-            base=self.obstacles.without_people()
+            base=self.obstacles.without_transient()
         )
         self._band_at = self.time + (BAND_DELAY_S if begun else BAND_EVERY_S)
 
