@@ -301,6 +301,43 @@ def test_incremental_replans_equal_fresh_plans() -> None:
                     )
 
 
+def test_a_robot_moving_inside_an_obstacle_replans_exactly() -> None:
+    """D* Lite keeps no cost in blocked cells (nothing enters one), except the robot's: an
+    obstacle dropped on the robot, the robot then moved to other cells inside it (whose
+    states were left at +inf while it stood elsewhere), and the obstacle taken away again;
+    every replan equals the oracle (the robot may leave a blocked cell)."""
+    rng = np.random.default_rng(23)
+    checked = 0
+    for name in ("threat", "lattice", "traditional"):
+        model = MODELS[name]
+        for _ in range(8):
+            field, (start, heading, goal), planner, first = planned_world(rng, model, 30)
+            if not first.reachable:
+                continue
+            x, y = field.frame.cell_to_world(*start)
+            handle, changed = field.add_circle(Circle(x, y, float(rng.uniform(1.5, 3.0))))
+            planner.notify_changed(changed)
+            cells = [start] + [
+                (start[0] + dr, start[1] + dc)
+                for dr, dc in rng.integers(-2, 3, (4, 2))
+                if field.frame.contains_cell(start[0] + dr, start[1] + dc)
+                and field.blocked[start[0] + dr, start[1] + dc]
+            ]
+            if field.blocked[goal]:
+                continue
+            yaw = heading
+            for cell in cells:
+                yaw = float(rng.integers(8)) * math.pi / 4
+                planner.move_start(cell, yaw)
+                expected = oracle_cost(field, model, cell, goal, round(yaw / (math.pi / 4)) % 8)
+                assert planner.replan().cost == pytest.approx(expected, abs=1e-9)
+                checked += 1
+            planner.notify_changed(field.remove_circle(handle))
+            expected = fresh_cost(field, model, cells[-1], goal, yaw)
+            assert planner.replan().cost == pytest.approx(expected, abs=1e-9)
+    assert checked > 40
+
+
 def band_heuristic(planner: DStarLite, field: CostField) -> NDArray[np.float64]:
     """The lattice heuristic of every state with the band on: max(P + T, E), in cell lengths."""
     turn_w = planner.model.c / field.frame.resolution

@@ -509,6 +509,17 @@ def key(s, g, rhs, start, km, cols, ip, fp, pot, epot):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
+def _dead_end(mult, cell, start_cell, goal_cell):
+    """Whether D* Lite may leave the states of `cell` at +inf, unqueued: a blocked cell
+    other than the robot's and the goal's. Nothing enters a blocked cell (`edge_cost`), so
+    no other state's cost can come through one; only a robot inside an obstacle needs its
+    cost (to get out), which `_compute` derives for the start. Keeping them exact cost an
+    obstacle's repair a fifth of its expansions and a quarter of its re-derived states, all
+    inside the obstacle."""
+    return mult[cell] == INF and cell != start_cell and cell != goal_cell
+
+
+@njit(cache=True, nogil=True, forceinline=True)
 def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
     """D* Lite's UpdateVertex: queue state `s` (at cell (r, c)) if inconsistent, else unqueue it."""
     if load(g, s) != load(rhs, s):
@@ -529,7 +540,8 @@ def dstar_update_sources(
     between its neighbours; its edge bits price the moves out of it (and, symmetric, the
     moves into it): all leave from the cell's 8 neighbours (and the cell), which the caller
     gathers, once each, into `sources`. On the lattice a cell's 8 headings are derived
-    together (`_best_rhs_heads`).
+    together (`_best_rhs_heads`). The states of a blocked cell are dead ends (`_dead_end`):
+    they are set to +inf and leave the queue.
     """
     model = _model(ip, fp)
     heads = ip[IP_HEADS]
@@ -537,11 +549,20 @@ def dstar_update_sources(
     hmask = heads - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
+    start_cell = start >> shift
     best = np.empty(8)
     for i in range(sources.shape[0]):
         cell = sources[i]
         r = cell // cols
         c = cell - r * cols
+        if _dead_end(mult, cell, start_cell, goal_cell):
+            for h in range(heads):  # +inf and unqueued: consistent as far as anyone can tell
+                s = (cell << shift) | h
+                _store(g, s, INF)
+                _store(rhs, s, INF)
+                if hpos[s] > 0:
+                    heap_remove(hk1, hk2, hnode, hpos, cnt, s)
+            continue
         if heads == 8 and cell != goal_cell:
             _best_rhs_heads(mult, emask, rows, cols, r, c, g, model, shift, best)
         for h in range(heads):
@@ -558,24 +579,32 @@ def dstar_update_sources(
 
 @njit(cache=True, nogil=True)
 def _neighbourhood(cells, n, rows, cols):
-    """The first `n` of `cells` and their 8 neighbours, each once (sorted)."""
-    n_cells = rows * cols
-    near = np.empty(n * 9, dtype=np.int64)
+    """The first `n` of `cells` and their 8 neighbours on the map, each once (sorted).
+
+    Marked on a bitmap of the cells' bounding box and read back in order: sorting the 9n
+    candidates took 36 us for a 0.3 m obstacle's 322 cells, the bitmap 8 us."""
+    r0, c0, r1, c1 = rows, cols, -1, -1
+    for j in range(n):
+        r, c = _row_col(cells[j], cols)
+        r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
+    r0, c0, r1, c1 = max(r0 - 1, 0), max(c0 - 1, 0), min(r1 + 1, rows - 1), min(c1 + 1, cols - 1)
+    w = max(c1 - c0 + 1, 0)
+    mark = np.zeros(max(r1 - r0 + 1, 0) * w, dtype=np.bool_)
     m = 0
     for j in range(n):
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                x = cells[j] + dr * cols + dc
-                if 0 <= x < n_cells:
-                    near[m] = x
-                    m += 1
-    near = np.sort(near[:m])
-    n = 0
-    for j in range(m):
-        if n == 0 or near[j] != near[n - 1]:
-            near[n] = near[j]
-            n += 1
-    return near[:n]
+        r, c = _row_col(cells[j], cols)
+        for nr in range(max(r - 1, r0), min(r + 2, r1 + 1)):
+            for nc in range(max(c - 1, c0), min(c + 2, c1 + 1)):
+                i = (nr - r0) * w + nc - c0
+                m += not mark[i]
+                mark[i] = True
+    near = np.empty(m, dtype=np.int64)
+    m = 0
+    for i in range(mark.shape[0]):
+        if mark[i]:
+            near[m] = (r0 + i // w) * cols + c0 + i % w
+            m += 1
+    return near
 
 
 @njit(cache=True, nogil=True)
@@ -658,7 +687,8 @@ def _compute(
     An expansion lowers g to rhs (over-consistent state) or raises it to +inf
     (under-consistent) and then updates the predecessors whose rhs may follow: after a
     lowering, those it now offers a cheaper edge; after a raise, those whose rhs came
-    through it.
+    through it. Predecessors in blocked cells are left at +inf (`_dead_end`); the start's
+    rhs is derived first when the robot stands in one.
     """
     model = _model(ip, fp)
     hmask = ip[IP_HEADS] - 1
@@ -669,6 +699,12 @@ def _compute(
     h_start = _h(sr, scell - sr * cols, start & ((1 << shift) - 1), key_params)
     cap = log.shape[0]
     room = hnode.shape[0] if hnode.shape[0] < g.shape[0] else g.shape[0] + 8
+    if mult[scell] == INF and scell != goal_cell and cnt[C_HEAP] < room:
+        # a robot inside an obstacle: its cost was not kept while the cell was blocked
+        sc = scell - sr * cols
+        head = start & hmask
+        _store(rhs, start, _best_rhs(mult, emask, rows, cols, sr, sc, head, g, model, shift, hmask))
+        _update_vertex(start, sr, sc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
     while cnt[C_HEAP] > 0:
         if cnt[C_HEAP] + 8 > room:
             return False  # an expansion queues at most 8 states: the caller grows the heap
@@ -710,7 +746,7 @@ def _compute(
             if pr < 0:
                 continue
             pcell = pr * cols + pc
-            if pcell == goal_cell:
+            if pcell == goal_cell or _dead_end(mult, pcell, scell, goal_cell):
                 continue
             p = (pcell << shift) | ph
             rhs_p = load(rhs, p)

@@ -778,7 +778,9 @@ class DStarLite(_GridSearch):
         return self.replan()
 
     def cost_to_goal(self, cell: Cell) -> float:
-        """The settled cost-to-goal (m) of a cell (min over arrival headings on the lattice)."""
+        """The settled cost-to-goal (m) of a cell (min over arrival headings on the lattice);
+        +inf for a blocked cell but the robot's: nothing can enter one, so the search keeps
+        no cost there."""
         base = (cell[0] * self._cols + cell[1]) * self.heads
         return min(k.load(self._g, base + h) for h in range(self.heads)) * self._res
 
