@@ -231,15 +231,21 @@ def test_live_frames_time_the_apps_ticks_and_clicks(report: dict[str, Any]) -> N
     from medagv_viz.app import live_frame_figures
 
     frames = live_frame_figures(load_ward("paper_100"), clicks=3)
-    assert frames["frames"] == 90 and frames["clicks"] >= 2 and frames["replan_frames"] >= 2
+    # 3 s of 30 fps ticks, and the clicks' frames between ticks (the app's own thread: a
+    # late tick is not made up)
+    assert 30 <= frames["frames"] <= 100 and frames["clicks"] >= 2
+    assert frames["replan_frames"] >= 2 and frames["replans_between_ticks"] >= 1
     assert 0 < frames["ms_p50"] <= frames["ms_p99"]
     assert frames["replan_ms_p50"] <= frames["replan_ms_max"]
     assert 0 < frames["replan_plan_ms_p50"] < frames["replan_ms_max"]
     assert 0 < frames["click_ms_p50"] <= frames["click_ms_p99"]
     with_frames = dict(report, live_frames=frames)
     targets = {t["target"]: t for t in evaluate_targets(with_frames)}
-    slowest = targets["live view: slowest frame with a replan (hospital_ward, 1x)"]
-    assert slowest["value"] == frames["replan_ms_max"]
-    assert slowest["met"] == (frames["replan_ms_max"] <= 33.0)
+    slowest = targets[
+        "live view: slowest frame with a replan or right after one (hospital_ward, 1x)"
+    ]
+    worst = max(frames["replan_ms_max"], frames["after_replan_ms_max"] or 0.0)
+    assert slowest["value"] == worst
+    assert slowest["met"] == (worst <= 33.0)
     text = format_report(with_frames)
     assert "Live view frames" in text and f"{frames['replan_frames']} frames with a replan" in text

@@ -6,12 +6,14 @@ from __future__ import annotations
 
 import contextlib
 import io
+import threading
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
 
-from medagv_viz.app._live import TICK_S, LiveApp, wait_for_tick
+from medagv_viz.app._live import TICK_S, FrameTime, LiveApp
 from medagv_viz.planning import warm_up
 from medagv_viz.simulation import AddObstacle, EditRefused, RemoveObstacle, SimConfig, Simulation
 from medagv_viz.ward import Ward
@@ -21,21 +23,26 @@ CLICK_RADIUS_M = 0.3  # as the bench's live click: the panel's 0.8 m closes most
 
 
 def live_frame_figures(ward: Ward, clicks: int = 20, seed: int = 0) -> dict[str, Any]:
-    """The live app's frames on `ward` (its own config: focused repairs), driven at 1x and
-    30 fps as its thread drives them, no browser connected; every `CLICK_EVERY_S` an
-    obstacle lands on the path 2-8 m ahead of the AGV (seeded), the one before removed.
+    """The live app's frames on `ward` (its own config: focused repairs) at 1x and 30 fps,
+    run by its own simulation thread, no browser connected; every `CLICK_EVERY_S`, at a
+    random moment within the tick as a browser's click comes, an obstacle lands on the path
+    2-8 m ahead of the AGV (seeded), the one before removed.
 
-    A frame is one tick (the sim steps the wall clock owes, their events) and its drawing,
-    timed together; frames whose tick replanned are reported apart. The click's path is
-    timed from the submit to the frame that draws it (`LiveApp.click_to_path_ms`). Sleeps
-    between frames, as the app does, give D* Lite's band thread its wall time.
+    A click comes as the app's scene callback hands it over: `clicked_at` is set and a
+    command queued for the simulation thread; the click's path is timed from there to the
+    frame that draws it (`LiveApp.click_to_path_ms`). A frame is one tick (the sim steps the
+    wall clock owes, their events) or the edits done between ticks, and its drawing
+    (`LiveApp.frames`); frames that drew a new plan are reported apart, and so is the frame
+    after each (it draws the threat map and the legend's top for it).
     """
     warm_up()
     with contextlib.redirect_stdout(io.StringIO()):  # viser prints a banner even when quiet
-        app = LiveApp(ward, port=0, config=SimConfig(seed=seed, focused_repairs=True))
-    app.wait_for_browser = False
+        app = LiveApp(
+            ward, port=0, config=SimConfig(seed=seed, focused_repairs=True), wait_for_browser=False
+        )
     try:
-        app.reset()
+        app.start()
+        app.ready.wait()
         return _drive(app, clicks, np.random.default_rng(seed))
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
@@ -43,36 +50,48 @@ def live_frame_figures(ward: Ward, clicks: int = 20, seed: int = 0) -> dict[str,
 
 
 def _drive(app: LiveApp, clicks: int, rng: np.random.Generator) -> dict[str, Any]:
-    frames: list[float] = []
-    replanning: list[tuple[float, float, float]] = []  # frame, its replans' planner, drawing
-    per_click = round(CLICK_EVERY_S / TICK_S)
-    placed: AddObstacle | None = None
-    next_tick = time.perf_counter()
-    for i in range(clicks * per_click):
-        sim = app.simulation
-        assert sim is not None
-        if i % per_click == per_click // 2:
-            placed = _click(app, sim, placed, rng)
-        before, planned = app.replans, app.plan
-        tick_ms, draw_ms = app.frame()
-        frames.append(tick_ms + draw_ms)
-        plan = app.plan
-        if app.replans > before and plan is not planned and plan is not None:
-            replanning.append((tick_ms + draw_ms, plan.ms, draw_ms))
-        next_tick = wait_for_tick(next_tick)
-    drawn = app.click_to_path_ms
-    replans = np.asarray(replanning).reshape(-1, 3)
+    placed: list[AddObstacle | None] = [None]
+    done = threading.Event()
+    start = time.perf_counter() + CLICK_EVERY_S / 2
+    first = len(app.frames)  # frames from the first click on (the start-up's are not timed)
+    for k in range(clicks):
+        due = start + k * CLICK_EVERY_S + float(rng.uniform(0.0, TICK_S))
+        time.sleep(max(0.0, due - time.perf_counter()))
+        offset = float(rng.uniform(2.0, 8.0))
+        if k == 0:
+            first = len(app.frames)
+        app.clicked_at = time.perf_counter()
+        app.run_in_sim_thread(partial(_click, app, placed, offset))
+    app.run_in_sim_thread(done.set)
+    done.wait(timeout=10.0)
+    time.sleep(2 * TICK_S)  # the last click's path drawn
+    frames = list(app.frames)[first:]
+    return _figures(frames, app.click_to_path_ms)
+
+
+def _figures(frames: list[FrameTime], drawn: list[float]) -> dict[str, Any]:
+    """Frame times (tick + drawing) overall, of the frames that drew a new plan (with the
+    planner's and the drawing's share), of the frame after each, and click -> path drawn."""
+    ms = np.array([f.tick_ms + f.draw_ms for f in frames])
+    new = np.array([f.plan_ms is not None for f in frames], dtype=bool)
+    between = np.array([not f.ticked for f in frames], dtype=bool)
+    after = np.zeros_like(new)
+    after[1:] = new[:-1] & ~new[1:]
+    plans = np.array([f.plan_ms for f in frames if f.plan_ms is not None])
+    draws = np.array([f.draw_ms for f in frames if f.plan_ms is not None])
     return {
         "frames": len(frames),
-        "ms_p50": _pct(frames, 50),
-        "ms_p99": _pct(frames, 99),
-        "replan_frames": replans.shape[0],
-        "replan_ms_p50": _pct(replans[:, 0], 50),
-        "replan_ms_p99": _pct(replans[:, 0], 99),
-        "replan_ms_max": _pct(replans[:, 0], 100),
-        "replan_plan_ms_p50": _pct(replans[:, 1], 50),
-        "replan_draw_ms_p50": _pct(replans[:, 2], 50),
-        "over_33_ms": int((replans[:, 0] > 33.0).sum()),
+        "ms_p50": _pct(ms, 50),
+        "ms_p99": _pct(ms, 99),
+        "replan_frames": int(new.sum()),
+        "replan_ms_p50": _pct(ms[new], 50),
+        "replan_ms_p99": _pct(ms[new], 99),
+        "replan_ms_max": _pct(ms[new], 100),
+        "replan_plan_ms_p50": _pct(plans, 50),
+        "replan_draw_ms_p50": _pct(draws, 50),
+        "over_33_ms": int((ms[new] > 33.0).sum()),
+        "replans_between_ticks": int((new & between).sum()),  # a click's, done at once
+        "after_replan_ms_max": _pct(ms[after], 100),
         "clicks": len(drawn),
         "click_ms_p50": _pct(drawn, 50),
         "click_ms_p99": _pct(drawn, 99),
@@ -85,24 +104,26 @@ def _pct(values: Any, q: float) -> float | None:
     return float(np.percentile(values, q)) if values.size else None
 
 
-def _click(
-    app: LiveApp, sim: Simulation, placed: AddObstacle | None, rng: np.random.Generator
-) -> AddObstacle | None:
-    """Take the last click's obstacle away and drop one on the path ahead, as the panel's
-    obstacle tool does (the app times the click to the frame that draws its path)."""
-    if placed is not None:
-        sim.submit(RemoveObstacle(placed.x, placed.y, reach=0.01), check=False)
-    with sim.lock:
-        if sim.mode == "done" or not sim.result.reachable:
-            return None
-        points = sim.result.points
-        points = points[int(np.argmin(np.hypot(*(points - (sim.agv.x, sim.agv.y)).T))) :]
+def _click(app: LiveApp, placed: list[AddObstacle | None], offset: float) -> None:
+    """On the simulation thread, as the panel's obstacle tool does: take the last click's
+    obstacle away and drop one `offset` m (or 80 % of what is left) along the path ahead."""
+    sim: Simulation | None = app.simulation
+    if sim is None:
+        return
+    if placed[0] is not None:
+        sim.submit(RemoveObstacle(placed[0].x, placed[0].y, reach=0.01), check=False)
+        placed[0] = None
+    if sim.mode == "done" or not sim.result.reachable:
+        app.clicked_at = None
+        return
+    points = sim.result.points
+    points = points[int(np.argmin(np.hypot(*(points - (sim.agv.x, sim.agv.y)).T))) :]
     along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(points, axis=0).T))]
-    x, y = points[int(np.searchsorted(along, min(rng.uniform(2.0, 8.0), 0.8 * along[-1])))]
+    x, y = points[int(np.searchsorted(along, min(offset, 0.8 * along[-1])))]
     edit = AddObstacle(float(x), float(y), CLICK_RADIUS_M)
     try:
         sim.submit(edit)
     except EditRefused:
-        return None
-    app.clicked_at = time.perf_counter()
-    return edit
+        app.clicked_at = None
+        return
+    placed[0] = edit

@@ -13,10 +13,11 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import viser
@@ -74,6 +75,16 @@ NOTIFY: dict[type, tuple[str, str, NotificationColor]] = {
     MissionDone: ("Mission done", "The AGV completed its mission.", "green"),
     Discovered: ("Obstacle discovered", "An unknown obstacle was sensed; replanning.", "grape"),
 }
+
+
+class FrameTime(NamedTuple):
+    """One frame of the simulation thread: a tick (or, between ticks, the edits that just
+    came), then drawing; `plan_ms` is the planner's time if the frame drew a new plan."""
+
+    tick_ms: float
+    draw_ms: float
+    plan_ms: float | None
+    ticked: bool
 
 
 class LiveApp:
@@ -143,6 +154,7 @@ class LiveApp:
         for planner_choice in (panel.preset, panel.threat, panel.turn):
             guard_choice(planner_choice, refuse)  # the Planner panel reads them at Apply
         self._commands: queue.Queue[Callable[[], None]] = queue.Queue()
+        self._wake = threading.Event()  # a command came: do it now, between ticks
         self._stop = threading.Event()
         self.ready = threading.Event()
         self._thread = threading.Thread(target=self._run, name="medagv-sim", daemon=True)
@@ -152,13 +164,16 @@ class LiveApp:
         self._path_stale = False  # the plan on show no longer leads from the AGV: draw none
         self._replans = 0
         self._circles_changed = True
-        self._threat_due = False  # the heat map and the legend's top wait for the next frame
+        # What a new plan changed besides its path, drawn the frame after it (`_draw_after`)
+        self._wave_due: tuple[Replanned, float] | None = None  # a wavefront and its replay
+        self._threat_due = False  # the heat map and the legend's top
+        self._after_waited = False  # those have waited a frame: drawn in the next, path or not
         self._plot: list[tuple[float, float, float]] = []
         self._plotted: tuple[float, float, float] | None = None  # the last point sent
         self._last_metrics = 0.0
         self._metrics_of: object = None
         self._metrics: PathMetrics | None = None
-        self.frame_ms: list[float] = []
+        self.frames: deque[FrameTime] = deque(maxlen=3000)  # the latest frames' times
         self.click_to_path_ms: list[float] = []  # server side: click received -> path sent
         self.clicked_at: float | None = None
         self.views = ClientViews(
@@ -224,8 +239,11 @@ class LiveApp:
             self.foxglove.stop()
 
     def run_in_sim_thread(self, command: Callable[[], None]) -> None:
-        """Run `command` on the simulation thread at the start of its next tick, guarded."""
+        """Run `command` on the simulation thread, guarded: at once if it waits for the next
+        tick (its edits are then applied and drawn without advancing time), else at the start
+        of the next tick."""
         self._commands.put(command)
+        self._wake.set()
 
     def in_sim_thread(self) -> bool:
         return threading.current_thread() is self._thread
@@ -272,16 +290,55 @@ class LiveApp:
         while not self._stop.is_set():
             if self.simulation is None:  # nothing to step until Reset builds a world
                 guard("starting the simulation", self.reset)
-            while True:
-                try:
-                    command = self._commands.get_nowait()
-                except queue.Empty:
-                    break
-                guard(_describe(command), command)
-            if self.simulation is not None:
-                guard("stepping the simulation", self._tick)
-                guard("drawing the scene", self._render)
-            next_tick = wait_for_tick(next_tick)
+            self._run_commands()
+            self._frame(tick=True)
+            next_tick = self._wait_for_tick(next_tick)
+
+    def _run_commands(self) -> int:
+        """Run the queued commands (on the sim thread); returns how many ran."""
+        self._wake.clear()
+        ran = 0
+        while True:
+            try:
+                command = self._commands.get_nowait()
+            except queue.Empty:
+                return ran
+            self.faults.guard(_describe(command), command)
+            ran += 1
+
+    def _wait_for_tick(self, due: float) -> float:
+        """Sleep until one tick after `due` (a `perf_counter` time) and return that time, or
+        now when the tick is overdue (a late frame is not made up with shorter ones). The
+        commands that come meanwhile (a click, an edit) are done at once: their edits are
+        applied and drawn between ticks, as a paused app does, so that a click's path shows
+        one frame's work after the click, not up to a tick later."""
+        due += TICK_S
+        if due <= time.perf_counter():
+            return time.perf_counter()  # overdue: a late frame is not made up with shorter ones
+        while not self._stop.is_set():
+            delay = due - time.perf_counter()
+            if delay <= 0 or not self._wake.wait(delay):
+                return due
+            if self._run_commands():
+                self._frame(tick=False)
+        return due
+
+    def _frame(self, tick: bool) -> None:
+        """One frame: the tick (or only the edits waiting), then drawing, timed (`frames`)."""
+        if self.simulation is None:
+            return
+        guard = self.faults.guard
+        before, planned = self._replans, self._plan
+        t0 = time.perf_counter()
+        guard("stepping the simulation", self._tick if tick else self._apply_edits)
+        t1 = time.perf_counter()
+        if self.simulation is not None:  # a failed reset leaves none
+            guard("drawing the scene", lambda: self._render(record=tick))
+        t2 = time.perf_counter()
+        plan = self._plan
+        new = self._replans > before and plan is not planned and plan is not None
+        plan_ms = plan.ms if new and plan is not None else None
+        self.frames.append(FrameTime((t1 - t0) * 1e3, (t2 - t1) * 1e3, plan_ms, tick))
 
     def set_crowd(self, model: str) -> None:
         """Restart the run with another crowd model (oblivious or social)."""
@@ -289,15 +346,6 @@ class LiveApp:
             return
         self.config = replace(self.config, pedestrians=model)  # type: ignore[arg-type]
         self.reset()
-
-    def frame(self) -> tuple[float, float]:
-        """One frame as the app's thread runs it, the tick and then its drawing, for a caller
-        that measures them (`live_frame_figures`); returns their wall times in ms."""
-        t0 = time.perf_counter()
-        self._tick()
-        t1 = time.perf_counter()
-        self._render()
-        return (t1 - t0) * 1e3, (time.perf_counter() - t1) * 1e3
 
     @property
     def replans(self) -> int:
@@ -320,11 +368,15 @@ class LiveApp:
                 self._advance()
         else:
             self._due = 0.0
-            assert self.simulation is not None
-            self.simulation.apply_pending()
-            self._drain_events()
-            if self.foxglove is not None:
-                self.foxglove.publish(only_if_events=True)
+            self._apply_edits()
+
+    def _apply_edits(self) -> None:
+        """The edits waiting, applied (and replanned for) without advancing time."""
+        assert self.simulation is not None
+        self.simulation.apply_pending()
+        self._drain_events()
+        if self.foxglove is not None:
+            self.foxglove.publish(only_if_events=True)
 
     def reset(self) -> None:
         """A fresh world (also after a crowd change or a map switch). Edits queued for the old
@@ -339,7 +391,8 @@ class LiveApp:
         self._path_stale = False
         self._replans = 0
         self._circles_changed = True
-        self._threat_due = False
+        self._wave_due = None
+        self._threat_due = self._after_waited = False
         self._plot = []
         self.tools.forget()
         self.controller.forget()
@@ -385,7 +438,9 @@ class LiveApp:
                     self._plan = event
                     self._path_stale = False
                     self._replans += 1
-                    self._show_wavefront(event)
+                    if len(event.wavefront):  # an empty one keeps the last on show
+                        replay = REPLAY_S if not self.playing and event.reason == "edit" else 0.0
+                        self._wave_due = (event, replay)
                     self._plot.append((event.time, event.ms, self._heading_change()))
                 case EditApplied(edit=SetPlanner() as edit):
                     self.controller.applied(edit)
@@ -408,11 +463,6 @@ class LiveApp:
                     if isinstance(event, Discovered):
                         self._circles_changed = True
                     self.notify(*NOTIFY[type(event)])
-
-    def _show_wavefront(self, event: Replanned) -> None:
-        """Draw a replan's wavefront; replay a paused edit's in slow motion."""
-        replay = REPLAY_S if not self.playing and event.reason == "edit" else 0.0
-        show_wavefront(self.scene, event, replay)
 
     def _path_metrics(self) -> PathMetrics | None:
         """Metrics of the path on show, computed once per path."""
@@ -438,17 +488,17 @@ class LiveApp:
 
     # ------------------------------------------------------------------ drawing
 
-    def _render(self) -> None:
+    def _render(self, record: bool = True) -> None:
+        """Draw what changed; `record` a frame of the recording (a tick's, not one between)."""
         sim = self.simulation
         assert sim is not None
-        t0 = time.perf_counter()
         with self.server.atomic():
             draw_moving(self.scene, sim)
             self._follow_agv(sim.agv.x, sim.agv.y)
             if self._circles_changed:
                 self._circles_changed = False
                 draw_circles(self.scene, sim)
-            plan = self._plan
+            plan, waited = self._plan, self._after_waited
             if self._path_stale:
                 self._path_stale = False
                 self._shown_plan = plan  # drawn no more, and not to be drawn again
@@ -461,17 +511,15 @@ class LiveApp:
                 draw_plan(self.scene, plan, sim.goal_yaw)
                 if self.controller.goal_gizmo is not None:
                     self.controller.goal_gizmo.position = (*plan.goal, 0.05)
-                # The field changed with the plan; its threat is a whole-map array (2-11 ms,
-                # an image re-sent): drawn in the next frame, so the path shows first.
-                self._threat_due = True
-            elif self._threat_due:
-                self._threat_due = False
-                self.show_threat()
+                self._threat_due = True  # the field changed with the plan
+            else:
+                waited = True
+            if waited:  # a frame without a new path, or one after a frame that had one
+                self._draw_after()
+            self._after_waited = self._wave_due is not None or self._threat_due
             self.scene.tick()
-        if self.recording is not None:
+        if self.recording is not None and record:
             self.recording.frame(TICK_S)
-        self.frame_ms.append((time.perf_counter() - t0) * 1e3)
-        del self.frame_ms[:-2000]
         now = time.perf_counter()
         if now - self._last_metrics > 0.25:
             self._last_metrics = now
@@ -480,6 +528,17 @@ class LiveApp:
                 self._plotted = self._plot[-1]
                 data = np.asarray(self._plot[-300:]).T
                 self.panel.plot.data = (data[0], data[1], data[2])
+
+    def _draw_after(self) -> None:
+        """What new plans changed besides the path, drawn in the frame after (the path shows
+        first, and neither frame carries it all): the latest wavefront (a paused edit's in slow
+        motion), the threat heat map and the legend's top (whole-map arrays, an image)."""
+        wave, self._wave_due = self._wave_due, None
+        if wave is not None:
+            show_wavefront(self.scene, *wave)
+        if self._threat_due:
+            self._threat_due = False
+            self.show_threat()
 
     def _follow_agv(self, x: float, y: float) -> None:
         """Centre the browsers that follow the AGV on it, once it moved a couple of cm."""
@@ -589,21 +648,6 @@ class LiveApp:
     def _scene_for(self, ward: Ward) -> WardScene:
         """A ward's scene, its first view fitted to the ward and the legend beside it."""
         return WardScene(self.server, ward, view_box=self.legend.fit_box(frame_box(ward.frame)))
-
-    def frame_stats(self) -> dict[str, float]:
-        ms = np.asarray(self.frame_ms) if self.frame_ms else np.zeros(1)
-        return {"p50_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}
-
-
-def wait_for_tick(due: float) -> float:
-    """Sleep until one tick after `due` (a `perf_counter` time); returns that time, or now
-    when the tick is overdue (a late frame is not made up with shorter ones)."""
-    due += TICK_S
-    delay = due - time.perf_counter()
-    if delay > 0:
-        time.sleep(delay)
-        return due
-    return time.perf_counter()
 
 
 def _describe(command: Callable[[], None]) -> str:

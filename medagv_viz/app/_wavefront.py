@@ -34,6 +34,8 @@ LAYER = "wavefront"
 SLICES = 12
 """Slices of the expansion order; a replay reveals one after the other."""
 _QUAD_F = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+_NO_VERTICES = np.zeros((3, 3), dtype=np.float32)  # a hidden mesh's stand-in: one flat triangle
+_NO_FACES = np.array([[0, 1, 2]], dtype=np.uint32)
 
 
 def label_boxes(labels: NDArray[np.integer]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -160,6 +162,7 @@ class WavefrontLayer:
         self._replay = 0.0  # seconds the current reveal takes (0: all at once)
         self.cells = 0  # expanded cells in the layer
         self.boxes = 0  # rectangles they were merged into
+        self._fill(self._copies[scope.key])
 
     @property
     def showing(self) -> bool:
@@ -235,34 +238,57 @@ class WavefrontLayer:
         copy.nodes = [[] for _ in range(SLICES + 1)]
         with copy.scope.atomic():
             for key, unused in copy.pool.items():
-                if key not in self._geometry:
+                if key not in self._geometry and unused.visible:
                     unused.visible = False
             for (g, colour), (vertices, faces) in self._geometry.items():
                 node = copy.pool.get((g, colour))
                 if node is None:
-                    node = copy.scope.scene.add_mesh_simple(
-                        f"{self.root}/slice_{g:02d}_{colour}",
-                        vertices,
-                        faces,
-                        color=WAVE_PATH_RGB if g == SLICES else _WAVE_RGB[colour],
-                        opacity=shown,
-                        flat_shading=True,
-                        cast_shadow=False,
-                        receive_shadow=False,
-                        position=(0.0, 0.0, self.z),
-                        visible=self._visible[g],
-                    )
-                    copy.pool[(g, colour)] = node
+                    node = self._add_node(copy, g, colour, vertices, faces, shown)
                 else:
                     node.vertices, node.faces = vertices, faces
                     node.opacity, node.visible = shown, self._visible[g]
                 copy.nodes[g].append(node)
+
+    def _add_node(
+        self,
+        copy: _Copy,
+        g: int,
+        colour: int,
+        vertices: NDArray[np.float32],
+        faces: NDArray[np.uint32],
+        opacity: float,
+    ) -> viser.MeshHandle:
+        """One (slice, colour) mesh of a scope, kept in its pool."""
+        node = copy.scope.scene.add_mesh_simple(
+            f"{self.root}/slice_{g:02d}_{colour}",
+            vertices,
+            faces,
+            color=WAVE_PATH_RGB if g == SLICES else _WAVE_RGB[colour],
+            opacity=opacity,
+            flat_shading=True,
+            cast_shadow=False,
+            receive_shadow=False,
+            position=(0.0, 0.0, self.z),
+            visible=self._visible[g] and (g, colour) in self._geometry,
+        )
+        copy.pool[(g, colour)] = node
+        return node
+
+    def _fill(self, copy: _Copy) -> None:
+        """Every (slice, colour) mesh of a scope made now, hidden, so that no replan pays for
+        making them (~1 ms each, 25 in all)."""
+        with copy.scope.atomic():
+            for g in range(SLICES + 1):
+                for colour in range(1 if g == SLICES else 2):
+                    if (g, colour) not in copy.pool:
+                        self._add_node(copy, g, colour, _NO_VERTICES, _NO_FACES, copy.opacity)
 
     def add_scope(self, scope: Scope) -> None:
         """Draw the layer in one more scope (a browser that connected), as it is now."""
         with self._lock:
             copy = _Copy(scope)
             self._copies[scope.key] = copy
+            self._fill(copy)
             self._draw(copy)
 
     def drop_scope(self, key: ScopeKey, remove: bool) -> None:

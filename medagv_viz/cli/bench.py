@@ -239,15 +239,16 @@ def _live_frame_lines(f: dict[str, Any] | None) -> list[str]:
         return []
     return [
         "",
-        f"Live view frames (hospital_ward, the app at 1x and 30 fps, no browser): "
-        f"{f['frames']} frames, an obstacle clicked onto the path ahead every second "
+        f"Live view frames (hospital_ward, the app's own thread at 1x and 30 fps, no "
+        f"browser): {f['frames']} frames, an obstacle clicked onto the path ahead every second "
         f"({f['clicks']} clicks drawn)",
-        "(a frame = one tick of the simulation thread: the sim steps due and their events, "
-        "then drawing)",
+        "(a frame = one tick of the simulation thread, the sim steps due and their events, or "
+        "the edits of a click done between ticks; then drawing)",
         f"  every frame: p50 {_num(f['ms_p50'])} ms, p99 {_num(f['ms_p99'])} ms; "
         f"{f['replan_frames']} frames with a replan: p50 {_num(f['replan_ms_p50'])} ms, "
         f"p99 {_num(f['replan_ms_p99'])} ms, max {_num(f['replan_ms_max'])} ms, "
-        f"{f['over_33_ms']} over 33 ms",
+        f"{f['over_33_ms']} over 33 ms; the frame after each: max "
+        f"{_num(f.get('after_replan_ms_max'))} ms",
         f"  in those: the planner p50 {_num(f['replan_plan_ms_p50'])} ms, drawing p50 "
         f"{_num(f['replan_draw_ms_p50'])} ms (the rest: field update, smoothing, wavefront); "
         f"click -> path drawn p50 {_num(f['click_ms_p50'])} ms, p99 {_num(f['click_ms_p99'])} "

@@ -923,8 +923,11 @@ def _live_frame_targets(frames: dict[str, Any] | None) -> list[dict[str, Any]]:
             "ms",
         ),
         _target(
-            "live view: slowest frame with a replan (hospital_ward, 1x)",
-            frames["replan_ms_max"],
+            "live view: slowest frame with a replan or right after one (hospital_ward, 1x)",
+            max(
+                (v for v in (frames["replan_ms_max"], frames.get("after_replan_ms_max")) if v),
+                default=None,
+            ),
             "≤",
             33.0,
             "ms",

@@ -89,6 +89,11 @@ MAX_WEIGHT = 1e6  # a cost weight beyond this is a typo; it also keeps keys far 
 # replays repeat them.
 BAND_DELAY_S = 0.5
 BAND_EVERY_S = 2.0
+# The band's margin (m): repairs whose path gets at most this much dearer stay focused. The
+# planner's default 2.5 m left clicks 2-8 m ahead on hospital_ward expanding up to 48k states
+# (~25 ms); 3.5 m: 207k -> 131k states over 20 clicks, the largest 48k -> 26k (4 m and 5 m
+# changed nothing more), for 46 -> 89 ms of the band's thread per band.
+BAND_MARGIN_M = 3.5
 
 AgvMode = Literal["driving", "dwelling", "waiting", "e-stop", "done"]
 
@@ -665,7 +670,7 @@ class Simulation:
         self._band_wanted = False
         planner = self.planner
         begun = isinstance(planner, DStarLite) and planner.begin_prepare(
-            base=self.obstacles.without_transient()
+            BAND_MARGIN_M, base=self.obstacles.without_transient()
         )
         self._band_at = self.time + (BAND_DELAY_S if begun else BAND_EVERY_S)
 
