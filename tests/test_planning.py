@@ -701,16 +701,17 @@ def test_turn_angle_lattice_by_hand() -> None:
     assert planner.replan().cost <= cost + 1e-9
 
 
-def test_state_is_at_most_20_bytes_per_cell() -> None:
-    """g and rhs (uint32 quanta; float64 when wide) and the heap slot per state, plus the
-    heap entries of what a plan queued."""
+def test_state_is_at_most_16_bytes_per_cell() -> None:
+    """g (uint32 quanta; float64 when wide) and the heap slot per state, plus the heap
+    entries (key, node, rhs of g's dtype) of what a plan queued: a wide planner holds 4
+    bytes more per state and per heap entry."""
     frame = GridFrame(50, 50, 1.0)
     field = CostField(frame, np.zeros(frame.shape, bool), CostModel())
     compact, wide = DStarLite(field), DStarLite(field, wide=True)
     for planner in (compact, wide):
         planner.plan((0, 0), (49, 49))
-    assert 12 < compact.bytes_per_cell <= 20
-    assert wide.bytes_per_cell == pytest.approx(compact.bytes_per_cell + 8)
+    assert 8 < compact.bytes_per_cell <= 16
+    assert 4 < wide.bytes_per_cell - compact.bytes_per_cell <= 8
 
 
 def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:

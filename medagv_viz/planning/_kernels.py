@@ -49,8 +49,9 @@ BAND_FOLLOWS, BAND_ALONE = 1, 2
 TURN_NONE, TURN_ANGLE, TURN_DEVIATION = 0, 1, 2
 # Float parameters (fp): diagonal step, turn weight c, heuristic weight b/a.
 FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
-# Counters (cnt): heap size, log length, expansions (this call).
-C_HEAP, C_LOG, C_EXP = 0, 1, 2
+# Counters (cnt): heap size, log length, expansions (this call), whether a D* Lite cost
+# saturated (uint32 g and rhs, see `_decode`).
+C_HEAP, C_LOG, C_EXP, C_SAT = 0, 1, 2, 3
 # The potential settles cells up to POT_REACH x the goal's plain cost + POT_SLACK (cells).
 POT_REACH, POT_SLACK = 1.25, 64.0
 # hpos holds a queued state's heap slot + 1: 0 is "not queued", so its array starts as
@@ -183,7 +184,18 @@ def heuristic(a_cell, b_cell, cols, fp):
     )
 
 
-# ---------------------------------------------------------------- indexed binary heap
+# ---------------------------------------------------------------- indexed 4-ary heap
+# A heap is the arrays (hk1, hk2, hnode, hval, hpos): the keys, the node and a value of each
+# slot, and each state's slot + 1 (0: not queued). A*'s heap stores both keys and no value
+# (hval None). D* Lite's stores no second key (hk2 None): its value is the queued state's rhs
+# (of g's dtype), and its node is `~state` for an under-consistent state (g < rhs), so the
+# second key is derived from the slot: -inf under-consistent, else -rhs (see `_key_of`),
+# compared in the heap as a code in that order (`_k2_code`). That is 16 bytes per queued
+# state rather than 20 plus an rhs for every state. Reading rhs from the slot of a queued
+# state costs a random access (the floor's lattice search 1.11x slower, measured); four
+# children per node (half the levels, the four keys of a sift's step in one cache line)
+# won that back.
+_INLINED = {"cache": True, "nogil": True, "forceinline": True}  # these overloads' jit options
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -192,86 +204,177 @@ def _before(a1, a2, b1, b2):
     return (a1 < b1) | ((a1 == b1) & (a2 < b2))
 
 
+def _k2_code(code, x):  # compiled only, through its overload
+    """D* Lite's second key of a slot of node `code` and rhs element `x`, as the heap
+    compares it: -inf or -rhs (float64 rhs), else an integer in the same order (uint32
+    quanta: -2^40 for -inf, else -x), which spares decoding rhs at every level of a sift."""
+    raise NotImplementedError
+
+
+@overload(_k2_code, jit_options=_INLINED)
+def _k2_code_impl(code, x):
+    if isinstance(x, types.Integer):
+        return lambda code, x: np.int64(-(1 << 40)) if code < 0 else -np.int64(x)
+    return lambda code, x: -INF if code < 0 else -_decode(x)
+
+
+def _slot_k2(hk2, hnode, hval, j):  # compiled only, through its overload
+    """The second key of heap slot `j` (as `_k2_code` where the heap derives it)."""
+    raise NotImplementedError
+
+
+@overload(_slot_k2, jit_options=_INLINED)
+def _slot_k2_impl(hk2, hnode, hval, j):
+    if isinstance(hk2, types.NoneType):
+        return lambda hk2, hnode, hval, j: _k2_code(hnode[j], hval[j])
+    return lambda hk2, hnode, hval, j: hk2[j]
+
+
+def _slot_state(hk2, code):  # compiled only, through its overload
+    """The state a heap node `code` stands for (D* Lite marks under-consistent ones ~s)."""
+    raise NotImplementedError
+
+
+@overload(_slot_state, jit_options=_INLINED)
+def _slot_state_impl(hk2, code):
+    if isinstance(hk2, types.NoneType):
+
+        def marked(hk2, code):
+            if code < 0:
+                return np.int64(~code)
+            return np.int64(code)
+
+        return marked
+    return lambda hk2, code: code
+
+
+def _put(a, i, x):  # compiled only, through its overload
+    """a[i] = x, where the heap has the array `a` (not None)."""
+    raise NotImplementedError
+
+
+@overload(_put, jit_options=_INLINED)
+def _put_impl(a, i, x):
+    if isinstance(a, types.NoneType):
+        return lambda a, i, x: None
+
+    def put(a, i, x):
+        a[i] = x
+
+    return put
+
+
+def _get(a, i):  # compiled only, through its overload
+    """a[i], or 0 where the heap has no such array."""
+    raise NotImplementedError
+
+
+@overload(_get, jit_options=_INLINED)
+def _get_impl(a, i):
+    if isinstance(a, types.NoneType):
+        return lambda a, i: 0
+    return lambda a, i: a[i]
+
+
 @njit(cache=True, nogil=True, forceinline=True)
-def _fill_slot(hk1, hk2, hnode, hpos, i, j, k1, k2):
+def _fill_slot(hk1, hk2, hnode, hval, hpos, i, j, k1, k2):
     """Move the node of slot `j` (its keys k1, k2) into slot `i` (one level of a sift)."""
     hk1[i] = k1
-    hk2[i] = k2
-    moved = hnode[j]
-    hnode[i] = moved
-    hpos[moved] = i + 1
+    _put(hk2, i, k2)
+    code = hnode[j]
+    hnode[i] = code
+    _put(hval, i, _get(hval, j))
+    hpos[_slot_state(hk2, code)] = i + 1
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2):
-    """Put `node` with key (k1, k2) into the free slot `i` of a heap of `n` elements.
+def _place(hk1, hk2, hnode, hval, hpos, i, n, code, val, k1, k2):
+    """Put node `code` (value `val`) with key (k1, k2) into the free slot `i` of a heap of `n`
+    elements.
 
-    The hole moves up while the key sorts before the parent's, otherwise down while a child
-    sorts before the key, one copy per level. This is where the classic swapping sift-up
-    then sift-down puts the node: once it has moved up, its new children sort after the
-    parent it displaced, so sifting down would not move it. A slot `i` >= n is just filled.
+    The hole moves up while the key sorts before the parent's, otherwise down while the
+    least of the (up to 4) children sorts before the key, one copy per level. This is where
+    the classic swapping sift-up then sift-down puts the node: once it has moved up, its new
+    children sort after the parent it displaced, so sifting down would not move it. A slot
+    `i` >= n is just filled.
     """
     up = False
     if 0 < i < n:
-        p = (i - 1) >> 1
-        up = _before(k1, k2, hk1[p], hk2[p])
+        p = (i - 1) >> 2
+        up = _before(k1, k2, hk1[p], _slot_k2(hk2, hnode, hval, p))
     if up:
         while i > 0:
-            p = (i - 1) >> 1
+            p = (i - 1) >> 2
             pk1 = hk1[p]
-            pk2 = hk2[p]
+            pk2 = _slot_k2(hk2, hnode, hval, p)
             if not _before(k1, k2, pk1, pk2):
                 break
-            _fill_slot(hk1, hk2, hnode, hpos, i, p, pk1, pk2)
+            _fill_slot(hk1, hk2, hnode, hval, hpos, i, p, pk1, pk2)
             i = p
     else:
         while True:
-            best = 2 * i + 1
+            best = 4 * i + 1
             if best >= n:
                 break
             bk1 = hk1[best]
-            bk2 = hk2[best]
-            right = best + 1
-            if right < n:
-                rk1 = hk1[right]
-                rk2 = hk2[right]
-                if _before(rk1, rk2, bk1, bk2):
-                    best = right
-                    bk1 = rk1
-                    bk2 = rk2
+            bk2 = _slot_k2(hk2, hnode, hval, best)
+            for child in range(best + 1, min(best + 4, n)):
+                ck1 = hk1[child]
+                ck2 = _slot_k2(hk2, hnode, hval, child)
+                if _before(ck1, ck2, bk1, bk2):
+                    best = child
+                    bk1 = ck1
+                    bk2 = ck2
             if not _before(bk1, bk2, k1, k2):
                 break
-            _fill_slot(hk1, hk2, hnode, hpos, i, best, bk1, bk2)
+            _fill_slot(hk1, hk2, hnode, hval, hpos, i, best, bk1, bk2)
             i = best
     hk1[i] = k1
-    hk2[i] = k2
-    hnode[i] = node
-    hpos[node] = i + 1
+    _put(hk2, i, k2)
+    hnode[i] = code
+    _put(hval, i, val)
+    hpos[_slot_state(hk2, code)] = i + 1
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
-    """Insert `node` with key (k1, k2), or move it there if it is queued already."""
+def _heap_set(hk1, hk2, hnode, hval, hpos, cnt, node, code, val, k1, k2):
+    """Insert state `node` (as `code`, with `val`) at key (k1, k2), or move it there if it
+    is queued already."""
     i = hpos[node] - 1
     n = cnt[C_HEAP]
     if i < 0:
         i = n
         n += 1
     cnt[C_HEAP] = n
-    _place(hk1, hk2, hnode, hpos, i, n, node, k1, k2)
+    _place(hk1, hk2, hnode, hval, hpos, i, n, code, val, k1, k2)
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
-    """Take the queued `node` out of the heap; the last element fills its slot.
+def _heap_remove(hk1, hk2, hnode, hval, hpos, cnt, node):
+    """Take the queued state `node` out of the heap; the last element fills its slot.
 
     If `node` is the last element, `_place` just writes it back to the freed slot.
     """
     i = hpos[node] - 1
     last = cnt[C_HEAP] - 1
     cnt[C_HEAP] = last
-    _place(hk1, hk2, hnode, hpos, i, last, hnode[last], hk1[last], hk2[last])
+    _place(
+        hk1, hk2, hnode, hval, hpos, i, last, hnode[last], _get(hval, last), hk1[last],
+        _slot_k2(hk2, hnode, hval, last),
+    )  # fmt: skip
     hpos[node] = 0
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def heap_set(hk1, hk2, hnode, hpos, cnt, node, k1, k2):
+    """Insert `node` with key (k1, k2) into a heap of both keys (A*'s), or move it there."""
+    _heap_set(hk1, hk2, hnode, None, hpos, cnt, node, node, 0, k1, k2)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def heap_remove(hk1, hk2, hnode, hpos, cnt, node):
+    """Take the queued `node` out of a heap of both keys (A*'s)."""
+    _heap_remove(hk1, hk2, hnode, None, hpos, cnt, node)
 
 
 # ---------------------------------------------------------------- D* Lite
@@ -482,30 +585,66 @@ def _without_band(key_params):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def _key_at(s, r, c, g, rhs, key_params):
-    """D* Lite's key of state `s` at cell (r, c).
+def _rhs(g, hval, hpos, s):
+    """rhs of state `s`: in its heap slot while it is queued (inconsistent), else its g.
+
+    Both are read before the choice (an unqueued state reads the last slot, unused), so
+    that the arrays' reference counts are pruned (see the module notes)."""
+    i = hpos[s]
+    queued = _decode(hval[i - 1])
+    own = load(g, s)
+    return queued if i > 0 else own
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _key_of(r, c, head, g_s, rhs_s, key_params):
+    """D* Lite's key of the state at cell (r, c) entered with `head`, whose g and rhs are
+    `g_s` and `rhs_s`.
 
     k1 = min(g, rhs) + h(start, s) + km. On equal k1, under-consistent states (g < rhs,
     whose stale g could mislead the path) come first; among the rest the one nearer the
     start (larger cost-to-goal) comes first, so open floors expand only a corridor.
     """
     km = key_params[2]
-    g_s = load(g, s)
-    rhs_s = load(rhs, s)
     m = min(g_s, rhs_s)
-    k1 = m + _h(r, c, s & 7, key_params) + km
+    k1 = m + _h(r, c, head, key_params) + km
     k2 = -INF if g_s < rhs_s else -m
     return k1, k2
 
 
+@njit(cache=True, nogil=True, forceinline=True)
+def _set_rhs(s, r, c, v, g, hk1, hnode, hval, hpos, cnt, key_params):
+    """Set rhs of state `s` (at cell (r, c)) to `v`, then D* Lite's UpdateVertex: queue `s`
+    at its key if it is inconsistent (its rhs goes into its heap slot), else unqueue it
+    (its rhs is then its g)."""
+    x = _encode(hval, v)
+    v = _decode(x)
+    cnt[C_SAT] |= (v == INF) & (x != 0)  # only a saturated uint32 reads +inf but for 0
+    g_s = load(g, s)
+    if g_s != v:
+        k1 = _key_of(r, c, s & 7, g_s, v, key_params)[0]
+        code = ~s if g_s < v else s
+        _heap_set(hk1, None, hnode, hval, hpos, cnt, s, code, x, k1, _k2_code(code, x))
+    elif hpos[s] > 0:
+        _heap_remove(hk1, None, hnode, hval, hpos, cnt, s)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _update_vertex(s, r, c, g, hk1, hnode, hval, hpos, cnt, key_params):
+    """D* Lite's UpdateVertex of state `s` (at cell (r, c)) as its g and rhs stand: also
+    what gives a queued state its key under a changed heuristic."""
+    rhs_s = _rhs(g, hval, hpos, s)
+    _set_rhs(s, r, c, rhs_s, g, hk1, hnode, hval, hpos, cnt, key_params)
+
+
 @njit(cache=True, nogil=True)
-def key(s, g, rhs, start, km, cols, ip, fp, pot, epot):
-    """D* Lite's key of state `s` (see `_key_at`) for callers that hold only state numbers."""
+def dstar_set_rhs(cols, s, v, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot, epot):
+    """`_set_rhs` for callers that hold only state numbers (a new goal's states)."""
     shift = _state_shift(ip)
     cell = s >> shift
     r = cell // cols
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
-    return _key_at(s, r, cell - r * cols, g, rhs, key_params)
+    _set_rhs(s, r, cell - r * cols, v, g, hk1, hnode, hval, hpos, cnt, key_params)
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -519,19 +658,9 @@ def _dead_end(mult, cell, start_cell, goal_cell):
     return mult[cell] == INF and cell != start_cell and cell != goal_cell
 
 
-@njit(cache=True, nogil=True, forceinline=True)
-def _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params):
-    """D* Lite's UpdateVertex: queue state `s` (at cell (r, c)) if inconsistent, else unqueue it."""
-    if load(g, s) != load(rhs, s):
-        k1, k2 = _key_at(s, r, c, g, rhs, key_params)
-        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
-    elif hpos[s] > 0:
-        heap_remove(hk1, hk2, hnode, hpos, cnt, s)
-
-
 @njit(cache=True, nogil=True)
 def dstar_update_sources(
-    mult, emask, rows, cols, sources, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot,
+    mult, emask, rows, cols, sources, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot,
     epot,
 ):  # fmt: skip
     """Re-derive rhs of every state of the `sources` cells, whose outgoing edges changed.
@@ -559,22 +688,22 @@ def dstar_update_sources(
             for h in range(heads):  # +inf and unqueued: consistent as far as anyone can tell
                 s = (cell << shift) | h
                 _store(g, s, INF)
-                _store(rhs, s, INF)
-                if hpos[s] > 0:
-                    heap_remove(hk1, hk2, hnode, hpos, cnt, s)
+                if hpos[s] > 0:  # unqueued, its rhs is its g
+                    _heap_remove(hk1, None, hnode, hval, hpos, cnt, s)
             continue
         if heads == 8 and cell != goal_cell:
             _best_rhs_heads(mult, emask, rows, cols, r, c, g, model, shift, best)
         for h in range(heads):
             s = (cell << shift) | h
-            if cell != goal_cell:
-                v = (
-                    best[h]
-                    if heads == 8
-                    else _best_rhs(mult, emask, rows, cols, r, c, 0, g, model, shift, hmask)
-                )
-                _store(rhs, s, v)
-            _update_vertex(s, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+            if cell == goal_cell:
+                _update_vertex(s, r, c, g, hk1, hnode, hval, hpos, cnt, key_params)
+                continue
+            v = (
+                best[h]
+                if heads == 8
+                else _best_rhs(mult, emask, rows, cols, r, c, 0, g, model, shift, hmask)
+            )
+            _set_rhs(s, r, c, v, g, hk1, hnode, hval, hpos, cnt, key_params)
 
 
 @njit(cache=True, nogil=True)
@@ -624,7 +753,7 @@ def cheaper_near(cells, mult, emask, ref_mult, ref_emask, rows, cols):
 @njit(cache=True, nogil=True)
 def dstar_notify(
     mult, emask, rows, cols, cells, pot_ready, seen_mult, seen_emask, band_mult, band_emask, g,
-    rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot,
+    hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot, epot,
 ):  # fmt: skip
     """Everything a change of the `cells`' multipliers asks of the search, in one call.
 
@@ -639,7 +768,7 @@ def dstar_notify(
     once that lowered it (BAND_FOLLOWS), around the cells cheaper than last seen and those
     whose P fell.
     """
-    state = (g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot)
+    state = (g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot, epot)
     sources = _neighbourhood(cells, cells.shape[0], rows, cols)
     cheap = sources
     if seen_mult.shape[0] == mult.shape[0]:
@@ -661,13 +790,13 @@ def dstar_notify(
 
 @njit(cache=True, nogil=True)
 def dstar_compute(
-    mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot,
+    mult, emask, rows, cols, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot, epot,
     log,
 ):  # fmt: skip
     """D* Lite's ComputeShortestPath (`_compute`), with the band's key terms only where the
     band potential is on."""
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, _state_shift(ip))
-    args = (mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp)
+    args = (mult, emask, rows, cols, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp)
     if ip[IP_BAND] != 0:
         return _compute(*args, key_params, log)
     return _compute(*args, _without_band(key_params), log)
@@ -675,7 +804,7 @@ def dstar_compute(
 
 @njit(cache=True, nogil=True, forceinline=True)
 def _compute(
-    mult, emask, rows, cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, key_params,
+    mult, emask, rows, cols, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, key_params,
     log,
 ):  # fmt: skip
     """D* Lite's ComputeShortestPath; logs expanded cells (lowered s, raised ~s) in order.
@@ -703,38 +832,41 @@ def _compute(
         # a robot inside an obstacle: its cost was not kept while the cell was blocked
         sc = scell - sr * cols
         head = start & hmask
-        _store(rhs, start, _best_rhs(mult, emask, rows, cols, sr, sc, head, g, model, shift, hmask))
-        _update_vertex(start, sr, sc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+        v = _best_rhs(mult, emask, rows, cols, sr, sc, head, g, model, shift, hmask)
+        _set_rhs(start, sr, sc, v, g, hk1, hnode, hval, hpos, cnt, key_params)
     while cnt[C_HEAP] > 0:
         if cnt[C_HEAP] + 8 > room:
             return False  # an expansion queues at most 8 states: the caller grows the heap
         g_start = load(g, start)
-        rhs_start = load(rhs, start)
+        rhs_start = _rhs(g, hval, hpos, start)
         ms = min(g_start, rhs_start)
         sk1 = ms + h_start + km
         sk2 = -ms
         tk1 = hk1[0]
-        tk2 = hk2[0]
+        code = hnode[0]
+        rhs_u = load(hval, 0)
+        tk2 = -INF if code < 0 else -rhs_u
         if not _before(tk1, tk2, sk1, sk2) and rhs_start == g_start:
             break
-        u = int(hnode[0])
+        u = _slot_state(None, code)
         cell = u >> shift
         r = cell // cols
         c = cell - r * cols
-        nk1, nk2 = _key_at(u, r, c, g, rhs, key_params)
+        g_old = load(g, u)
+        nk1, nk2 = _key_of(r, c, u & 7, g_old, rhs_u, key_params)
         if _before(tk1, tk2, nk1, nk2):
-            heap_set(hk1, hk2, hnode, hpos, cnt, u, nk1, nk2)
+            k2 = _k2_code(code, hval[0])
+            _heap_set(hk1, None, hnode, hval, hpos, cnt, u, code, hval[0], nk1, k2)
             continue
         cnt[C_EXP] += 1
-        g_old = load(g, u)
-        lowered = g_old > load(rhs, u)
+        lowered = g_old > rhs_u
         if lowered:
-            g[u] = rhs[u]  # stored alike
-            heap_remove(hk1, hk2, hnode, hpos, cnt, u)
+            g[u] = hval[0]  # stored alike
+            _heap_remove(hk1, None, hnode, hval, hpos, cnt, u)
             logged = cell
         else:
             _store(g, u, INF)
-            _update_vertex(u, r, c, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+            _set_rhs(u, r, c, rhs_u, g, hk1, hnode, hval, hpos, cnt, key_params)
             logged = ~cell
         if cnt[C_LOG] < cap:
             log[cnt[C_LOG]] = logged
@@ -749,7 +881,7 @@ def _compute(
             if pcell == goal_cell or _dead_end(mult, pcell, scell, goal_cell):
                 continue
             p = (pcell << shift) | ph
-            rhs_p = load(rhs, p)
+            rhs_p = _rhs(g, hval, hpos, p)
             if lowered and rhs_p <= g_u + 1.0:
                 continue  # an edge costs at least 1: no cheaper way through u, whatever its price
             cost = edge_cost(mult, emask, cols, pr, pc, ph, move, model)
@@ -759,13 +891,11 @@ def _compute(
                 v = cost + g_u
                 if not v < rhs_p:
                     continue
-                _store(rhs, p, v)
             elif rhs_p == cost + g_old:
                 v = _best_rhs(mult, emask, rows, cols, pr, pc, ph, g, model, shift, hmask)
-                _store(rhs, p, v)
             else:
                 continue
-            _update_vertex(p, pr, pc, g, rhs, hk1, hk2, hnode, hpos, cnt, key_params)
+            _set_rhs(p, pr, pc, v, g, hk1, hnode, hval, hpos, cnt, key_params)
     return True
 
 
@@ -833,10 +963,10 @@ def _lazy_pop(keys, items, n):
 @njit(cache=True, nogil=True, forceinline=True)
 def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar):
     """Dijkstra over the plain grid from the queued cells, lowering `pot` where it can; the
-    queued D* Lite states of every lowered cell get their new keys (`dstar` = g, rhs, hk1,
-    hk2, hnode, hpos, cnt, key_params, shift, heads). Returns the lowered cells (each once:
+    queued D* Lite states of every lowered cell get their new keys (`dstar` = g, D* Lite's
+    heap, cnt, key_params, shift, heads). Returns the lowered cells (each once:
     a cell is queued again only with a strictly lower value)."""
-    g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
+    g, hk1, hnode, hval, hpos, cnt, key_params, shift, heads = dstar
     out = np.empty(16, dtype=np.int64)
     lowered = 0
     while n > 0:
@@ -854,8 +984,7 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
         for h in range(heads):
             s = (u << shift) | h
             if hpos[s] > 0:
-                k1, k2 = _key_at(s, r, c, g, rhs, key_params)
-                heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+                _update_vertex(s, r, c, g, hk1, hnode, hval, hpos, cnt, key_params)
         for k in range(8):
             nr = r + DR[k]
             nc = c + DC[k]
@@ -970,7 +1099,7 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
 
 @njit(cache=True, nogil=True)
 def potential_lower(
-    mult, emask, rows, cols, targets, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot,
+    mult, emask, rows, cols, targets, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot,
     epot,
 ):  # fmt: skip
     """Keep `pot` a consistent lower bound after edges into the `targets` cells changed.
@@ -1000,26 +1129,29 @@ def potential_lower(
             keys, items, n = _lazy_push(keys, items, n, best, t)
     shift = _state_shift(ip)
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
-    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+    dstar = (g, hk1, hnode, hval, hpos, cnt, key_params, shift, ip[IP_HEADS])
     return _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar)
 
 
 @njit(cache=True, nogil=True)
-def dstar_rekey(cols, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp, pot, epot):
+def dstar_rekey(cols, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp, pot, epot):
     """Give every queued state its key under the current heuristic (after a new potential)."""
     shift = _state_shift(ip)
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
     n = cnt[C_HEAP]
     nodes = hnode[:n].copy()
+    values = hval[:n].copy()
     for i in range(n):
-        hpos[nodes[i]] = 0
+        hpos[_slot_state(None, nodes[i])] = 0
     cnt[C_HEAP] = 0
     for i in range(n):
-        s = nodes[i]
+        s = _slot_state(None, nodes[i])
         cell = s >> shift
         r = cell // cols
-        k1, k2 = _key_at(s, r, cell - r * cols, g, rhs, key_params)
-        heap_set(hk1, hk2, hnode, hpos, cnt, s, k1, k2)
+        rhs_s = _decode(values[i])
+        k1 = _key_of(r, cell - r * cols, s & 7, load(g, s), rhs_s, key_params)[0]
+        k2 = _k2_code(nodes[i], values[i])
+        _heap_set(hk1, None, hnode, hval, hpos, cnt, s, nodes[i], values[i], k1, k2)
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -1145,7 +1277,7 @@ def band_potential(mult, emask, rows, cols, start, ip, fp, pot, epot, margin, g,
 
 @njit(cache=True, nogil=True)
 def band_follow(
-    mult, emask, rows, cols, near, lowered, g, rhs, hk1, hk2, hnode, hpos, cnt, start, km, ip, fp,
+    mult, emask, rows, cols, near, lowered, g, hk1, hnode, hval, hpos, cnt, start, km, ip, fp,
     pot, epot,
 ):  # fmt: skip
     """Keep the band potential consistent after edges got cheaper and P fell: E must stay
@@ -1156,7 +1288,7 @@ def band_follow(
     sources = near if lowered.shape[0] == 0 else np.concatenate((near, lowered))
     shift = _state_shift(ip)
     key_params = _key_params(start, km, cols, ip, fp, pot, epot, shift)
-    dstar = (g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, ip[IP_HEADS])
+    dstar = (g, hk1, hnode, hval, hpos, cnt, key_params, shift, ip[IP_HEADS])
     return band_lower(mult, emask, rows, cols, sources, _model(ip, fp), dstar)
 
 
@@ -1170,7 +1302,7 @@ def band_lower(mult, emask, rows, cols, sources, model, dstar):
     D* Lite states whose E fell get their new keys (`dstar` as for `_spread_potential`).
     Returns the number of states lowered.
     """
-    g, rhs, hk1, hk2, hnode, hpos, cnt, key_params, shift, heads = dstar
+    g, hk1, hnode, hval, hpos, cnt, key_params, shift, heads = dstar
     epot = key_params[-1]
     keys = np.empty(64, dtype=np.float64)
     items = np.empty(64, dtype=np.int64)
@@ -1191,8 +1323,7 @@ def band_lower(mult, emask, rows, cols, sources, model, dstar):
         if hpos[t] > 0:
             cell = t >> shift
             r = cell // cols
-            k1, k2 = _key_at(t, r, cell - r * cols, g, rhs, key_params)
-            heap_set(hk1, hk2, hnode, hpos, cnt, t, k1, k2)
+            _update_vertex(t, r, cell - r * cols, g, hk1, hnode, hval, hpos, cnt, key_params)
         keys, items, n = _band_relax(
             mult, emask, rows, cols, t, epot, key_params, model, keys, items, n
         )

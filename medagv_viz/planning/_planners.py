@@ -23,7 +23,8 @@ from medagv_viz.planning._model import CostModel
 
 Cell = tuple[int, int]
 LOG_CAPACITY = 1 << 20
-HEAP_START = 256  # D* Lite's first heap capacity (states); it doubles as the search needs
+HEAP_START = 256  # D* Lite's first heap capacity (states); it grows as the search needs
+HEAP_GROWTH = 1.5  # by this factor: doubling left up to half of a large heap unused
 BAND_MARGIN_M = 2.5  # how much dearer (m) a repaired path may get and keep the band's focus
 COMPILE_NOTICE = "compiling the planner's kernels once (about 15 s; cached afterwards)"
 log = logging.getLogger(__name__)
@@ -359,33 +360,32 @@ class DStarLite(_GridSearch):
     Plan once with `plan(start, goal)`; afterwards tell it that the robot moved
     (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
     changed) and call `replan()`: only the affected part of the search is repaired.
-    State per cell on the plain grid: g and rhs (uint32 counts of cost quanta, see
-    `kernels.load`; float64 for a map whose costs outgrow them) and the heap slot (int32) =
-    12 bytes; on the lattice 8 states per cell plus the potential (float64 per cell) = 104
-    bytes, and once `prepare_repairs` ran, the band potential (uint32 per state) and the
-    multiplier and edge bits last seen and those the band was built on (5 + 5 bytes per
-    cell). The heap's two
-    keys and node (float64, float64, int32: 20 bytes) are held per queued state only: its
-    arrays grow as the search queues more.
+    State per cell on the plain grid: g (a uint32 count of cost quanta, see `kernels.load`;
+    float64 for a map whose costs outgrow it) and the heap slot (int32) = 8 bytes; on the
+    lattice 8 states per cell plus the potential (float64 per cell) = 72 bytes, and once
+    `prepare_repairs` ran, the band potential (uint32 per state) and the multiplier and edge
+    bits last seen and those the band was built on (5 + 5 bytes per cell). rhs is held only
+    for the queued states, which are the inconsistent ones (every other state has rhs = g),
+    in the heap beside their key and node (float64, int32, g's dtype: 16 bytes; the second
+    key is derived, see `kernels._slot_k2`): the heap's arrays grow as the search queues more.
     """
 
-    # g, rhs and heap slots: made afresh by `_new_state` for each goal
+    # g and heap slots: made afresh by `_new_state` for each goal, with the heap's rhs
     _g: NDArray[Any]
-    _rhs: NDArray[Any]
     _hpos: NDArray[np.int32]
+    _hval: NDArray[Any]
 
     def __init__(
         self, field: CostField, model: CostModel | None = None, wide: bool = False
     ) -> None:
         super().__init__(field, model)
         self._wide = wide  # g and rhs in float64 (it turns True when a cost outgrows uint32)
-        self._new_state()
-        # the heap: keys and nodes of the queued states, grown as the search needs
+        # the heap: key, node and rhs of the queued states, grown as the search needs
         cap = min(HEAP_START, self.n_states)
         self._hk1 = np.empty(cap)
-        self._hk2 = np.empty(cap)
         self._hnode = np.empty(cap, dtype=np.int32)
-        self._cnt = np.zeros(3, dtype=np.int64)
+        self._new_state()
+        self._cnt = np.zeros(4, dtype=np.int64)
         self._km = 0.0
         self._last_start: int | None = None
         # the last descent: (start state, states, its cells sorted, their positions)
@@ -413,12 +413,11 @@ class DStarLite(_GridSearch):
         self._searched = False
 
     def _new_state(self) -> None:
-        """Fresh g, rhs (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued),
-        as views of one block of zeros (`_lazy_zeros`)."""
+        """Fresh g (0: +inf, see `kernels.load`) and heap slots (slot + 1; 0: not queued), as
+        views of one block of zeros (`_lazy_zeros`); the heap's rhs of g's dtype."""
         value = np.float64 if self._wide else np.uint32
-        self._g, self._rhs, self._hpos = _lazy_zeros(
-            self.n_states, (value, value, np.int32), self.heads == 1
-        )
+        self._g, self._hpos = _lazy_zeros(self.n_states, (value, np.int32), self.heads == 1)
+        self._hval = np.empty(self._hnode.shape[0], dtype=value)
 
     @property
     def bytes_per_cell(self) -> float:
@@ -426,10 +425,10 @@ class DStarLite(_GridSearch):
         return sum(a.nbytes for a in self.state_arrays()) / (self._rows * self._cols)
 
     def state_arrays(self) -> tuple[NDArray[Any], ...]:
-        """The arrays of the search state: g, rhs, heap slots, the heap, and on the lattice
-        the potential, what it last saw of the field and what the band was built on (float32
-        and uint8 per cell each) and the band potential (uint32 per state)."""
-        arrays = (self._g, self._rhs, self._hpos, self._hk1, self._hk2, self._hnode)
+        """The arrays of the search state: g, heap slots, the heap (key, node, rhs), and on
+        the lattice the potential, what it last saw of the field and what the band was built
+        on (float32 and uint8 per cell each) and the band potential (uint32 per state)."""
+        arrays = (self._g, self._hpos, self._hk1, self._hnode, self._hval)
         band = (
             self._pot, self._epot, self._seen_mult, self._seen_emask, self._band_mult,
             self._band_emask,
@@ -452,9 +451,10 @@ class DStarLite(_GridSearch):
         self._band_job = None  # a band being prepared for the old goal
         self._last_start = self._start_state() if self.start is not None else None
         base = (goal[0] * self._cols + goal[1]) * self.heads
+        start = self._start_state() if self.start is not None else base
         for h in range(self.heads):
-            k.store(self._rhs, base + h, 0.0)
-            self._queue(base + h)
+            self._reserve(1)
+            k.dstar_set_rhs(self._cols, base + h, 0.0, *self._search_state(start))
 
     def move_start(self, start: Cell, heading: float = 0.0) -> None:
         """The robot is now at `start`; km grows by the heuristic distance it moved."""
@@ -561,26 +561,26 @@ class DStarLite(_GridSearch):
         return repaired
 
     def _reserve(self, extra: int) -> None:
-        """Grow the heap arrays (doubling, at most one slot per state) to hold `extra` more."""
+        """Grow the heap arrays (by HEAP_GROWTH, at most one slot per state) to hold `extra`
+        more."""
         cap, need = self._hnode.shape[0], int(self._cnt[k.C_HEAP]) + extra
         if need <= cap or cap == self.n_states:
             return
-        size = min(max(2 * cap, need), self.n_states)
+        size = min(max(int(HEAP_GROWTH * cap), need), self.n_states)
         used = int(self._cnt[k.C_HEAP])
-        for name in ("_hk1", "_hk2", "_hnode"):
+        for name in ("_hk1", "_hnode", "_hval"):
             old = getattr(self, name)
             grown = np.empty(size, dtype=old.dtype)
             grown[:used] = old[:used]
             setattr(self, name, grown)
 
     def _search_state(self, start: int) -> tuple:
-        """The kernels' search arguments, in their order: g, rhs, heap, counters, key terms."""
+        """The kernels' search arguments, in their order: g, heap, counters, key terms."""
         return (
             self._g,
-            self._rhs,
             self._hk1,
-            self._hk2,
             self._hnode,
+            self._hval,
             self._hpos,
             self._cnt,
             start,
@@ -765,9 +765,7 @@ class DStarLite(_GridSearch):
 
     def _saturated(self) -> bool:
         """Whether a cost outgrew the uint32 quanta (so +inf at the start may be a false one)."""
-        return not self._wide and bool(
-            (self._g == k.SATURATED).any() or (self._rhs == k.SATURATED).any()
-        )
+        return not self._wide and bool(self._cnt[k.C_SAT])
 
     def _widen(self) -> PlanResult:
         """Plan the current query again from scratch with float64 g and rhs."""
@@ -783,23 +781,6 @@ class DStarLite(_GridSearch):
         no cost there."""
         base = (cell[0] * self._cols + cell[1]) * self.heads
         return min(k.load(self._g, base + h) for h in range(self.heads)) * self._res
-
-    def _queue(self, s: int) -> None:
-        self._reserve(1)
-        start = self._start_state() if self.start is not None else s
-        k1, k2 = k.key(
-            s,
-            self._g,
-            self._rhs,
-            start,
-            self._km,
-            self._cols,
-            self._ip,
-            self._fp,
-            self._pot,
-            self._epot,
-        )
-        k.heap_set(self._hk1, self._hk2, self._hnode, self._hpos, self._cnt, s, k1, k2)
 
 
 class AStar(_GridSearch):
