@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -653,6 +654,25 @@ def test_exact_small_path() -> None:
     ]
     assert result.cost == pytest.approx(6 + 2 * 1.41, abs=1e-5)
     assert result.cost == pytest.approx(oracle_cost(field, field.model, (0, 0), (0, 4)), abs=1e-9)
+
+
+def test_a_plan_s_points_are_its_cells_centres() -> None:
+    """The path's points come from the frame's own cell -> world mapping (an offset origin, a
+    fine resolution), for both planners on both state spaces, and after a repair."""
+    frame = GridFrame(60, 80, 0.05, origin=(-3.2, 7.1))
+    occ = np.zeros(frame.shape, bool)
+    occ[10:50, 40] = True
+    for model in (MODELS["threat"], MODELS["lattice"]):
+        for make in (DStarLite, AStar):
+            field = CostField(frame, occ, replace(model, robot_radius=0.1))
+            planner = make(field)
+            result = planner.plan((5, 5), (55, 75))
+            _, changed = field.add_circle(Circle(*result.points[len(result.points) // 2], 0.2))
+            planner.notify_changed(changed)
+            for res in (result, planner.replan()):
+                assert res.reachable
+                np.testing.assert_array_equal(res.points, frame.cells_to_world(res.cells))
+                assert res.cells.dtype == np.int64
 
 
 # ------------------------------------------------------------ formulas

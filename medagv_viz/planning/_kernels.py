@@ -706,31 +706,36 @@ def dstar_update_sources(
             _set_rhs(s, r, c, v, g, hk1, hnode, hval, hpos, cnt, key_params)
 
 
-@njit(cache=True, nogil=True)
-def _neighbourhood(cells, n, rows, cols):
-    """The first `n` of `cells` and their 8 neighbours on the map, each once (sorted).
-
-    Marked on a bitmap of the cells' bounding box and read back in order: sorting the 9n
-    candidates took 36 us for a 0.3 m obstacle's 322 cells, the bitmap 8 us."""
+@njit(cache=True, nogil=True, forceinline=True)
+def _near_mask(cells, n, rows, cols):
+    """The first `n` of `cells` and their 8 neighbours on the map, marked on a bitmap of
+    their bounding box: (mask, first row, first column, width)."""
     r0, c0, r1, c1 = rows, cols, -1, -1
     for j in range(n):
         r, c = _row_col(cells[j], cols)
         r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
     r0, c0, r1, c1 = max(r0 - 1, 0), max(c0 - 1, 0), min(r1 + 1, rows - 1), min(c1 + 1, cols - 1)
     w = max(c1 - c0 + 1, 0)
-    mark = np.zeros(max(r1 - r0 + 1, 0) * w, dtype=np.bool_)
-    m = 0
+    mask = np.zeros(max(r1 - r0 + 1, 0) * w, dtype=np.bool_)
     for j in range(n):
         r, c = _row_col(cells[j], cols)
         for nr in range(max(r - 1, r0), min(r + 2, r1 + 1)):
             for nc in range(max(c - 1, c0), min(c + 2, c1 + 1)):
-                i = (nr - r0) * w + nc - c0
-                m += not mark[i]
-                mark[i] = True
-    near = np.empty(m, dtype=np.int64)
+                mask[(nr - r0) * w + nc - c0] = True
+    return mask, r0, c0, w
+
+
+@njit(cache=True, nogil=True)
+def _neighbourhood(cells, n, rows, cols):
+    """The first `n` of `cells` and their 8 neighbours on the map, each once (sorted).
+
+    Read back in order from `_near_mask`: sorting the 9n candidates took 36 us for a 0.3 m
+    obstacle's 322 cells, the bitmap 8 us."""
+    mask, r0, c0, w = _near_mask(cells, n, rows, cols)
+    near = np.empty(np.count_nonzero(mask), dtype=np.int64)
     m = 0
-    for i in range(mark.shape[0]):
-        if mark[i]:
+    for i in range(mask.shape[0]):
+        if mask[i]:
             near[m] = (r0 + i // w) * cols + c0 + i % w
             m += 1
     return near
@@ -1375,53 +1380,31 @@ def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
 
 
 @njit(cache=True, nogil=True)
-def first_divergence(mult, emask, rows, cols, g, states, indices, ip, fp):
-    """The first of `indices` (ascending positions in `states`) where the greedy descent
-    would now leave the cached path differently; -1 when it follows it everywhere."""
+def cached_divergence(mult, emask, rows, cols, g, states, changed, ip, fp):
+    """The first position of the cached path `states` where the greedy descent would now
+    leave it differently, among those a change of the `changed` cells can affect: a path cell
+    beside a changed cell (its multiplier prices the edges into it and the diagonals past it)
+    and the step before each; -1 when it follows the path at all of them. The changed cells'
+    neighbourhood is marked on a bitmap (`_near_mask`), so the path needs no sorted index."""
     model = _model(ip, fp)
     shift = _state_shift(ip)
     hmask = ip[IP_HEADS] - 1
-    last = states.shape[0] - 1
-    for j in range(indices.shape[0]):
-        i = indices[j]
-        if i >= last:
-            continue
-        s = states[i]
-        cell = s >> shift
-        r = cell // cols
-        c = cell - r * cols
-        k = _best_move(mult, emask, rows, cols, g, r, c, s & hmask, model, shift, hmask)
-        if k < 0:
-            return i
-        nxt = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
-        if nxt != states[i + 1]:
-            return i
+    mask, r0, c0, w = _near_mask(changed, changed.shape[0], rows, cols)
+    height = mask.shape[0] // w if w > 0 else 0
+    near_here = False
+    for i in range(states.shape[0]):
+        r, c = _row_col(states[i] >> shift, cols)
+        near = 0 <= r - r0 < height and 0 <= c - c0 < w and mask[(r - r0) * w + c - c0]
+        if i > 0 and (near or near_here):  # the step from i - 1 may now go elsewhere
+            s = states[i - 1]
+            pr, pc = _row_col(s >> shift, cols)
+            k = _best_move(mult, emask, rows, cols, g, pr, pc, s & hmask, model, shift, hmask)
+            if k < 0:
+                return i - 1
+            if ((((pr + DR[k]) * cols + pc + DC[k]) << shift) | (k & hmask)) != states[i]:
+                return i - 1
+        near_here = near
     return -1
-
-
-@njit(cache=True, nogil=True)
-def cached_divergence(mult, emask, rows, cols, g, states, sorted_cells, order, changed, ip, fp):
-    """`first_divergence` over the path positions a change can affect: those beside a
-    changed cell (its multiplier prices the edges into it and the diagonals past it) and
-    the step before each. `sorted_cells` are the path's cells sorted, `order` their
-    positions in `states`."""
-    n = states.shape[0]
-    flag = np.zeros(n, dtype=np.bool_)
-    n_cells = rows * cols
-    for j in range(changed.shape[0]):
-        for dr in range(-1, 2):
-            for dc in range(-1, 2):
-                x = changed[j] + dr * cols + dc
-                if x < 0 or x >= n_cells:
-                    continue
-                lo = np.searchsorted(sorted_cells, x)
-                while lo < n and sorted_cells[lo] == x:
-                    i = order[lo]
-                    flag[i] = True
-                    if i > 0:
-                        flag[i - 1] = True
-                    lo += 1
-    return first_divergence(mult, emask, rows, cols, g, states, np.nonzero(flag)[0], ip, fp)
 
 
 @njit(cache=True, nogil=True)
@@ -1462,6 +1445,22 @@ def extract_path(mult, emask, rows, cols, g, start, ip, fp):
         cell = r * cols + c
         s = (cell << shift) | head
     return out
+
+
+@njit(cache=True, nogil=True)
+def path_cells(states, shift, cols, x0, y0, res):
+    """The (row, col) cells of a state sequence and their centres (x, y): what
+    `GridFrame.cells_to_world` gives, in one pass instead of six numpy calls."""
+    n = states.shape[0]
+    cells = np.empty((n, 2), dtype=np.int64)
+    points = np.empty((n, 2))
+    for i in range(n):
+        r, c = _row_col(states[i] >> shift, cols)
+        cells[i, 0] = r
+        cells[i, 1] = c
+        points[i, 0] = x0 + (c + 0.5) * res
+        points[i, 1] = y0 + (r + 0.5) * res
+    return cells, points
 
 
 @njit(cache=True, nogil=True)

@@ -198,9 +198,10 @@ class _GridSearch:
         if self._geometry is not None and self._geometry[0] is states:
             cells, points, headings = self._geometry[1:]  # the same descent as last time
         else:
-            flat = states // self.heads
-            cells = np.column_stack((flat // self._cols, flat % self._cols)).astype(np.int64)
-            points = self.field.frame.cells_to_world(cells)
+            frame = self.field.frame
+            x0, y0 = (float(v) for v in frame.origin)
+            shift = self.heads.bit_length() - 1
+            cells, points = k.path_cells(states, shift, self._cols, x0, y0, self._res)
             headings = _path_headings(points, self._start_heading * math.pi / 4.0)
             self._geometry = (states, cells, points, headings)
         reachable = states.shape[0] > 0 and math.isfinite(cost)
@@ -388,9 +389,8 @@ class DStarLite(_GridSearch):
         self._cnt = np.zeros(4, dtype=np.int64)
         self._km = 0.0
         self._last_start: int | None = None
-        # the last descent: (start state, states, its cells sorted, their positions)
-        self._path: tuple[int, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None
-        self._path = None
+        # the last descent: (start state, states)
+        self._path: tuple[int, NDArray[np.int64]] | None = None
         self._touched: list[NDArray[np.int64]] = []  # cells changed since the descent
         # On the lattice (with b = a) the heuristic is a plain-grid cost from the start, which
         # knows the walls: `_pot_ready` says it has been computed for the current goal's search.
@@ -491,17 +491,13 @@ class DStarLite(_GridSearch):
         )
 
     def _remember(self, start: int, states: NDArray[np.int64]) -> None:
-        cells = states // self.heads
-        order = np.argsort(cells, kind="stable")
-        self._path = (start, states, cells[order], order)
+        self._path = (start, states)
         self._touched = []
 
     def warm_up_repair(self) -> None:
         """Run the descent-repair kernels once on this search (for `warm_up`: a tiny grid
         rarely takes the path that calls them)."""
         states = self._path[1] if self._path is not None else np.zeros(1, dtype=np.int64)
-        cells = np.sort(states // self.heads)
-        order = np.argsort(states // self.heads, kind="stable")
         k.cached_divergence(
             self._mult,
             self._emask,
@@ -509,9 +505,7 @@ class DStarLite(_GridSearch):
             self._cols,
             self._g,
             states,
-            cells,
-            order,
-            cells[:1],
+            states[:1] // self.heads,
             self._ip,
             self._fp,
         )
@@ -526,7 +520,7 @@ class DStarLite(_GridSearch):
         """
         if self._cnt[k.C_EXP] != 0 or self._path is None or self._path[0] != start:
             return None
-        _, states, sorted_cells, order = self._path
+        states = self._path[1]
         if not self._touched:
             return states
         changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
@@ -538,8 +532,6 @@ class DStarLite(_GridSearch):
             self._cols,
             self._g,
             states,
-            sorted_cells,
-            order,
             changed,
             self._ip,
             self._fp,
