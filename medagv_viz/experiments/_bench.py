@@ -318,7 +318,8 @@ def replan_figures(
 ) -> dict[str, Any]:
     """Replan times after (i) a pedestrian steps one cell near the robot, (ii) an obstacle
     appears mid-path, (iii) it goes away; each beside an A* plan from scratch on the same
-    changed field. The robot stays at the start, so the D* repair is all that is measured.
+    changed field (for (i), a copy of the field walked the same way, after the D* steps).
+    The robot stays at the start, so the D* repair is all that is measured.
 
     D* is timed over `notify_changed` + `replan()`; the field update (`add/move/remove_circle`)
     is timed on its own, since every planner needs it.
@@ -334,12 +335,7 @@ def replan_figures(
 
     def after_change(name: str, changed: NDArray[np.int64], field_ms: float) -> None:
         s = samples[name]
-
-        def repair() -> Any:
-            dstar.notify_changed(changed)
-            return dstar.replan()
-
-        d_res, d_ms = _timed(repair)
+        d_res, d_ms = _timed_repair(dstar, changed)
         a_res, a_ms = _timed(lambda: astar.plan(bmap.start, bmap.goal, bmap.heading))
         check(f"{where} {SCENARIO_TITLES[name]} #{len(s.dstar_ms)}", d_res.cost, a_res.cost)
         s.field_ms.append(field_ms)
@@ -348,17 +344,37 @@ def replan_figures(
         s.astar_ms.append(a_ms)
         s.astar_expanded.append(a_res.expanded)
 
+    # (i) D* repairs one pedestrian step after another, with only the field's update between
+    # them, as in a simulation; A* afterwards, on a second field walked the same way. An A*
+    # from scratch between the steps would write ~40 MB of fresh search arrays on a 1000²
+    # map and leave each repair with a cold cache, which no simulation step does.
     route = _crossing_route(base.cells, frame.shape, ahead=10)
     radius = max(0.3, 0.75 * frame.resolution)
-    handle, changed = space.add_circle(Circle(*frame.cell_to_world(*route[0]), radius))
+    walk = [Circle(*frame.cell_to_world(*route[_bounce(i, len(route))]), radius) for i in
+            range(moves + 1)]  # fmt: skip
+    steps = samples["pedestrian_step"]
+    handle, changed = space.add_circle(walk[0])
     dstar.notify_changed(changed)
     dstar.replan()
-    for step in range(1, moves + 1):
-        x, y = frame.cell_to_world(*route[_bounce(step, len(route))])
-        (handle, changed), ms = _timed(partial(space.move_circle, handle, x, y))
-        after_change("pedestrian_step", changed, ms)
+    d_costs = []
+    for circle in walk[1:]:
+        (handle, changed), ms = _timed(partial(space.move_circle, handle, circle.x, circle.y))
+        d_res, d_ms = _timed_repair(dstar, changed)
+        d_costs.append(d_res.cost)
+        steps.field_ms.append(ms)
+        steps.dstar_ms.append(d_ms)
+        steps.dstar_expanded.append(d_res.expanded)
     dstar.notify_changed(space.remove_circle(handle))
     dstar.replan()
+    walked = bmap.field(model)
+    walked_astar = AStar(walked, model)
+    handle, _ = walked.add_circle(walk[0])
+    for i, circle in enumerate(walk[1:]):
+        handle, _ = walked.move_circle(handle, circle.x, circle.y)
+        a_res, a_ms = _timed(lambda: walked_astar.plan(bmap.start, bmap.goal, bmap.heading))
+        check(f"{where} {SCENARIO_TITLES['pedestrian_step']} #{i}", d_costs[i], a_res.cost)
+        steps.astar_ms.append(a_ms)
+        steps.astar_expanded.append(a_res.expanded)
 
     last = base.cells.shape[0] - 1
     spots = np.unique(np.round(np.linspace(0.3, 0.7, placements) * last).astype(np.int64))
