@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from medagv_viz.planning import AStar
-from medagv_viz.planning._kernels import IP_BAND
+from medagv_viz.planning._kernels import BAND_ALONE, BAND_FOLLOWS, IP_BAND
 from medagv_viz.simulation import (
     AddObstacle,
     AddPedestrian,
@@ -216,6 +216,27 @@ def test_focused_repairs_keep_runs_reproducible_and_plans_exact(hospital: Ward) 
     first, checked, banded = run()
     assert checked >= 20 and banded >= checked // 2
     assert run()[0] == first
+
+
+def test_taking_a_clicked_obstacle_away_leaves_the_live_band_as_built(hospital: Ward) -> None:
+    """The live band is built on the field without the tracked people and the user's
+    obstacles: taking the last click's obstacle away makes no cell cheaper than that field,
+    so the band stays as built and nothing is lowered (built with the user's obstacles in it,
+    lowering it beyond a removed one took 22-150 ms per removal on this ward)."""
+    sim = Simulation(hospital, SimConfig(seed=0, focused_repairs=True))
+    sim.run(0.5)  # the clicks half-way between the band's starts (every 2 s): each starts
+    states = []  # with an obstacle on the field
+    for _ in range(10):
+        sim.run(sim.time + 1.0)
+        if sim.user_obstacles:
+            (circle,) = sim.user_obstacles.values()
+            sim.submit(RemoveObstacle(circle.x, circle.y, reach=0.01))
+            sim.apply_pending()
+            states.append(int(sim.planner._ip[IP_BAND]))  # type: ignore[attr-defined]
+        x, y = sim.result.points[min(30, len(sim.result.points) - 1)]
+        sim.submit(AddObstacle(float(x), float(y), 0.3), check=False)
+    assert len(states) == 9 and states.count(BAND_ALONE) >= 6
+    assert BAND_FOLLOWS not in states
 
 
 def test_e_stops_happen_in_the_corridor_and_the_agv_resumes(hospital: Ward) -> None:
