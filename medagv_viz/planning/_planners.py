@@ -498,22 +498,22 @@ class DStarLite(_GridSearch):
         """Run the descent-repair kernels once on this search (for `warm_up`: a tiny grid
         rarely takes the path that calls them)."""
         states = self._path[1] if self._path is not None else np.zeros(1, dtype=np.int64)
-        k.cached_divergence(
-            self._mult,
-            self._emask,
-            self._rows,
-            self._cols,
-            self._g,
-            states,
-            states[:1] // self.heads,
-            self._ip,
+        self._divergence(states, states[:1] // self.heads)
+
+    def _divergence(self, states: NDArray[np.int64], changed: NDArray[np.int64]) -> int:
+        """Where the descent would now leave the path `states` near the `changed` cells (-1:
+        nowhere), `kernels.cached_divergence`."""
+        i = k.cached_divergence(
+            self._mult, self._emask, self._rows, self._cols, self._g, states, changed, self._ip,
             self._fp,
-        )
+        )  # fmt: skip
+        return int(i)
 
     def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
         """The last descent, repaired, when nothing was expanded and the robot stayed put.
 
-        Then every g is as it was, so only path cells beside a changed cell can now choose
+        Then every g is as it was (but in cells that got blocked, which nothing enters), so
+        only path cells beside a changed cell can now choose
         another move (an equally cheap one: a dearer or cheaper optimum would have been
         expanded). Those are re-decided; the walk is redone from the first that differs.
         Walking the whole path again would otherwise be the entire cost of such a replan.
@@ -525,17 +525,7 @@ class DStarLite(_GridSearch):
             return states
         changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
         self._touched = []
-        i = k.cached_divergence(
-            self._mult,
-            self._emask,
-            self._rows,
-            self._cols,
-            self._g,
-            states,
-            changed,
-            self._ip,
-            self._fp,
-        )
+        i = self._divergence(states, changed)
         if i < 0:
             return states
         tail = k.extract_path(
