@@ -344,13 +344,15 @@ class CanvasLegend:
             self._redraw()
 
     def set_top(self, top: float) -> None:
-        """The threat scale's top (the map's largest finite J), which edits change."""
+        """The threat scale's top (the map's largest finite J), which edits change. The
+        legend is redrawn (13-18 ms, then an image per browser) only when the number it
+        shows changes: the top moves in the last digits with every circle near a wall."""
         with self._lock:
-            if top == self.top:
-                return
+            shown = _fmt(top) != _fmt(self.top)
             self.top = top
-            self._image = legend_image(self.layout, top)
-            self._redraw()
+            if shown:
+                self._image = legend_image(self.layout, top)
+                self._redraw()
 
     def show(self, client: viser.ClientHandle, shown: bool) -> None:
         """Show or hide the legend in this browser."""

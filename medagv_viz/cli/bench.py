@@ -250,7 +250,7 @@ def _live_frame_lines(f: dict[str, Any] | None) -> list[str]:
         f"{f['over_33_ms']} over 33 ms; the frame after each: max "
         f"{_num(f.get('after_replan_ms_max'))} ms",
         f"  in those: the planner p50 {_num(f['replan_plan_ms_p50'])} ms, drawing p50 "
-        f"{_num(f['replan_draw_ms_p50'])} ms (the rest: field update, smoothing, wavefront); "
+        f"{_num(f['replan_draw_ms_p50'])} ms (the rest: field update, notify, smoothing); "
         f"click -> path drawn p50 {_num(f['click_ms_p50'])} ms, p99 {_num(f['click_ms_p99'])} "
         "ms",
     ]
