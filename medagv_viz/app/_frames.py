@@ -53,20 +53,18 @@ def _drive(app: LiveApp, clicks: int, rng: np.random.Generator) -> dict[str, Any
     placed: list[AddObstacle | None] = [None]
     done = threading.Event()
     start = time.perf_counter() + CLICK_EVERY_S / 2
-    first = len(app.frames)  # frames from the first click on (the start-up's are not timed)
     for k in range(clicks):
         due = start + k * CLICK_EVERY_S + float(rng.uniform(0.0, TICK_S))
         time.sleep(max(0.0, due - time.perf_counter()))
         offset = float(rng.uniform(2.0, 8.0))
         if k == 0:
-            first = len(app.frames)
+            app.frames.clear()  # frames from the first click on (the start-up's are not timed)
         app.clicked_at = time.perf_counter()
         app.run_in_sim_thread(partial(_click, app, placed, offset))
     app.run_in_sim_thread(done.set)
     done.wait(timeout=10.0)
     time.sleep(2 * TICK_S)  # the last click's path drawn
-    frames = list(app.frames)[first:]
-    return _figures(frames, app.click_to_path_ms)
+    return _figures(list(app.frames), app.click_to_path_ms)
 
 
 def _figures(frames: list[FrameTime], drawn: list[float]) -> dict[str, Any]:
