@@ -192,9 +192,10 @@ def heuristic(a_cell, b_cell, cols, fp):
 # second key is derived from the slot: -inf under-consistent, else -rhs (see `_key_of`),
 # compared in the heap as a code in that order (`_k2_code`). That is 16 bytes per queued
 # state rather than 20 plus an rhs for every state. Reading rhs from the slot of a queued
-# state costs a random access (the floor's lattice search 1.11x slower, measured); four
-# children per node (half the levels, the four keys of a sift's step in one cache line)
-# won that back.
+# state costs a random access (the floor's lattice plan 1.11x slower, measured); four
+# children per node in D* Lite's heap (half the levels, the four keys of a sift's step in
+# one cache line) won that back. A*'s heap stays binary: four children made A* on the
+# floor's lattice 1.29x slower (823 -> 1,062 ms, measured).
 _INLINED = {"cache": True, "nogil": True, "forceinline": True}  # these overloads' jit options
 
 
@@ -228,6 +229,18 @@ def _slot_k2_impl(hk2, hnode, hval, j):
     if isinstance(hk2, types.NoneType):
         return lambda hk2, hnode, hval, j: _k2_code(hnode[j], hval[j])
     return lambda hk2, hnode, hval, j: hk2[j]
+
+
+def _fan_shift(hk2):  # compiled only, through its overload
+    """log2 of the children per node: 4 in D* Lite's heap (no hk2), 2 in A*'s."""
+    raise NotImplementedError
+
+
+@overload(_fan_shift, jit_options=_INLINED)
+def _fan_shift_impl(hk2):
+    if isinstance(hk2, types.NoneType):
+        return lambda hk2: 2
+    return lambda hk2: 1
 
 
 def _slot_state(hk2, code):  # compiled only, through its overload
@@ -288,23 +301,35 @@ def _fill_slot(hk1, hk2, hnode, hval, hpos, i, j, k1, k2):
 
 
 @njit(cache=True, nogil=True, forceinline=True)
+def _prefer(hk1, hk2, hnode, hval, child, best, bk1, bk2):
+    """Slot `child` and its keys if they sort before slot `best`'s (bk1, bk2), else the
+    latter (one step of picking the least child)."""
+    ck1 = hk1[child]
+    ck2 = _slot_k2(hk2, hnode, hval, child)
+    if _before(ck1, ck2, bk1, bk2):
+        return child, ck1, ck2
+    return best, bk1, bk2
+
+
+@njit(cache=True, nogil=True, forceinline=True)
 def _place(hk1, hk2, hnode, hval, hpos, i, n, code, val, k1, k2):
     """Put node `code` (value `val`) with key (k1, k2) into the free slot `i` of a heap of `n`
     elements.
 
     The hole moves up while the key sorts before the parent's, otherwise down while the
-    least of the (up to 4) children sorts before the key, one copy per level. This is where
-    the classic swapping sift-up then sift-down puts the node: once it has moved up, its new
-    children sort after the parent it displaced, so sifting down would not move it. A slot
-    `i` >= n is just filled.
+    least of the children (2 or 4, `_fan_shift`) sorts before the key, one copy per level.
+    This is where the classic swapping sift-up then sift-down puts the node: once it has
+    moved up, its new children sort after the parent it displaced, so sifting down would
+    not move it. A slot `i` >= n is just filled.
     """
+    fan = _fan_shift(hk2)
     up = False
     if 0 < i < n:
-        p = (i - 1) >> 2
+        p = (i - 1) >> fan
         up = _before(k1, k2, hk1[p], _slot_k2(hk2, hnode, hval, p))
     if up:
         while i > 0:
-            p = (i - 1) >> 2
+            p = (i - 1) >> fan
             pk1 = hk1[p]
             pk2 = _slot_k2(hk2, hnode, hval, p)
             if not _before(k1, k2, pk1, pk2):
@@ -313,18 +338,17 @@ def _place(hk1, hk2, hnode, hval, hpos, i, n, code, val, k1, k2):
             i = p
     else:
         while True:
-            best = 4 * i + 1
+            best = (i << fan) + 1
             if best >= n:
                 break
             bk1 = hk1[best]
             bk2 = _slot_k2(hk2, hnode, hval, best)
-            for child in range(best + 1, min(best + 4, n)):
-                ck1 = hk1[child]
-                ck2 = _slot_k2(hk2, hnode, hval, child)
-                if _before(ck1, ck2, bk1, bk2):
-                    best = child
-                    bk1 = ck1
-                    bk2 = ck2
+            if fan == 1:  # as a loop, the binary case made A* 1.2x slower (measured)
+                if best + 1 < n:
+                    best, bk1, bk2 = _prefer(hk1, hk2, hnode, hval, best + 1, best, bk1, bk2)
+            else:
+                for child in range(best + 1, min(best + (1 << fan), n)):
+                    best, bk1, bk2 = _prefer(hk1, hk2, hnode, hval, child, best, bk1, bk2)
             if not _before(bk1, bk2, k1, k2):
                 break
             _fill_slot(hk1, hk2, hnode, hval, hpos, i, best, bk1, bk2)
@@ -1004,30 +1028,6 @@ def _spread_potential(mult, emask, rows, cols, pot, keys, items, n, model, dstar
     return out[:lowered]
 
 
-@njit(cache=True, nogil=True, forceinline=True)
-def _bucket_link(head, nxt, prv, b, v):
-    """Put cell `v` first in bucket `b` of a bucket queue of doubly linked lists."""
-    first = head[b]
-    nxt[v] = first
-    prv[v] = -1
-    if first >= 0:
-        prv[first] = v
-    head[b] = v
-
-
-@njit(cache=True, nogil=True, forceinline=True)
-def _bucket_unlink(head, nxt, prv, b, v):
-    """Take cell `v` out of bucket `b`."""
-    after = nxt[v]
-    before = prv[v]
-    if before >= 0:
-        nxt[before] = after
-    else:
-        head[b] = after
-    if after >= 0:
-        prv[after] = before
-
-
 @njit(cache=True, nogil=True)
 def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     """Fill `pot` with min(plain-grid cost from cell `anchor`, cap); returns the cap.
@@ -1041,8 +1041,11 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     Its queue is Dinitz's buckets of the least edge cost (1: a step costs its length, at
     least 1, times a multiplier of at least 1): a cell in the lowest bucket is settled, since
     its cheapest predecessor lies a whole bucket lower, so the cells of one bucket go in any
-    order, and pushing or moving a cell takes O(1). Buckets are kept modulo a power of two
-    above the dearest edge.
+    order. Each bucket is a stack; a cell lowered into another bucket is pushed again, and
+    its old entry is skipped when popped (its value no longer lies in that bucket). Buckets
+    are kept modulo a power of two above the dearest edge. (Doubly linked buckets, which
+    moved a cell in O(1), took 48.2 ms on the 0.6 M floor against 30.9 ms: their two
+    cell-sized arrays of links were read and written at random.)
     """
     model = _plain(_model(ip, fp))
     goal = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
@@ -1056,24 +1059,26 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
     while n_buckets < dearest + 3.0:
         n_buckets *= 2
     wrap = n_buckets - 1
-    head = np.full(n_buckets, -1, dtype=np.int32)
-    nxt = np.empty(n_cells, dtype=np.int32)
-    prv = np.empty(n_cells, dtype=np.int32)
+    stacks = [np.empty(1024, dtype=np.int32) for _ in range(n_buckets)]
+    size = np.zeros(n_buckets, dtype=np.int64)
     pot[:] = INF
     pot[anchor] = 0.0
-    _bucket_link(head, nxt, prv, 0, anchor)
+    stacks[0][0] = anchor
+    size[0] = 1
     queued = 1
     level = 0
     limit = INF
     while queued > 0 and level <= limit:
         b = level & wrap
-        u = head[b]
-        if u < 0:
+        if size[b] == 0:
             level += 1
             continue
-        _bucket_unlink(head, nxt, prv, b, u)
+        size[b] -= 1
         queued -= 1
+        u = stacks[b][size[b]]
         key = pot[u]
+        if np.int64(key) != level:
+            continue  # lowered into an earlier bucket since it was pushed here: done
         if u == goal:
             limit = key * POT_REACH + POT_SLACK
         r = u // cols
@@ -1089,12 +1094,15 @@ def potential_from(mult, emask, rows, cols, anchor, pot, ip, fp):
                 continue  # an edge costs at least 1: settled cells (half of them) need no price
             nv = key + edge_cost(mult, emask, cols, r, c, 0, k, model)
             if nv < old:
-                if old < INF:
-                    _bucket_unlink(head, nxt, prv, np.int64(old) & wrap, v)
-                else:
-                    queued += 1
                 pot[v] = nv
-                _bucket_link(head, nxt, prv, np.int64(nv) & wrap, v)
+                nb = np.int64(nv) & wrap
+                if size[nb] == stacks[nb].shape[0]:
+                    grown = np.empty(2 * size[nb], dtype=np.int32)
+                    grown[: size[nb]] = stacks[nb]
+                    stacks[nb] = grown
+                stacks[nb][size[nb]] = v
+                size[nb] += 1
+                queued += 1
     if limit < INF:
         for i in range(n_cells):
             if pot[i] > limit:
