@@ -667,7 +667,8 @@ def test_a_plan_s_points_are_its_cells_centres() -> None:
             field = CostField(frame, occ, replace(model, robot_radius=0.1))
             planner = make(field)
             result = planner.plan((5, 5), (55, 75))
-            _, changed = field.add_circle(Circle(*result.points[len(result.points) // 2], 0.2))
+            x, y = result.points[len(result.points) // 2]
+            _, changed = field.add_circle(Circle(float(x), float(y), 0.2))
             planner.notify_changed(changed)
             for res in (result, planner.replan()):
                 assert res.reachable
