@@ -830,6 +830,7 @@ def scaling_figures(
                     "dstar_expanded": base.expanded,
                     "astar_ms": a_ms,
                     "repair_ms_p50": _pct(rep, 50),
+                    "ratio_astar_repair": _ratio(a_ms, _pct(rep, 50)),
                 }
             )
     return out
