@@ -350,8 +350,8 @@ def replan_figures(
     # map and leave each repair with a cold cache, which no simulation step does.
     route = _crossing_route(base.cells, frame.shape, ahead=10)
     radius = max(0.3, 0.75 * frame.resolution)
-    walk = [Circle(*frame.cell_to_world(*route[_bounce(i, len(route))]), radius) for i in
-            range(moves + 1)]  # fmt: skip
+    centres = [frame.cell_to_world(*route[_bounce(i, len(route))]) for i in range(moves + 1)]
+    walk = [Circle(x, y, radius) for x, y in centres]
     steps = samples["pedestrian_step"]
     handle, changed = space.add_circle(walk[0])
     dstar.notify_changed(changed)
