@@ -39,7 +39,7 @@ from medagv_viz.app._scene import (
     union,
     wall_mesh,
 )
-from medagv_viz.app._wavefront import SLICES, WAVE_LOWERED_RGB, WAVE_RAISED_RGB, label_boxes
+from medagv_viz.app._wavefront import SLICES, WAVE_LOWERED_RGB, WAVE_RAISED_RGB, cell_boxes
 from medagv_viz.ward import Circle, GridFrame, Ward
 
 SCREENSHOT = "/tmp/scene.png"
@@ -209,12 +209,13 @@ def test_wavefront_meshes_cover_exactly_the_expanded_cells(scene: WardScene) -> 
         assert colours == [expected]
 
 
-def test_label_boxes_tile_a_label_grid() -> None:
+def test_cell_boxes_tile_a_label_grid() -> None:
     rng = np.random.default_rng(7)
     labels = rng.integers(0, 4, (37, 53)) * (rng.random((37, 53)) < 0.6)
     labels[9:21, 4:31] = 0
     labels[10:20, 5:30] = 2  # an isolated block: one box
-    boxes, lab = label_boxes(labels)
+    flat = np.flatnonzero(labels)
+    boxes, lab = cell_boxes(flat, labels.reshape(-1)[flat], labels.shape[1])
     cover = np.zeros(labels.shape, dtype=int)
     for (r0, r1, c0, c1), value in zip(boxes, lab, strict=True):
         assert (labels[r0:r1, c0:c1] == value).all()

@@ -38,22 +38,17 @@ _NO_VERTICES = np.zeros((3, 3), dtype=np.float32)  # a hidden mesh's stand-in: o
 _NO_FACES = np.array([[0, 1, 2]], dtype=np.uint32)
 
 
-def label_boxes(labels: NDArray[np.integer]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Cover the non-zero cells of a label grid with few boxes of one label each.
-
-    Row runs of equal labels, then identical runs in consecutive rows merged upwards.
-    Returns `(B, 4)` half-open `[row0, row1, col0, col1]` boxes that tile the non-zero
-    cells exactly, and each box's label `(B,)`.
-    """
-    flat = np.flatnonzero(labels)
-    return cell_boxes(flat, np.asarray(labels).reshape(-1)[flat], labels.shape[1])
-
-
 def cell_boxes(
     flat: NDArray[np.int64], labels: NDArray[np.int64], cols: int
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """`label_boxes` of the cells `flat` (`row * cols + col`, ascending, unique) labelled
-    `labels` (non-zero), all others 0: the work grows with the cells, not with the map."""
+    """Cover the cells `flat` (`row * cols + col`, ascending, unique) labelled `labels`
+    (non-zero; every other cell is 0) with few boxes of one label each; the work grows with
+    the cells, not with the map.
+
+    Row runs of equal labels, then identical runs in consecutive rows merged upwards.
+    Returns `(B, 4)` half-open `[row0, row1, col0, col1]` boxes that tile the labelled
+    cells exactly, and each box's label `(B,)`.
+    """
     if flat.size == 0:
         return np.empty((0, 4), dtype=np.int64), np.empty(0, dtype=np.int64)
     rows, col = np.divmod(flat, cols)
