@@ -430,9 +430,13 @@ class DStarLite(_GridSearch):
         on (float32 and uint8 per cell each) and the band potential (uint32 per state)."""
         arrays = (self._g, self._hpos, self._hk1, self._hnode, self._hval)
         band = (
-            self._pot, self._epot, self._seen_mult, self._seen_emask, self._band_mult,
+            self._pot,
+            self._epot,
+            self._seen_mult,
+            self._seen_emask,
+            self._band_mult,
             self._band_emask,
-        )  # fmt: skip
+        )
         return (*arrays, *band) if self._ip[k.IP_POT] else arrays
 
     def set_goal(self, goal: Cell) -> None:
@@ -504,9 +508,16 @@ class DStarLite(_GridSearch):
         """Where the descent would now leave the path `states` near the `changed` cells (-1:
         nowhere), `kernels.cached_divergence`."""
         i = k.cached_divergence(
-            self._mult, self._emask, self._rows, self._cols, self._g, states, changed, self._ip,
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._g,
+            states,
+            changed,
+            self._ip,
             self._fp,
-        )  # fmt: skip
+        )
         return int(i)
 
     def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
