@@ -147,6 +147,26 @@ def test_report_holds_every_figure_and_formats(report: dict[str, Any]) -> None:
     assert "MISMATCH" not in text
 
 
+def test_live_frames_are_measured_last_and_their_targets_evaluated_once(tiny: BenchMap) -> None:
+    """The bench command hands the app's frames to `build_report`, which evaluates the
+    targets once over everything; the JSON keeps the targets before the frames."""
+    frames = {"click_ms_p99": 12.0, "replan_ms_max": 40.0, "after_replan_ms_max": None}
+    calls: list[int] = []
+
+    def live_frames() -> dict[str, Any]:
+        calls.append(1)
+        return frames
+
+    report = build_report([tiny], [], repeat=1, moves=2, placements=1, live_frames=live_frames)
+    assert calls == [1] and report["live_frames"] is frames
+    assert list(report)[-2:] == ["targets", "live_frames"]
+    assert report["targets"] == evaluate_targets(report)
+    slowest = {t["target"]: t for t in report["targets"]}[
+        "live view: slowest frame with a replan or right after one (hospital_ward, 1x)"
+    ]
+    assert slowest["value"] == 40.0 and slowest["met"] is False
+
+
 def test_parser_and_size_validation() -> None:
     parser = argparse.ArgumentParser()
     add_bench_parser(parser.add_subparsers(dest="command"))

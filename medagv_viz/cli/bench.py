@@ -16,7 +16,6 @@ from medagv_viz.experiments import (
     SCALE_SIZES,
     SCENARIO_TITLES,
     SCENARIOS,
-    evaluate_targets,
     run_all,
 )
 from medagv_viz.ward import MAX_CELLS, load_ward
@@ -288,6 +287,13 @@ def run_bench(args: argparse.Namespace) -> int:
     default_sizes = QUICK_SIZES if args.quick else DEFAULT_SIZES
     sizes = _parse_sizes(args.sizes) if args.sizes else list(default_sizes)
     repeat = args.repeat if args.repeat is not None else (2 if args.quick else 5)
+
+    def live_frames() -> dict[str, Any]:
+        print("bench: hospital_ward live view frames (the app at 1x, no browser)", file=sys.stderr)
+        from medagv_viz.app import live_frame_figures  # viser: only once the figures need it
+
+        return live_frame_figures(load_ward("hospital_ward"), clicks=5 if args.quick else 20)
+
     report = run_all(
         sizes,
         repeat=repeat,
@@ -295,14 +301,8 @@ def run_bench(args: argparse.Namespace) -> int:
         events=5 if args.quick else 20,
         scale_sizes=() if args.quick else SCALE_SIZES,
         progress=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
+        live_frames=live_frames,
     )
-    print("bench: hospital_ward live view frames (the app at 1x, no browser)", file=sys.stderr)
-    from medagv_viz.app import live_frame_figures  # viser: only once the figures need it
-
-    report["live_frames"] = live_frame_figures(
-        load_ward("hospital_ward"), clicks=5 if args.quick else 20
-    )
-    report["targets"] = evaluate_targets(report)
     if args.json:
         print_json(report)
     else:

@@ -1013,12 +1013,15 @@ def build_report(
     floor: BenchMap | None = None,
     memory: bool = True,
     scale_sizes: Iterable[int] = (),
+    live_frames: Callable[[], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """Every figure for the given maps and simulations, as one JSON-ready dict.
 
     With `hospital`, also its mission legs' repairs (`events` each); with `floor`, the
     initial plan and memory on that large map (`memory`: also each process's peak RSS);
-    with `scale_sizes`, the growth with map size.
+    with `scale_sizes`, the growth with map size; with `live_frames`, the live view's
+    frame figures, measured last (a callable: this layer cannot import the app), so the
+    targets are evaluated once, over everything.
     """
     say = progress or (lambda _msg: None)
     load = os.getloadavg()[0]  # before the run: other work on the machine skews every figure
@@ -1049,6 +1052,7 @@ def build_report(
     for label, ward in sims:
         say(f"simulation, {label}")
         simulation.append(sim_figures(ward, label, sim_seconds))
+    frames = {} if live_frames is None else {"live_frames": live_frames()}
     first = maps[0]["models"]
     report: dict[str, Any] = {
         "machine": {
@@ -1079,7 +1083,8 @@ def build_report(
         "cost_checks": check.checked,
         "mismatches": check.mismatches,
     }
-    report["targets"] = evaluate_targets(report)
+    report["targets"] = evaluate_targets(report | frames)
+    report.update(frames)  # after the targets, where the report has always had them
     return report
 
 
@@ -1091,9 +1096,11 @@ def run_all(
     progress: Callable[[str], None] | None = None,
     events: int = 20,
     scale_sizes: Iterable[int] = SCALE_SIZES,
+    live_frames: Callable[[], dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
     """The whole benchmark: random maps of the given sides, the two bundled maps, the
-    hospital's mission legs, a ~600k-cell 0.05 m floor and the growth with map size."""
+    hospital's mission legs, a ~600k-cell 0.05 m floor, the growth with map size and
+    (`live_frames`, see `build_report`) the live view's frames."""
     paper = load_ward("paper_100")
     hospital = load_ward("hospital_ward")
     bmaps = [random_map(n, seed) for n in sizes] + [ward_map(paper), ward_map(hospital)]
@@ -1108,4 +1115,5 @@ def run_all(
         events=events,
         floor=floor_map(FLOOR_CELLS),
         scale_sizes=scale_sizes,
+        live_frames=live_frames,
     )
