@@ -857,6 +857,7 @@ def _compute(
     h_start = _h(sr, scell - sr * cols, start & ((1 << shift) - 1), key_params)
     cap = log.shape[0]
     room = hnode.shape[0] if hnode.shape[0] < g.shape[0] else g.shape[0] + 8
+    best = np.empty(8)  # a lattice cell's 8 rhs, derived together (`_best_rhs_heads`)
     if mult[scell] == INF and scell != goal_cell and cnt[C_HEAP] < room:
         # a robot inside an obstacle: its cost was not kept while the cell was blocked
         sc = scell - sr * cols
@@ -902,6 +903,38 @@ def _compute(
             cnt[C_LOG] += 1
         g_u = load(g, u)
         head = u & hmask
+        if hmask:
+            # lattice: every edge into u leaves the same cell by the same move, `head`
+            pr = r - DR[head]
+            pc = c - DC[head]
+            if not _on_map(rows, cols, pr, pc):
+                continue
+            pcell = pr * cols + pc
+            if pcell == goal_cell or _dead_end(mult, pcell, scell, goal_cell):
+                continue
+            move = _move_cost(mult, emask, cols, pr, pc, head, model)
+            if move == INF:
+                continue
+            derived = False  # whether `best` holds the 8 headings' rhs of that cell
+            for ph in range(8):
+                p = (pcell << 3) | ph
+                rhs_p = _rhs(g, hval, hpos, p)
+                if lowered and rhs_p <= g_u + 1.0:
+                    continue  # as below
+                cost = quantize(move + _turn_cost(ph, head, model))
+                if lowered:
+                    v = cost + g_u
+                    if not v < rhs_p:
+                        continue
+                elif rhs_p == cost + g_old:
+                    if not derived:
+                        _best_rhs_heads(mult, emask, rows, cols, pr, pc, g, model, shift, best)
+                        derived = True
+                    v = best[ph]
+                else:
+                    continue
+                _set_rhs(p, pr, pc, v, g, hk1, hnode, hval, hpos, cnt, key_params)
+            continue
         for k in range(8):
             pr, pc, ph, move = _predecessor(rows, cols, r, c, head, k, hmask)
             if pr < 0:
