@@ -10,10 +10,12 @@ from collections.abc import Sequence
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from medagv_viz.planning import AStar, CircleHandle, CostField, CostModel, DStarLite
-from medagv_viz.ward import Circle, GridFrame, load_ward, resolve_map
+from medagv_viz.ward import Circle, GridFrame, ThreatModel, load_ward, resolve_map
 
 DR = np.array([0, 1, 1, 1, 0, -1, -1, -1])
 DC = np.array([1, 1, 0, -1, -1, -1, 0, 1])
@@ -189,6 +191,63 @@ def test_local_updates_equal_a_fresh_field() -> None:
             fresh = CostField(frame, occ, model, list(field.circles.values()))
             np.testing.assert_array_equal(field.multiplier, fresh.multiplier)  # left as it was
             np.testing.assert_array_equal(field.edge_blocked, fresh.edge_blocked)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    res=st.sampled_from([0.05, 0.1, 0.5]),
+    corner=st.booleans(),
+    threat=st.sampled_from(["decay", "paper"]),
+    margin=st.floats(0.0, 6.0),
+    added=st.lists(
+        st.tuples(st.floats(-0.2, 1.2), st.floats(-0.2, 1.2), st.floats(0.1, 3.0), st.booleans()),
+        max_size=8,
+    ),
+    drop_built=st.lists(st.booleans(), min_size=6, max_size=6),
+    unknown_key=st.booleans(),
+)
+def test_arrays_without_equal_a_fresh_field_without_those_circles(
+    seed: int,
+    res: float,
+    corner: bool,
+    threat: ThreatModel,
+    margin: float,
+    added: list[tuple[float, float, float, bool]],
+    drop_built: list[bool],
+    unknown_key: bool,
+) -> None:
+    """`arrays_without(keys)` is, bit for bit, the multiplier and edge bits of a field built
+    without the circles `keys` (some off the map's edge, a key not on the field), and leaves
+    the field exactly as it was."""
+    frame, occ, built, radius = random_map(np.random.default_rng(seed), res)
+    model = CostModel(
+        robot_radius=radius, corner_cutting=corner, d=1.0, threat=threat, threat_margin=margin * res
+    )
+    field = CostField(frame, occ, model, built)
+    drop = {key for key in range(len(built)) if drop_built[key]}  # random_map: <= 5 circles
+    side = frame.cols * res
+    for fx, fy, fr, gone in added:
+        x, y = frame.origin[0] + fx * side, frame.origin[1] + fy * side
+        handle, _ = field.add_circle(Circle(x, y, fr * res))
+        if gone:
+            drop.add(handle.id)
+    keys = sorted(drop) + ([10_000] if unknown_key else [])
+    before = (field.multiplier.copy(), field.edge_blocked.copy(), field.blocked.copy())
+    circles = field.circles
+
+    mult, edges = field.arrays_without(keys)
+
+    fewer = CostField(frame, occ, model, [c for k, c in circles.items() if k not in drop])
+    assert mult.dtype == fewer.multiplier.dtype and edges.dtype == fewer.edge_blocked.dtype
+    np.testing.assert_array_equal(mult, fewer.multiplier)
+    np.testing.assert_array_equal(edges, fewer.edge_blocked)
+    assert field.circles == circles
+    for now, then in zip(
+        (field.multiplier, field.edge_blocked, field.blocked), before, strict=True
+    ):
+        np.testing.assert_array_equal(now, then)
+    assert field.add_circle(Circle(0.0, 0.0, res))[0].id == len(built) + len(added)
 
 
 def test_paper_100_inflation_blocks_cells_near_circles() -> None:

@@ -253,19 +253,20 @@ class CostField:
 
     def arrays_without(self, keys: Iterable[int]) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
         """Copies of the multiplier and edge bits as they would be without the circles
-        `keys` (a field nowhere dearer than this one); the field itself is left as it is."""
-        keys = list(keys)
-        circles = dict(self._circles)
-        gone = [circles[key] for key in keys if key in circles]
-        for key in keys:
-            self._circles.pop(key, None)
-        for circle in gone:
-            self._apply([circle])
-        arrays = (self.multiplier.copy(), self.edge_blocked.copy())
-        self._circles = circles
-        for circle in gone:
-            self._apply([circle])
-        return arrays
+        `keys` (a field nowhere dearer than this one); the field itself is left as it is.
+
+        Only the windows round those circles can differ: each is computed once, into the
+        copies, from the other circles (a cell's values do not depend on its window)."""
+        drop = set(keys)
+        kept = [c for key, c in self._circles.items() if key not in drop]
+        mult, edges = self.multiplier.copy(), self.edge_blocked.copy()
+        for key in drop & self._circles.keys():
+            window = self._window([self._circles[key]])
+            if window is None:
+                continue
+            r0, r1, c0, c1 = window
+            _, edges[r0:r1, c0:c1], mult[r0:r1, c0:c1] = self._window_arrays(r0, r1, c0, c1, kept)
+        return mult, edges
 
     def _corner_cut_edges(self) -> NDArray[np.uint8] | None:
         """Edge bits of the diagonals whose capsule touches a wall square (None: none).
@@ -292,7 +293,8 @@ class CostField:
             edges |= (hits.astype(np.uint8) << k).astype(np.uint8)
         return edges
 
-    def _apply(self, changed: list[Circle]) -> NDArray[np.int64]:
+    def _window(self, changed: list[Circle]) -> tuple[int, int, int, int] | None:
+        """Rows r0:r1, cols c0:c1 that circles `changed` can affect (None: off the map)."""
         f = self.frame
         res = f.resolution
         pad = self.reach + 1.5 * res
@@ -304,8 +306,13 @@ class CostField:
         r1 = min(math.floor((y1 - f.origin[1]) / res) + 1, f.rows)
         c0 = max(math.floor((x0 - f.origin[0]) / res), 0)
         c1 = min(math.floor((x1 - f.origin[0]) / res) + 1, f.cols)
-        if r0 >= r1 or c0 >= c1:
+        return None if r0 >= r1 or c0 >= c1 else (r0, r1, c0, c1)
+
+    def _apply(self, changed: list[Circle]) -> NDArray[np.int64]:
+        window = self._window(changed)
+        if window is None:
             return np.empty(0, dtype=np.int64)
+        r0, r1, c0, c1 = window
         before = self.multiplier[r0:r1, c0:c1].copy()
         edges_before = self.edge_blocked[r0:r1, c0:c1].copy()
         self._recompute(r0, r1, c0, c1)
@@ -313,38 +320,53 @@ class CostField:
             edges_before != self.edge_blocked[r0:r1, c0:c1]
         )
         rows, cols = np.nonzero(differ)
-        return (rows + r0) * f.cols + (cols + c0)
+        return (rows + r0) * self.frame.cols + (cols + c0)
 
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
         """Recompute blocked, edges and multiplier in rows r0:r1, cols c0:c1."""
+        window = (slice(r0, r1), slice(c0, c1))
+        self.blocked[window], self.edge_blocked[window], self.multiplier[window] = (
+            self._window_arrays(r0, r1, c0, c1, self._circles.values())
+        )
+
+    def _window_arrays(
+        self, r0: int, r1: int, c0: int, c1: int, circles: Iterable[Circle]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.uint8], NDArray[np.float64]]:
+        """Blocked, edge bits and multiplier of rows r0:r1, cols c0:c1 with `circles` on the
+        map (new arrays; the field is not touched)."""
         m = self.model
         if self._static_edges is None:
             edges = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
         else:
             edges = self._static_edges[r0:r1, c0:c1].copy()
-        dist, tdist = self._distances(r0, r1, c0, c1, edges)
+        dist, tdist = self._distances(r0, r1, c0, c1, edges, circles)
         blocked = (dist < m.robot_radius) | (dist <= 0.0)
         threat = self._threat_of(tdist, blocked)
-        self.blocked[r0:r1, c0:c1] = blocked
-        self.edge_blocked[r0:r1, c0:c1] = edges
         with np.errstate(invalid="ignore"):
             mult = 1.0 + m.d * threat if m.d > 0 else np.ones_like(threat)
         mult[blocked] = np.inf
-        self.multiplier[r0:r1, c0:c1] = mult
+        return blocked, edges, mult
 
     def _distances(
-        self, r0: int, r1: int, c0: int, c1: int, edges: NDArray[np.uint8] | None = None
+        self,
+        r0: int,
+        r1: int,
+        c0: int,
+        c1: int,
+        edges: NDArray[np.uint8] | None = None,
+        circles: Iterable[Circle] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The distance and the threat's distance (m; specks radiate no threat) of a window
-        with the circles folded in, both capped at the reach; with `edges` (the window's
-        static edge bits, a copy), the circles' edge bits are folded into those too."""
+        with the circles (default: the field's) folded in, both capped at the reach; with
+        `edges` (the window's static edge bits, a copy), the circles' edge bits are folded
+        into those too."""
         res = self.frame.resolution
         dist = half_steps_to_m(self._static_steps[r0:r1, c0:c1], res)
         specks = self._threat_steps is not self._static_steps
         tdist = half_steps_to_m(self._threat_steps[r0:r1, c0:c1], res) if specks else dist
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
-        for circle in self._circles.values():
+        for circle in self._circles.values() if circles is None else circles:
             # Only the circle's own box can change: beyond radius + reach its distance is
             # capped away and no move touches it (a whole-map call stamps ~1 % of the map).
             ext = circle.radius + reach
