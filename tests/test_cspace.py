@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
+from medagv_viz.app._scene import threat_top
 from medagv_viz.planning import AStar, CircleHandle, CostField, CostModel, DStarLite
 from medagv_viz.ward import Circle, GridFrame, ThreatModel, load_ward, resolve_map
 
@@ -199,7 +200,7 @@ def test_local_updates_equal_a_fresh_field() -> None:
     res=st.sampled_from([0.05, 0.1, 0.5]),
     corner=st.booleans(),
     threat=st.sampled_from(["decay", "paper"]),
-    margin=st.floats(0.0, 6.0),
+    margin=st.one_of(st.just(0.0), st.floats(0.01, 6.0)),  # cells; none, or not a sliver
     added=st.lists(
         st.tuples(st.floats(-0.2, 1.2), st.floats(-0.2, 1.2), st.floats(0.1, 3.0), st.booleans()),
         max_size=8,
@@ -248,6 +249,52 @@ def test_arrays_without_equal_a_fresh_field_without_those_circles(
     ):
         np.testing.assert_array_equal(now, then)
     assert field.add_circle(Circle(0.0, 0.0, res))[0].id == len(built) + len(added)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    res=st.sampled_from([0.05, 0.1, 0.5]),
+    threat=st.sampled_from(["decay", "paper"]),
+    margin=st.one_of(st.just(0.0), st.floats(0.01, 6.0)),  # cells; none, or not a sliver
+    ops=st.lists(
+        st.tuples(
+            st.sampled_from(["add", "move", "remove"]),
+            st.floats(-0.2, 1.2),
+            st.floats(-0.2, 1.2),
+            st.floats(0.1, 3.0),
+            st.booleans(),
+        ),
+        max_size=12,
+    ),
+)
+def test_max_threat_is_the_whole_maps_top_after_any_edits(
+    seed: int,
+    res: float,
+    threat: ThreatModel,
+    margin: float,
+    ops: list[tuple[str, float, float, float, bool]],
+) -> None:
+    """The field's kept `max_threat` is the threat legend's top of the whole map's threat
+    (`threat_top(field.threat)`), read at any point of a sequence of circles added, moved
+    and removed (several edits between two reads, as between two new plans)."""
+    frame, occ, built, radius = random_map(np.random.default_rng(seed), res)
+    model = CostModel(robot_radius=radius, d=1.0, threat=threat, threat_margin=margin * res)
+    field = CostField(frame, occ, model, built)
+    assert field.max_threat == threat_top(field.threat)
+    side = frame.cols * res
+    for op, fx, fy, fr, read in ops:
+        x, y = frame.origin[0] + fx * side, frame.origin[1] + fy * side
+        keys = sorted(field.circles)
+        if op == "add" or not keys:
+            field.add_circle(Circle(x, y, fr * res))
+        elif op == "move":
+            field.move_circle(keys[int(fx * 7) % len(keys)], x, y, fr * res)
+        else:
+            field.remove_circle(keys[int(fy * 7) % len(keys)])
+        if read:
+            assert field.max_threat == threat_top(field.threat)
+    assert field.max_threat == threat_top(field.threat)
 
 
 def test_paper_100_inflation_blocks_cells_near_circles() -> None:

@@ -37,7 +37,7 @@ from medagv_viz.app._panel import WAVEFRONT_HOLD, Panel, build_panel
 from medagv_viz.app._planner_panel import PlannerPanel
 from medagv_viz.app._port import check_port
 from medagv_viz.app._recording import Recording
-from medagv_viz.app._scene import WardScene, frame_box, threat_top
+from medagv_viz.app._scene import WardScene, frame_box
 from medagv_viz.app._sessions import SessionControl
 from medagv_viz.app._tools import EditTools
 from medagv_viz.app._views import ClientViews
@@ -609,10 +609,10 @@ class LiveApp:
         """The threat heat map (when its layer is on) and the legend's top, as the field is."""
         if self.simulation is None:
             return
-        threat = self.simulation.field.threat  # derived per call: read it once
+        field = self.simulation.field
         if self.panel.layers["Threat heat map"].value:
-            self.scene.set_threat(threat)
-        self.legend.set_top(threat_top(threat))
+            self.scene.set_threat(field.threat)  # derived per call: only when drawn
+        self.legend.set_top(field.max_threat)  # kept by the field: no whole-map threat
 
     def replay_last_wavefront(self) -> None:
         self.scene.wavefront.replay(REPLAY_S)

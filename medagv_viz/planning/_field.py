@@ -119,6 +119,8 @@ class CostField:
         self.blocked = np.empty(frame.shape, dtype=np.bool_)
         self.edge_blocked = np.zeros(frame.shape, dtype=np.uint8)
         self.multiplier = np.empty(frame.shape, dtype=np.float32)
+        self._top: float | None = None  # max_threat; None: to be derived from the whole map
+        self._top_at = (0, 0)  # a cell that has it
         for circle in circles:
             self._circles[self._next_id] = circle
             self._next_id += 1
@@ -155,6 +157,18 @@ class CostField:
         """The threat J of each cell (eq. 1; +inf where blocked), as the multiplier saw it."""
         _, tdist = self._distances(0, self.frame.rows, 0, self.frame.cols)
         return self._threat_of(tdist, self.blocked)
+
+    @property
+    def max_threat(self) -> float:
+        """The largest finite threat J (0 if none): the top of the threat's colour scale.
+
+        Kept as windows are recomputed, so that the live legend need not derive the whole
+        map's threat per new plan; the whole map is read only after the cell that had it was
+        recomputed lower with nothing in its window as high."""
+        if self._top is None:
+            self._note_top(self.threat, 0, 0)
+        assert self._top is not None
+        return self._top
 
     @property
     def static_occupied(self) -> NDArray[np.bool_]:
@@ -265,7 +279,9 @@ class CostField:
             if window is None:
                 continue
             r0, r1, c0, c1 = window
-            _, edges[r0:r1, c0:c1], mult[r0:r1, c0:c1] = self._window_arrays(r0, r1, c0, c1, kept)
+            _, edges[r0:r1, c0:c1], mult[r0:r1, c0:c1], _ = self._window_arrays(
+                r0, r1, c0, c1, kept
+            )
         return mult, edges
 
     def _corner_cut_edges(self) -> NDArray[np.uint8] | None:
@@ -323,17 +339,38 @@ class CostField:
         return (rows + r0) * self.frame.cols + (cols + c0)
 
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
-        """Recompute blocked, edges and multiplier in rows r0:r1, cols c0:c1."""
+        """Recompute blocked, edges, multiplier and `max_threat` in rows r0:r1, cols c0:c1."""
         window = (slice(r0, r1), slice(c0, c1))
-        self.blocked[window], self.edge_blocked[window], self.multiplier[window] = (
-            self._window_arrays(r0, r1, c0, c1, self._circles.values())
-        )
+        blocked, edges, mult, threat = self._window_arrays(r0, r1, c0, c1, self._circles.values())
+        self.blocked[window] = blocked
+        self.edge_blocked[window] = edges
+        self.multiplier[window] = mult
+        self._note_top(threat, r0, c0)
+
+    def _note_top(self, threat: NDArray[np.float64], r0: int, c0: int) -> None:
+        """Update `max_threat` from a window's new threat (at row r0, col c0). The cells
+        outside are unchanged: if the top's cell is among them, the top is the larger of it
+        and the window's; if not, the window's, when at least as high; else unknown."""
+        finite = np.where(np.isfinite(threat), threat, -np.inf)
+        i, j = np.unravel_index(int(np.argmax(finite)), finite.shape)
+        high = float(finite[i, j])
+        rows, cols = threat.shape
+        whole = (rows, cols) == self.frame.shape
+        top, (tr, tc) = self._top, self._top_at
+        outside = not (r0 <= tr < r0 + rows and c0 <= tc < c0 + cols)
+        if top is not None and outside:
+            if high > top:
+                self._top, self._top_at = high, (r0 + int(i), c0 + int(j))
+        elif whole or (top is not None and high >= top):
+            self._top, self._top_at = max(high, 0.0), (r0 + int(i), c0 + int(j))
+        else:
+            self._top = None
 
     def _window_arrays(
         self, r0: int, r1: int, c0: int, c1: int, circles: Iterable[Circle]
-    ) -> tuple[NDArray[np.bool_], NDArray[np.uint8], NDArray[np.float64]]:
-        """Blocked, edge bits and multiplier of rows r0:r1, cols c0:c1 with `circles` on the
-        map (new arrays; the field is not touched)."""
+    ) -> tuple[NDArray[np.bool_], NDArray[np.uint8], NDArray[np.float64], NDArray[np.float64]]:
+        """Blocked, edge bits, multiplier and threat J of rows r0:r1, cols c0:c1 with
+        `circles` on the map (new arrays; the field is not touched)."""
         m = self.model
         if self._static_edges is None:
             edges = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
@@ -345,7 +382,7 @@ class CostField:
         with np.errstate(invalid="ignore"):
             mult = 1.0 + m.d * threat if m.d > 0 else np.ones_like(threat)
         mult[blocked] = np.inf
-        return blocked, edges, mult
+        return blocked, edges, mult, threat
 
     def _distances(
         self,
