@@ -413,6 +413,37 @@ def test_incremental_replans_with_the_band_equal_fresh_plans() -> None:
                 assert_band_consistent(planner, field, goal)
 
 
+def test_prepared_plain_repairs_equal_fresh_plans() -> None:
+    """On the plain grid `prepare_repairs` makes the cost from the start the heuristic:
+    through random edits (obstacles added, removed, moved: cells get dearer and cheaper),
+    robot moves and goal changes (which drop it until prepared again), prepared again now
+    and then, on a thread too, every replan equals a fresh plan and the potential stays a
+    consistent bound of the plain cost from its anchor."""
+    rng = np.random.default_rng(23)
+    prepared = 0
+    for name in ("plain", "threat", "deviation", "traditional"):
+        model = MODELS[name]
+        for _ in range(5):
+            field, pose, planner, first = planned_world(rng, model, 30)
+            assert planner.prepare_repairs() > 0 or not first.reachable
+            for _, (_, _, goal) in checked_replans(rng, field, planner, first, pose):
+                if planner._ip[kernels.IP_POT]:
+                    prepared += 1
+                    plain = replace(model, c=0.0)
+                    exact = (
+                        dijkstra(oracle_graph(field, plain, goal), indices=planner._pot_anchor)
+                        / field.frame.resolution
+                    )
+                    assert np.all(planner._pot <= exact + 1e-9)  # a lower bound everywhere
+                if rng.random() < 0.2:
+                    # on the field as it is, or (as a simulation does) without some circles
+                    keys = [key for key in field.circles if rng.random() < 0.5]
+                    base = field.arrays_without(keys) if keys else None
+                    if planner.begin_prepare(background=True, base=base):
+                        assert planner.finish_prepare() > 0
+    assert prepared >= 100
+
+
 def test_the_band_survives_cheaper_cells() -> None:
     """Obstacles that move away or go make cells cheaper and lower the potential P (people
     walking past do so every step): the band stays on, consistent, and every replan equals

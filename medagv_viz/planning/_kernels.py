@@ -546,10 +546,13 @@ def _best_rhs_heads(mult, emask, rows, cols, r, c, g, model, shift, best):
 def _key_params(start, km, cols, ip, fp, pot, epot, shift):
     """What every key needs: (start row, start col, km, quantized diagonal, weight b/a,
     whether the potential is the heuristic, the potential, cols, the anchor's heading, the
-    least cost of a 45 degree turn, whether the band potential is on, the band potential)."""
+    least cost of a 45 degree turn (0 on the plain grid, which has no headings), whether the
+    band potential is on, the band potential)."""
     scell = start >> shift
     sr = scell // cols
     turn45 = max(np.floor((fp[FP_TURN_W] * (math.pi / 4.0) - 1.0 / QUANTUM) * QUANTUM), 0.0)
+    if shift == 0:
+        turn45 = 0.0
     return (
         sr, scell - sr * cols, km, quantize(fp[FP_DIAG]), fp[FP_HEUR_W], ip[IP_POT] != 0, pot,
         cols, ip[IP_POT_HEAD], turn45 / QUANTUM, ip[IP_BAND] != 0, epot,

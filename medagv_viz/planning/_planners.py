@@ -345,12 +345,15 @@ def _lazy_zeros(
 
 @dataclass
 class _BandJob:
-    """A band potential being computed (`DStarLite.begin_prepare`) and the field it is
-    built on (flat multipliers and edge bits)."""
+    """What `DStarLite.begin_prepare` computes, and the field it is built on (flat
+    multipliers and edge bits): on the lattice the band potential `epot`; on the plain grid
+    the potential `pot` (from cell `anchor`)."""
 
     mult: NDArray[np.float32]
     emask: NDArray[np.uint8]
     epot: NDArray[np.uint32]
+    pot: NDArray[np.float64] | None = None
+    anchor: int = 0
     settled: int = 0
     thread: threading.Thread | None = None
 
@@ -362,7 +365,8 @@ class DStarLite(_GridSearch):
     (`move_start`) or that cells changed cost (`notify_changed`, after the `CostField`
     changed) and call `replan()`: only the affected part of the search is repaired.
     State per cell on the plain grid: g (a uint32 count of cost quanta, see `kernels.load`;
-    float64 for a map whose costs outgrow it) and the heap slot (int32) = 8 bytes; on the
+    float64 for a map whose costs outgrow it) and the heap slot (int32) = 8 bytes, plus the
+    potential (float64 per cell) once `prepare_repairs` ran; on the
     lattice 8 states per cell plus the potential (float64 per cell) = 72 bytes, and once
     `prepare_repairs` ran, the band potential (uint32 per state) and the multiplier and edge
     bits last seen and those the band was built on (5 + 5 bytes per cell). rhs is held only
@@ -394,7 +398,10 @@ class DStarLite(_GridSearch):
         self._touched: list[NDArray[np.int64]] = []  # cells changed since the descent
         # On the lattice (with b = a) the heuristic is a plain-grid cost from the start, which
         # knows the walls: `_pot_ready` says it has been computed for the current goal's search.
+        # On the plain grid (b = a) it is the exact cost from the start, so each goal's first
+        # search keeps the octile (as fast as A*) and `prepare_repairs` brings the potential.
         use_pot = self.heads == 8 and self.model.heuristic_weight == 1.0
+        self._pot_later = self.heads == 1 and self.model.heuristic_weight == 1.0
         self._ip[k.IP_POT] = int(use_pot)
         self._pot = np.full(self._rows * self._cols if use_pot else 1, np.inf)
         self._pot_ready = False
@@ -426,8 +433,9 @@ class DStarLite(_GridSearch):
 
     def state_arrays(self) -> tuple[NDArray[Any], ...]:
         """The arrays of the search state: g, heap slots, the heap (key, node, rhs), and on
-        the lattice the potential, what it last saw of the field and what the band was built
-        on (float32 and uint8 per cell each) and the band potential (uint32 per state)."""
+        the lattice (and the plain grid once prepared) the potential (float64 per cell); on
+        the lattice what it last saw of the field and what the band was built on (float32
+        and uint8 per cell each) and the band potential (uint32 per state)."""
         arrays = (self._g, self._hpos, self._hk1, self._hnode, self._hval)
         band = (
             self._pot,
@@ -451,6 +459,9 @@ class DStarLite(_GridSearch):
         self._km = 0.0
         self._path = None
         self._pot_ready = False
+        if self._pot_later:  # the octile again, until this goal's `prepare_repairs`
+            self._ip[k.IP_POT] = 0
+            self._pot = np.full(1, np.inf)
         self._drop_band()
         self._band_job = None  # a band being prepared for the old goal
         self._last_start = self._start_state() if self.start is not None else None
@@ -593,14 +604,17 @@ class DStarLite(_GridSearch):
         self._band_emask = np.empty(1, dtype=np.uint8)
 
     def prepare_repairs(self, margin_m: float = BAND_MARGIN_M) -> int:
-        """Focus later repairs on the planned path (heading lattice only; call after a plan).
+        """Focus later repairs on the planned path (call after a plan).
 
-        Computes the band potential (`kernels.band_potential`): a bound of the lattice cost
-        from the start, exact on the states of paths at most `margin_m` dearer than the
-        optimum, which tightens the heuristic. A repair whose path gets at most `margin_m`
-        dearer then expands only states on old paths within the detour of the optimum,
-        however far the change lies from the robot. Returns the number of states where the
-        bound is exact (0 when there is nothing to prepare).
+        On the lattice, computes the band potential (`kernels.band_potential`): a bound of
+        the lattice cost from the start, exact on the states of paths at most `margin_m`
+        dearer than the optimum, which tightens the heuristic. A repair whose path gets at
+        most `margin_m` dearer then expands only states on old paths within the detour of
+        the optimum, however far the change lies from the robot. On the plain grid (heuristic
+        weight 1), the heuristic becomes the cost from the start (`kernels.potential_from`),
+        exact on the field it was computed on, so a repair expands only states on paths
+        cheaper than the repaired one (`margin_m` plays no part). Returns the number of
+        states where the bound is exact (0 when there is nothing to prepare).
         """
         self.begin_prepare(margin_m, background=False)
         return self.finish_prepare()
@@ -622,11 +636,14 @@ class DStarLite(_GridSearch):
         nothing to prepare.
         """
         self._band_job = None
-        if not self._ip[k.IP_POT] or self.start is None or self.goal is None:
+        plain = self._pot_later
+        if not (self._ip[k.IP_POT] or plain) or self.start is None or self.goal is None:
             return False
         start = self._start_state()
         if not k.load(self._g, start) < math.inf:
             return False  # no path (or no plan yet): its backward search would sweep the map
+        if plain:
+            return self._begin_potential(start // self.heads, background, base)
         self._refresh_potential(start)
         if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
             self._seen_mult = self._mult.copy()
@@ -663,6 +680,57 @@ class DStarLite(_GridSearch):
         self._band_job = job
         return True
 
+    def _begin_potential(
+        self,
+        anchor: int,
+        background: bool,
+        base: tuple[NDArray[np.float32], NDArray[np.uint8]] | None,
+    ) -> bool:
+        """`begin_prepare` on the plain grid: the potential from cell `anchor`, on copies of
+        the field (or on `base`) as the band is."""
+        if base is None:
+            mult, emask = self._mult.copy(), self._emask.copy()
+        else:
+            mult, emask = base[0].reshape(-1), base[1].reshape(-1)
+        job = _BandJob(mult, emask, np.zeros(1, dtype=np.uint32), np.empty(mult.shape[0]), anchor)
+        rows, cols, ip, fp = self._rows, self._cols, self._ip.copy(), self._fp
+        assert job.pot is not None
+
+        def run() -> None:
+            cap = k.potential_from(mult, emask, rows, cols, anchor, job.pot, ip, fp)
+            job.settled = int(np.count_nonzero(job.pot < cap))
+
+        if background:
+            job.thread = threading.Thread(target=run, name="medagv-potential", daemon=True)
+            job.thread.start()
+        else:
+            run()
+        self._band_job = job
+        return True
+
+    def _finish_potential(self, job: _BandJob) -> int:
+        """`finish_prepare` on the plain grid: the potential becomes the heuristic (km is 0
+        under it); lowered where the field got cheaper than the one it was computed on."""
+        assert job.pot is not None
+        if not job.settled:
+            return 0
+        self._pot, self._pot_anchor = job.pot, job.anchor
+        self._ip[k.IP_POT] = 1
+        self._ip[k.IP_POT_HEAD] = 0
+        self._pot_ready = True
+        self._km = 0.0
+        start = self._start_state()
+        cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
+        if cells.size:
+            near = k.cheaper_near(
+                cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
+            )
+            k.potential_lower(
+                self._mult, self._emask, self._rows, self._cols, near, *self._search_state(start)
+            )
+        k.dstar_rekey(self._cols, *self._search_state(start))
+        return job.settled
+
     @property
     def preparing(self) -> bool:
         """Whether a band begun by `begin_prepare` waits for `finish_prepare`."""
@@ -677,6 +745,8 @@ class DStarLite(_GridSearch):
             return 0
         if job.thread is not None:
             job.thread.join()
+        if job.pot is not None:
+            return self._finish_potential(job)
         start = self._start_state()
         was_on = self._ip[k.IP_BAND]
         self._drop_band()
