@@ -232,6 +232,9 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     assert [r["model"] for r in report["scaling"]] == [PLAIN, IMPROVED]
     for r in report["scaling"]:
         assert r["ratio_astar_repair"] == pytest.approx(r["astar_ms"] / r["repair_ms_p50"])
+        assert r["ratio_astar_prepared"] == pytest.approx(
+            r["astar_ms"] / r["prepared_repair_ms_p50"]
+        )
     targets = {t["target"]: t for t in report["targets"]}
     p99 = targets["lattice repair p99, hospital_ward start -> lab (improved)"]
     assert p99["value"] == report["legs"][2]["dstar_ms_p99"]

@@ -219,15 +219,19 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
         lines += [
             "",
             "Growth with map size (floor plans at 0.05 m): initial plan and the median of 5 "
-            "obstacle-on-path repairs (A*/repair < 1x: the repair is slower than A* from scratch)",
+            "obstacle-on-path repairs right after it, then prepare_repairs (once per goal) and",
+            "the same 5 repairs prepared (A*/repair < 1x: the repair is slower than A* from "
+            "scratch)",
             f"  {'cells':>10} {'model':<9} {'D* ms':>8} {'D* exp':>10} {'A* ms':>8} "
-            f"{'repair p50':>10} {'A*/repair':>9}",
+            f"{'repair p50':>10} {'A*/repair':>9} {'prep ms':>8} {'prepared':>9} {'A*/prep':>8}",
         ]
         for r in report["scaling"]:
             lines.append(
                 f"  {r['cells']:>10,} {r['model']:<9} {_num(r['dstar_ms']):>8} "
                 f"{r['dstar_expanded']:>10,} {_num(r['astar_ms']):>8} "
-                f"{_num(r['repair_ms_p50']):>10} {_x(r['ratio_astar_repair']):>9}"
+                f"{_num(r['repair_ms_p50']):>10} {_x(r['ratio_astar_repair']):>9} "
+                f"{_num(r['prepare_ms']):>8} {_num(r['prepared_repair_ms_p50']):>9} "
+                f"{_x(r['ratio_astar_prepared']):>8}"
             )
     return lines
 

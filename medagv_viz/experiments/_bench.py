@@ -795,11 +795,30 @@ def smoothing_figures(result: PlanResult, field_: CostField, repeat: int) -> dic
     }
 
 
+def _path_repairs(
+    dstar: DStarLite, astar: AStar, circles: list[Circle], check: CostCheck, where: str
+) -> list[float]:
+    """Each circle dropped on the planners' field in turn: the D* repair's time (ms), its
+    cost checked against A*'s, then the circle taken away again (untimed)."""
+    space = dstar.field
+    times = []
+    for n, circle in enumerate(circles):
+        handle, changed = space.add_circle(circle)
+        res, ms = _timed_repair(dstar, changed)
+        check(f"{where} repair #{n}", res.cost, astar.replan().cost)
+        times.append(ms)
+        dstar.notify_changed(space.remove_circle(handle))
+        dstar.replan()
+    return times
+
+
 def scaling_figures(
     sizes: Iterable[int], check: CostCheck, lattice_max: int = 1_000_000
 ) -> list[dict[str, Any]]:
     """Initial plan and obstacle-on-path repair against map size (floor plans of `sizes`
-    cells), plain and (up to `lattice_max` cells) improved; one plan, 5 repairs each."""
+    cells), plain and (up to `lattice_max` cells) improved; one plan, 5 repairs each right
+    after it, then `prepare_repairs` (timed: once per goal, on a thread in the app) and the
+    same 5 repairs again."""
     out = []
     for cells in sizes:
         bmap = floor_map(cells)
@@ -813,15 +832,13 @@ def scaling_figures(
             astar = AStar(space, model)
             a_res, a_ms = _timed(partial(astar.plan, bmap.start, bmap.goal, bmap.heading))
             check(f"{bmap.name} {label} initial plan", base.cost, a_res.cost)
-            rep: list[float] = []
             last = base.cells.shape[0] - 1
-            for i in np.round(np.linspace(0.2, 0.8, 5) * last).astype(np.int64):
-                circle = Circle(*bmap.frame.cell_to_world(*base.cells[i]), 0.3)
-                handle, changed = space.add_circle(circle)
-                _, ms = _timed_repair(dstar, changed)
-                rep.append(ms)
-                dstar.notify_changed(space.remove_circle(handle))
-                dstar.replan()
+            spots = np.round(np.linspace(0.2, 0.8, 5) * last).astype(np.int64)
+            circles = [Circle(*bmap.frame.cell_to_world(*base.cells[i]), 0.3) for i in spots]
+            where = f"{bmap.name} {label}"
+            rep = _path_repairs(dstar, astar, circles, check, f"{where} unprepared")
+            _, prep_ms = _timed(dstar.prepare_repairs)
+            prepared = _path_repairs(dstar, astar, circles, check, f"{where} prepared")
             out.append(
                 {
                     "cells": bmap.frame.rows * bmap.frame.cols,
@@ -831,6 +848,9 @@ def scaling_figures(
                     "astar_ms": a_ms,
                     "repair_ms_p50": _pct(rep, 50),
                     "ratio_astar_repair": _ratio(a_ms, _pct(rep, 50)),
+                    "prepare_ms": prep_ms,
+                    "prepared_repair_ms_p50": _pct(prepared, 50),
+                    "ratio_astar_prepared": _ratio(a_ms, _pct(prepared, 50)),
                 }
             )
     return out
