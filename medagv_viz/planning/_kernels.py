@@ -306,9 +306,17 @@ def _prefer(hk1, hk2, hnode, hval, child, best, bk1, bk2):
     latter (one step of picking the least child)."""
     ck1 = hk1[child]
     ck2 = _slot_k2(hk2, hnode, hval, child)
-    if _before(ck1, ck2, bk1, bk2):
-        return child, ck1, ck2
-    return best, bk1, bk2
+    return _least(best, bk1, bk2, child, ck1, ck2)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _least(a, ak1, ak2, b, bk1, bk2):
+    """Slot `b` and its keys if they sort strictly before slot `a`'s, else `a`'s."""
+    take = _before(bk1, bk2, ak1, ak2)
+    # the first key of the one taken is the lesser of the two either way (a tie on it is
+    # broken by the second): as a min, it compiles to minsd rather than a select, which
+    # LLVM lowers to a branch (mispredicted half the time among a node's children)
+    return (b if take else a), (bk1 if bk1 < ak1 else ak1), (bk2 if take else ak2)
 
 
 @njit(cache=True, nogil=True, forceinline=True)
@@ -346,8 +354,15 @@ def _place(hk1, hk2, hnode, hval, hpos, i, n, code, val, k1, k2):
             if fan == 1:  # as a loop, the binary case made A* 1.2x slower (measured)
                 if best + 1 < n:
                     best, bk1, bk2 = _prefer(hk1, hk2, hnode, hval, best + 1, best, bk1, bk2)
+            elif best + 3 < n:  # all four children: two pairs, then their winners
+                best, bk1, bk2 = _prefer(hk1, hk2, hnode, hval, best + 1, best, bk1, bk2)
+                other = (i << fan) + 3
+                ok1 = hk1[other]
+                ok2 = _slot_k2(hk2, hnode, hval, other)
+                other, ok1, ok2 = _prefer(hk1, hk2, hnode, hval, other + 1, other, ok1, ok2)
+                best, bk1, bk2 = _least(best, bk1, bk2, other, ok1, ok2)
             else:
-                for child in range(best + 1, min(best + (1 << fan), n)):
+                for child in range(best + 1, n):
                     best, bk1, bk2 = _prefer(hk1, hk2, hnode, hval, child, best, bk1, bk2)
             if not _before(bk1, bk2, k1, k2):
                 break
