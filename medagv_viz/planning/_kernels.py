@@ -16,7 +16,9 @@ helper is compiled, and its reference counting of the arrays it takes pruned, on
 before it is inlined; LLVM drops an incref/decref pair only if no loop lies between them on
 one path and an early exit on another. So a helper that takes arrays reads them before it
 branches (`edge_cost`, whose callers check the map bounds) or ends where all of its paths
-meet (`_place`, `heap_remove`, which requires a queued node).
+meet (`_place`, `heap_remove`, which requires a queued node), if need be by handing its
+arrays to `_hold` there (`_set_rhs`). A pair left in costs two atomic operations per array
+and call: `_set_rhs` kept 7 pairs, a third of a repair's time.
 """
 
 from __future__ import annotations
@@ -669,6 +671,15 @@ def _set_rhs(s, r, c, v, g, hk1, hnode, hval, hpos, cnt, key_params):
         _heap_set(hk1, None, hnode, hval, hpos, cnt, s, code, x, k1, _k2_code(code, x))
     elif hpos[s] > 0:
         _heap_remove(hk1, None, hnode, hval, hpos, cnt, s)
+    _hold(hk1, hnode, hval, hpos, cnt, key_params)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _hold(*values):
+    """Nothing. A helper that uses arrays on some of its paths only calls this where all
+    of its paths meet: the arrays' references are then dropped there, in one block that
+    every path reaches, and pruned with those taken on entry; dropped on each path, a loop
+    on some of them, they are kept (see the module notes)."""
 
 
 @njit(cache=True, nogil=True, forceinline=True)
