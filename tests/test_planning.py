@@ -766,6 +766,55 @@ def test_state_is_at_most_16_bytes_per_cell() -> None:
     assert 4 < wide.bytes_per_cell - compact.bytes_per_cell <= 8
 
 
+def test_a_repaired_descent_is_the_whole_descent_walked_again() -> None:
+    """A replan that expands nothing repairs the cached descent where a change near it
+    turns a tie the other way, walking until it rejoins the path: state for state what the
+    greedy descent walked from the start gives (`extract_path`), with two people stepping
+    about the path between replans, on open floors (ties everywhere) and cluttered ones."""
+    rng = np.random.default_rng(31)
+    repaired = 0
+    for model in (MODELS["threat"], MODELS["lattice"], MODELS["plain"], MODELS["traditional"]):
+        for world in range(40):
+            frame, occupied, circles = random_world(rng, int(rng.integers(20, 45)), 6)
+            if world % 4:
+                occupied[:] = False
+                circles = []
+            field = CostField(frame, occupied, model, circles)
+            start, goal = free_cell(field, rng), free_cell(field, rng)
+            planner = DStarLite(field)
+            result = planner.plan(start, goal)
+            if not result.reachable or len(result.cells) < 8:
+                continue
+            people = [field.add_circle(random_circle(rng, frame, (0.4, 0.9)))[0] for _ in "ab"]
+            planner.notify_changed(np.arange(frame.rows * frame.cols))
+            planner.replan()
+            for _step in range(30):
+                for i, person in enumerate(people):
+                    if result.reachable:  # by the path, else anywhere
+                        r, c = result.cells[int(rng.integers(len(result.cells)))]
+                    else:
+                        r, c = rng.integers(0, frame.rows), rng.integers(0, frame.cols)
+                    x, y = frame.cell_to_world(int(r), int(c)) + rng.uniform(-1.5, 1.5, 2)
+                    people[i], changed = field.move_circle(person, float(x), float(y))
+                    planner.notify_changed(changed)
+                before = result.cells
+                result = planner.replan()
+                if field.blocked[start] or field.blocked[goal] or result.expanded:
+                    continue
+                walked = kernels.extract_path(
+                    planner._mult, planner._emask, frame.rows, frame.cols, planner._g,
+                    planner._start_state(), planner._ip, planner._fp,
+                )  # fmt: skip
+                assert planner._path is not None
+                np.testing.assert_array_equal(planner._path[1], walked)
+                if result.reachable:
+                    assert planner.path_cost(result.cells) == pytest.approx(result.cost)
+                repaired += before.shape != result.cells.shape or bool(
+                    (before != result.cells).any()
+                )
+    assert repaired >= 10  # descents that changed without an expansion
+
+
 def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:
     """Replans that expand nothing reuse and repair the previous descent; it must stay a
     valid path of exactly the reported (optimal) cost."""

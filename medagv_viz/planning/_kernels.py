@@ -1450,22 +1450,19 @@ def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
 
 
 @njit(cache=True, nogil=True)
-def cached_divergence(mult, emask, rows, cols, g, states, changed, ip, fp):
-    """The first position of the cached path `states` where the greedy descent would now
-    leave it differently, among those a change of the `changed` cells can affect: a path cell
-    beside a changed cell (its multiplier prices the edges into it and the diagonals past it)
-    and the step before each; -1 when it follows the path at all of them. The changed cells'
-    neighbourhood is marked on a bitmap (`_near_mask`), so the path needs no sorted index."""
-    model = _model(ip, fp)
-    shift = _state_shift(ip)
-    hmask = ip[IP_HEADS] - 1
-    mask, r0, c0, w = _near_mask(changed, changed.shape[0], rows, cols)
+def _divergence_from(mult, emask, rows, cols, g, states, begin, near_mask, model, shift, hmask):
+    """The first position i >= `begin` of the cached path `states` whose step to i + 1 the
+    greedy descent would now take differently, among those a change can affect: a step
+    into or out of a cell marked on `near_mask` (`_near_mask` of the changed cells: their
+    multiplier prices the edges into them and the diagonals past them); -1 when it follows
+    the path at all of them. The marks are a bitmap, so the path needs no sorted index."""
+    mask, r0, c0, w = near_mask
     height = mask.shape[0] // w if w > 0 else 0
     near_here = False
-    for i in range(states.shape[0]):
+    for i in range(begin, states.shape[0]):
         r, c = _row_col(states[i] >> shift, cols)
         near = 0 <= r - r0 < height and 0 <= c - c0 < w and mask[(r - r0) * w + c - c0]
-        if i > 0 and (near or near_here):  # the step from i - 1 may now go elsewhere
+        if i > begin and (near or near_here):  # the step from i - 1 may now go elsewhere
             s = states[i - 1]
             pr, pc = _row_col(s >> shift, cols)
             k = _best_move(mult, emask, rows, cols, g, pr, pc, s & hmask, model, shift, hmask)
@@ -1475,6 +1472,77 @@ def cached_divergence(mult, emask, rows, cols, g, states, changed, ip, fp):
                 return i - 1
         near_here = near
     return -1
+
+
+@njit(cache=True, nogil=True)
+def repaired_descent(mult, emask, rows, cols, g, states, changed, ip, fp):
+    """The greedy descent from the start of the cached path `states` as it goes now, when
+    no g changed but those of blocked cells (which nothing enters) and the `changed` cells
+    may price the edges near them differently; and whether it differs from `states`.
+
+    From each step that now goes elsewhere (`_divergence_from`) the descent is walked until
+    it reaches a state of the cached path again: g falls strictly along a descent, so the
+    cached states are passed in order while their g (+inf for a blocked cell) lies above
+    the walk's, and the walk has rejoined when it stands on the one with its g. From there
+    the descent is the cached path's, up to its next step near a change. Same states as
+    walking the whole descent again (`extract_path`), which a person crossing a long path
+    would otherwise cost at nearly every step. Empty when the descent finds no way on."""
+    near_mask = _near_mask(changed, changed.shape[0], rows, cols)
+    model = _model(ip, fp)
+    shift = _state_shift(ip)
+    hmask = ip[IP_HEADS] - 1
+    goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
+    n_path = states.shape[0]
+    d = _divergence_from(mult, emask, rows, cols, g, states, 0, near_mask, model, shift, hmask)
+    if d < 0:
+        return states, False
+    out = np.empty(n_path + 64, dtype=np.int64)
+    n = 0
+    pos = 0
+    for _ in range(n_path):  # each round starts further along the cached path
+        for i in range(pos, d):
+            out, n = _push(out, n, states[i])
+        s = states[d]
+        j = d + 1
+        rejoined = -1
+        for _step in range(g.shape[0]):
+            out, n = _push(out, n, s)
+            cell = s >> shift
+            if cell == goal_cell:
+                return out[:n].copy(), True
+            r, c = _row_col(cell, cols)
+            k = _best_move(mult, emask, rows, cols, g, r, c, s & hmask, model, shift, hmask)
+            if k < 0:
+                return np.empty(0, dtype=np.int64), True
+            s = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
+            g_s = load(g, s)
+            while j < n_path and load(g, states[j]) > g_s:
+                j += 1
+            if j < n_path and states[j] == s:
+                rejoined = j
+                break
+        if rejoined < 0:
+            return np.empty(0, dtype=np.int64), True  # the walk outgrew the map: no path
+        pos = rejoined
+        d = _divergence_from(
+            mult, emask, rows, cols, g, states, pos, near_mask, model, shift, hmask
+        )
+        if d < 0:
+            break
+    for i in range(pos, n_path):
+        out, n = _push(out, n, states[i])
+    return out[:n].copy(), True
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _push(stack, n, x):
+    """Append `x` to the first `n` elements of an int64 array; grows it by doubling."""
+    if n == stack.shape[0]:
+        grown = np.empty(2 * n, dtype=np.int64)
+        grown[:n] = stack
+        stack = grown
+    stack[n] = x
+    return stack, n + 1
 
 
 @njit(cache=True, nogil=True)

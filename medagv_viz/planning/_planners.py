@@ -510,15 +510,39 @@ class DStarLite(_GridSearch):
         self._touched = []
 
     def warm_up_repair(self) -> None:
-        """Run the descent-repair kernels once on this search (for `warm_up`: a tiny grid
-        rarely takes the path that calls them)."""
+        """Run the descent-repair kernel once on this search (for `warm_up`: a tiny grid
+        rarely takes the path that calls it)."""
         states = self._path[1] if self._path is not None else np.zeros(1, dtype=np.int64)
-        self._divergence(states, states[:1] // self.heads)
+        k.repaired_descent(
+            self._mult,
+            self._emask,
+            self._rows,
+            self._cols,
+            self._g,
+            states,
+            states[:1] // self.heads,
+            self._ip,
+            self._fp,
+        )
 
-    def _divergence(self, states: NDArray[np.int64], changed: NDArray[np.int64]) -> int:
-        """Where the descent would now leave the path `states` near the `changed` cells (-1:
-        nowhere), `kernels.cached_divergence`."""
-        i = k.cached_divergence(
+    def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
+        """The last descent, repaired, when nothing was expanded and the robot stayed put.
+
+        Then every g is as it was (but in cells that got blocked, which nothing enters), so
+        only path cells beside a changed cell can now choose
+        another move (an equally cheap one: a dearer or cheaper optimum would have been
+        expanded). Those are re-decided; from each that differs the walk is redone until it
+        rejoins the path (`kernels.repaired_descent`). Walking the whole path again would
+        otherwise be the entire cost of such a replan.
+        """
+        if self._cnt[k.C_EXP] != 0 or self._path is None or self._path[0] != start:
+            return None
+        states = self._path[1]
+        if not self._touched:
+            return states
+        changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
+        self._touched = []
+        repaired, differs = k.repaired_descent(
             self._mult,
             self._emask,
             self._rows,
@@ -529,38 +553,8 @@ class DStarLite(_GridSearch):
             self._ip,
             self._fp,
         )
-        return int(i)
-
-    def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
-        """The last descent, repaired, when nothing was expanded and the robot stayed put.
-
-        Then every g is as it was (but in cells that got blocked, which nothing enters), so
-        only path cells beside a changed cell can now choose
-        another move (an equally cheap one: a dearer or cheaper optimum would have been
-        expanded). Those are re-decided; the walk is redone from the first that differs.
-        Walking the whole path again would otherwise be the entire cost of such a replan.
-        """
-        if self._cnt[k.C_EXP] != 0 or self._path is None or self._path[0] != start:
-            return None
-        states = self._path[1]
-        if not self._touched:
+        if not differs:
             return states
-        changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
-        self._touched = []
-        i = self._divergence(states, changed)
-        if i < 0:
-            return states
-        tail = k.extract_path(
-            self._mult,
-            self._emask,
-            self._rows,
-            self._cols,
-            self._g,
-            int(states[i]),
-            self._ip,
-            self._fp,
-        )
-        repaired = np.concatenate((states[:i], tail)) if len(tail) else tail
         self._remember(start, repaired)
         return repaired
 
