@@ -11,6 +11,7 @@ import math
 import mmap
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -642,11 +643,10 @@ class DStarLite(_GridSearch):
         if self._seen_mult.shape != self._mult.shape:  # the first time: what the band needs
             self._seen_mult = self._mult.copy()
             self._seen_emask = self._emask.copy()
+        mult, emask = self._job_field(base)
         if base is None:
-            mult, emask = self._mult.copy(), self._emask.copy()
             pot = self._pot.copy() if background else self._pot
         else:
-            mult, emask = base[0].reshape(-1), base[1].reshape(-1)
             pot = np.empty_like(self._pot)
         ip = self._ip.copy()
         ip[k.IP_BAND] = 0  # its own search reads P + T alone
@@ -666,13 +666,36 @@ class DStarLite(_GridSearch):
                 )
             )
 
+        return self._launch(job, run, background)
+
+    def _job_field(
+        self, base: tuple[NDArray[np.float32], NDArray[np.uint8]] | None
+    ) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
+        """The flat multipliers and edge bits a job is built on: copies taken now, or `base`."""
+        if base is None:
+            return self._mult.copy(), self._emask.copy()
+        return base[0].reshape(-1), base[1].reshape(-1)
+
+    def _launch(self, job: _BandJob, run: Callable[[], None], background: bool) -> bool:
+        """Run `job`'s work (`run`) on a thread or now; `finish_prepare` puts it in use."""
         if background:
-            job.thread = threading.Thread(target=run, name="medagv-band", daemon=True)
+            job.thread = threading.Thread(target=run, name="medagv-prepare", daemon=True)
             job.thread.start()
         else:
             run()
         self._band_job = job
         return True
+
+    def _cheaper_since(self, job: _BandJob) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The cells cheaper than `job`'s field now (its copy was taken, or in `base`) and
+        those with their neighbours (`kernels.cheaper_near`): both empty when none."""
+        cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
+        if not cells.size:
+            return cells, cells
+        near = k.cheaper_near(
+            cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
+        )
+        return cells, near
 
     def _begin_potential(
         self,
@@ -682,10 +705,7 @@ class DStarLite(_GridSearch):
     ) -> bool:
         """`begin_prepare` on the plain grid: the potential from cell `anchor`, on copies of
         the field (or on `base`) as the band is."""
-        if base is None:
-            mult, emask = self._mult.copy(), self._emask.copy()
-        else:
-            mult, emask = base[0].reshape(-1), base[1].reshape(-1)
+        mult, emask = self._job_field(base)
         job = _BandJob(mult, emask, np.zeros(1, dtype=np.uint32), np.empty(mult.shape[0]), anchor)
         rows, cols, ip, fp = self._rows, self._cols, self._ip.copy(), self._fp
         assert job.pot is not None
@@ -694,13 +714,7 @@ class DStarLite(_GridSearch):
             cap = k.potential_from(mult, emask, rows, cols, anchor, job.pot, ip, fp)
             job.settled = int(np.count_nonzero(job.pot < cap))
 
-        if background:
-            job.thread = threading.Thread(target=run, name="medagv-potential", daemon=True)
-            job.thread.start()
-        else:
-            run()
-        self._band_job = job
-        return True
+        return self._launch(job, run, background)
 
     def _finish_potential(self, job: _BandJob) -> int:
         """`finish_prepare` on the plain grid: the potential becomes the heuristic (km is 0
@@ -714,11 +728,8 @@ class DStarLite(_GridSearch):
         self._pot_ready = True
         self._km = 0.0
         start = self._start_state()
-        cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
-        if cells.size:
-            near = k.cheaper_near(
-                cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
-            )
+        _, near = self._cheaper_since(job)
+        if near.size:
             k.potential_lower(
                 self._mult, self._emask, self._rows, self._cols, near, *self._search_state(start)
             )
@@ -750,17 +761,12 @@ class DStarLite(_GridSearch):
             return 0
         self._epot, self._band_mult, self._band_emask = job.epot, job.mult, job.emask
         self._ip[k.IP_BAND] = k.BAND_ALONE
-        # what got cheaper than the band's field since (its copy was taken, or in `base`)
-        cells = np.flatnonzero((self._mult < job.mult) | ((job.emask & ~self._emask) != 0))
-        if cells.size:
-            near = k.cheaper_near(
-                cells, self._mult, self._emask, job.mult, job.emask, self._rows, self._cols
-            )
-            if k.band_follow(
-                self._mult, self._emask, self._rows, self._cols, near, cells[:0],
-                *self._search_state(start),
-            ):  # fmt: skip
-                self._ip[k.IP_BAND] = k.BAND_FOLLOWS
+        cells, near = self._cheaper_since(job)
+        if cells.size and k.band_follow(
+            self._mult, self._emask, self._rows, self._cols, near, cells[:0],
+            *self._search_state(start),
+        ):  # fmt: skip
+            self._ip[k.IP_BAND] = k.BAND_FOLLOWS
         k.dstar_rekey(self._cols, *self._search_state(start))
         return job.settled
 
