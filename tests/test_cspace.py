@@ -297,6 +297,73 @@ def test_max_threat_is_the_whole_maps_top_after_any_edits(
     assert field.max_threat == threat_top(field.threat)
 
 
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    res=st.sampled_from([0.05, 0.5]),
+    corner=st.booleans(),
+    count=st.integers(0, 60),
+    ops=st.lists(
+        st.tuples(
+            st.sampled_from(["add", "move", "remove"]),
+            st.floats(-0.1, 1.1),
+            st.floats(-0.1, 1.1),
+            st.floats(0.1, 2.0),
+        ),
+        max_size=10,
+    ),
+)
+def test_a_field_of_many_circles_is_kept_and_measured_as_one_built_afresh(
+    seed: int, res: float, corner: bool, count: int, ops: list[tuple[str, float, float, float]]
+) -> None:
+    """With dozens of circles scattered over a map (most far from any one edit), circles
+    added, moved and removed leave the field bit for bit as one built afresh with them, and
+    the distances from points and segments to the obstacles are the brute force over every
+    wall square and circle, capped where the field caps them."""
+    rng = np.random.default_rng(seed)
+    frame, occ, _, radius = random_map(rng, res)
+    big = GridFrame(3 * frame.rows, 3 * frame.cols, res, frame.origin)
+    walls = np.zeros(big.shape, bool)
+    walls[: frame.rows, : frame.cols] = occ
+    side = big.cols * res
+    ox, oy = big.origin
+    built = [
+        Circle(ox + float(x) * side, oy + float(y) * side, float(r) * res)
+        for x, y, r in rng.uniform((0.0, 0.0, 0.1), (1.0, 1.0, 1.5), (count, 3))
+    ]
+    model = CostModel(robot_radius=radius, corner_cutting=corner, d=1.0, threat_margin=2 * res)
+    field = CostField(big, walls, model, built)
+    for op, fx, fy, fr in ops:
+        x, y = ox + fx * side, oy + fy * side
+        keys = sorted(field.circles)
+        if op == "add" or not keys:
+            field.add_circle(Circle(x, y, fr * res))
+        elif op == "move":
+            field.move_circle(keys[int(fx * 97) % len(keys)], x, y, fr * res)
+        else:
+            field.remove_circle(keys[int(fy * 97) % len(keys)])
+        fresh = CostField(big, walls, model, list(field.circles.values()))
+        np.testing.assert_array_equal(field.multiplier, fresh.multiplier)
+        np.testing.assert_array_equal(field.edge_blocked, fresh.edge_blocked)
+    circles = list(field.circles.values())
+    squares = [big.cell_to_world(r, c) for r, c in zip(*np.nonzero(walls), strict=True)]
+    squares = [(x - res / 2, y - res / 2) for x, y in squares]
+    px = ox + rng.uniform(-0.05, 1.05, 200) * side
+    py = oy + rng.uniform(-0.05, 1.05, 200) * side
+    brute = np.minimum(point_to_squares(px, py, squares, res), point_to_circles(px, py, circles))
+    np.testing.assert_allclose(field.surface_distance(px, py), np.minimum(brute, field.reach))
+    cap = 4 * res
+    near, _ = field.nearest_surface(px, py, cap)
+    np.testing.assert_allclose(near, np.minimum(brute, cap))
+    seg = field.segment_distance(np.column_stack((px, py))[:20], cap)
+    ax, ay, bx, by = px[:19], py[:19], px[1:20], py[1:20]
+    to_walls = CostField(big, walls, model).segment_distance(np.column_stack((px, py))[:20], cap)
+    to_circles = segment_to_circles(ax, ay, bx, by, circles)
+    np.testing.assert_allclose(seg, np.minimum(np.minimum(to_walls, to_circles), cap))
+    rr, cc = rng.integers(0, big.rows, 300), rng.integers(0, big.cols, 300)
+    np.testing.assert_array_equal(field.distance_at(rr, cc), field.distance[rr, cc])
+
+
 def test_paper_100_inflation_blocks_cells_near_circles() -> None:
     """The issue's count: at 1 m cells and a 0.5 m AGV every cell whose disc overlaps a circle
     is blocked, which the old centre-to-centre test missed (250 cells)."""

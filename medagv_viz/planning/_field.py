@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,49 @@ def threat_cost(
     s = np.clip(2.0 * delta / margin, 0.0, 2.0)
     band = np.exp2((2.0 - s) ** 2) - 1.0 if model == "decay" else np.exp2(s**2)
     return np.where(delta < 0, np.inf, np.where(delta > margin, 0.0, band))
+
+
+class _CircleTable:
+    """The field's circles as rows (x, y, radius) of one array, so that the few near a window
+    or some points are picked out by a handful of vectorised comparisons instead of a Python
+    loop over them all (a random 1000² map holds 1,500 circles: a pedestrian's step cost
+    10.8 ms of such a loop); rows of removed circles are refilled from the last row."""
+
+    def __init__(self) -> None:
+        self._xyr = np.empty((8, 3))
+        self._keys: list[int] = []
+        self._row: dict[int, int] = {}
+
+    def put(self, key: int, circle: Circle) -> None:
+        """Add the circle `key`, or move it to `circle`."""
+        row = self._row.get(key)
+        if row is None:
+            row = len(self._keys)
+            if row == self._xyr.shape[0]:
+                grown = np.empty((2 * row, 3))
+                grown[:row] = self._xyr
+                self._xyr = grown
+            self._keys.append(key)
+            self._row[key] = row
+        self._xyr[row] = (circle.x, circle.y, circle.radius)
+
+    def drop(self, key: int) -> None:
+        row = self._row.pop(key)
+        last = self._keys.pop()
+        if last != key:
+            self._keys[row] = last
+            self._row[last] = row
+            self._xyr[row] = self._xyr[len(self._keys)]
+
+    def near(self, x0: float, x1: float, y0: float, y1: float, pad: float) -> list[int]:
+        """Keys of the circles whose bounding box, widened by `pad`, meets the box
+        [x0, x1] x [y0, y1] (a circle beyond every point of it by more than `pad` is not
+        among them)."""
+        xyr = self._xyr[: len(self._keys)]
+        ext = xyr[:, 2] + pad
+        x, y = xyr[:, 0], xyr[:, 1]
+        hit = (x + ext >= x0) & (x - ext <= x1) & (y + ext >= y0) & (y - ext <= y1)
+        return [self._keys[i] for i in np.flatnonzero(hit)]
 
 
 @dataclass(frozen=True)
@@ -113,6 +157,7 @@ class CostField:
         )  # specks block but radiate no threat
         self._static_edges = self._corner_cut_edges()
         self._circles: dict[int, Circle] = {}
+        self._table = _CircleTable()
         self._next_id = 0
         self._xs = frame.origin[0] + (np.arange(frame.cols, dtype=np.float64) + 0.5) * res
         self._ys = frame.origin[1] + (np.arange(frame.rows, dtype=np.float64) + 0.5) * res
@@ -122,9 +167,23 @@ class CostField:
         self._top: float | None = None  # max_threat; None: to be derived from the whole map
         self._top_at = (0, 0)  # a cell that has it
         for circle in circles:
-            self._circles[self._next_id] = circle
+            self._place(self._next_id, circle)
             self._next_id += 1
         self._recompute(0, frame.rows, 0, frame.cols)
+
+    def _place(self, key: int, circle: Circle) -> None:
+        self._circles[key] = circle
+        self._table.put(key, circle)
+
+    def _circles_near(
+        self, x: NDArray[np.float64], y: NDArray[np.float64], pad: float
+    ) -> list[Circle]:
+        """The circles within `pad` of the bounding box of the points (x, y): all that
+        can come closer to one of them than `pad`."""
+        if x.size == 0:
+            return []
+        keys = self._table.near(float(x.min()), float(x.max()), float(y.min()), float(y.max()), pad)
+        return [self._circles[key] for key in keys]
 
     @property
     def occupied(self) -> NDArray[np.bool_]:
@@ -203,7 +262,8 @@ class CostField:
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
         walls = squares_distance(self._static, f.origin[0], f.origin[1], f.resolution, x, y, cap)
-        return np.minimum(walls, circle_clearance(x, y, self._circles.values()))
+        # beyond `cap` a circle cannot undercut `walls`, which read `cap` there
+        return np.minimum(walls, circle_clearance(x, y, self._circles_near(x, y, cap)))
 
     def nearest_surface(
         self, x: NDArray[np.float64], y: NDArray[np.float64], cap: float
@@ -214,7 +274,7 @@ class CostField:
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         y = np.ascontiguousarray(y, dtype=np.float64).reshape(-1)
         d, qx, qy = squares_nearest(self._static, f.origin[0], f.origin[1], f.resolution, x, y, cap)
-        for circle in self._circles.values():
+        for circle in self._circles_near(x, y, cap):  # d <= cap: farther ones are not closer
             gap = np.hypot(x - circle.x, y - circle.y)
             dc = np.maximum(gap - circle.radius, 0.0)
             closer = dc < d
@@ -242,18 +302,20 @@ class CostField:
         walls = segments_squares_distance(
             self._static, o[0], o[1], f.resolution, ax, ay, bx, by, cap
         )
-        return np.minimum(walls, segment_circle_distance(ax, ay, bx, by, self._circles.values()))
+        near = self._circles_near(np.concatenate((ax, bx)), np.concatenate((ay, by)), cap)
+        return np.minimum(walls, segment_circle_distance(ax, ay, bx, by, near))
 
     def add_circle(self, circle: Circle) -> tuple[CircleHandle, NDArray[np.int64]]:
         """Place a circle; returns its handle and the flat ids of cells whose edges changed."""
         handle = CircleHandle(self._next_id, circle)
         self._next_id += 1
-        self._circles[handle.id] = circle
+        self._place(handle.id, circle)
         return handle, self._apply([circle])
 
     def remove_circle(self, handle: CircleHandle | int) -> NDArray[np.int64]:
         key = handle.id if isinstance(handle, CircleHandle) else handle
         circle = self._circles.pop(key)
+        self._table.drop(key)
         return self._apply([circle])
 
     def move_circle(
@@ -262,7 +324,7 @@ class CostField:
         key = handle.id if isinstance(handle, CircleHandle) else handle
         old = self._circles[key]
         new = Circle(x, y, old.radius if radius is None else radius)
-        self._circles[key] = new
+        self._place(key, new)
         return CircleHandle(key, new), self._apply([old, new])
 
     def arrays_without(self, keys: Iterable[int]) -> tuple[NDArray[np.float32], NDArray[np.uint8]]:
@@ -272,7 +334,6 @@ class CostField:
         Only the windows round those circles can differ: each is computed once, into the
         copies, from the other circles (a cell's values do not depend on its window)."""
         drop = set(keys)
-        kept = [c for key, c in self._circles.items() if key not in drop]
         mult, edges = self.multiplier.copy(), self.edge_blocked.copy()
         for key in drop & self._circles.keys():
             window = self._window([self._circles[key]])
@@ -280,7 +341,7 @@ class CostField:
                 continue
             r0, r1, c0, c1 = window
             _, edges[r0:r1, c0:c1], mult[r0:r1, c0:c1], _ = self._window_arrays(
-                r0, r1, c0, c1, kept
+                r0, r1, c0, c1, drop
             )
         return mult, edges
 
@@ -341,7 +402,7 @@ class CostField:
     def _recompute(self, r0: int, r1: int, c0: int, c1: int) -> None:
         """Recompute blocked, edges, multiplier and `max_threat` in rows r0:r1, cols c0:c1."""
         window = (slice(r0, r1), slice(c0, c1))
-        blocked, edges, mult, threat = self._window_arrays(r0, r1, c0, c1, self._circles.values())
+        blocked, edges, mult, threat = self._window_arrays(r0, r1, c0, c1)
         self.blocked[window] = blocked
         self.edge_blocked[window] = edges
         self.multiplier[window] = mult
@@ -367,16 +428,16 @@ class CostField:
             self._top = None
 
     def _window_arrays(
-        self, r0: int, r1: int, c0: int, c1: int, circles: Iterable[Circle]
+        self, r0: int, r1: int, c0: int, c1: int, without: AbstractSet[int] = frozenset()
     ) -> tuple[NDArray[np.bool_], NDArray[np.uint8], NDArray[np.float64], NDArray[np.float64]]:
-        """Blocked, edge bits, multiplier and threat J of rows r0:r1, cols c0:c1 with
-        `circles` on the map (new arrays; the field is not touched)."""
+        """Blocked, edge bits, multiplier and threat J of rows r0:r1, cols c0:c1 with the
+        field's circles but those keyed `without` (new arrays; the field is not touched)."""
         m = self.model
         if self._static_edges is None:
             edges = np.zeros((r1 - r0, c1 - c0), dtype=np.uint8)
         else:
             edges = self._static_edges[r0:r1, c0:c1].copy()
-        dist, tdist = self._distances(r0, r1, c0, c1, edges, circles)
+        dist, tdist = self._distances(r0, r1, c0, c1, edges, without)
         blocked = (dist < m.robot_radius) | (dist <= 0.0)
         threat = self._threat_of(tdist, blocked)
         with np.errstate(invalid="ignore"):
@@ -391,19 +452,23 @@ class CostField:
         c0: int,
         c1: int,
         edges: NDArray[np.uint8] | None = None,
-        circles: Iterable[Circle] | None = None,
+        without: AbstractSet[int] = frozenset(),
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The distance and the threat's distance (m; specks radiate no threat) of a window
-        with the circles (default: the field's) folded in, both capped at the reach; with
-        `edges` (the window's static edge bits, a copy), the circles' edge bits are folded
-        into those too."""
+        with the field's circles (but those keyed `without`) folded in, both capped at the
+        reach; with `edges` (the window's static edge bits, a copy), the circles' edge bits
+        are folded into those too."""
         res = self.frame.resolution
         dist = half_steps_to_m(self._static_steps[r0:r1, c0:c1], res)
         specks = self._threat_steps is not self._static_steps
         tdist = half_steps_to_m(self._threat_steps[r0:r1, c0:c1], res) if specks else dist
         xs, ys = self._xs[c0:c1], self._ys[r0:r1]
         reach = self.reach + 1.5 * res
-        for circle in self._circles.values() if circles is None else circles:
+        near = self._table.near(float(xs[0]), float(xs[-1]), float(ys[0]), float(ys[-1]), reach)
+        for key in near:
+            if key in without:
+                continue
+            circle = self._circles[key]
             # Only the circle's own box can change: beyond radius + reach its distance is
             # capped away and no move touches it (a whole-map call stamps ~1 % of the map).
             ext = circle.radius + reach
@@ -430,7 +495,7 @@ class CostField:
         specks = self._threat_steps is not self._static_steps
         tdist = half_steps_to_m(self._threat_steps[rows, cols], res) if specks else dist
         xs, ys = self._xs[cols], self._ys[rows]
-        for circle in self._circles.values():
+        for circle in self._circles_near(xs, ys, self.reach):  # farther: capped away
             gap = np.maximum(_gap(circle, xs, ys), 0.0)
             np.minimum(dist, gap, out=dist)
             if specks:
