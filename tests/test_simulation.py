@@ -10,7 +10,7 @@ from typing import TypeVar
 import numpy as np
 import pytest
 
-from medagv_viz.planning import AStar
+from medagv_viz.planning import AStar, CostField, CostModel
 from medagv_viz.planning._kernels import BAND_ALONE, BAND_FOLLOWS, IP_BAND
 from medagv_viz.simulation import (
     AddObstacle,
@@ -35,6 +35,7 @@ from medagv_viz.simulation import (
     SimConfig,
     Simulation,
 )
+from medagv_viz.simulation._obstacles import Obstacles
 from medagv_viz.ward import (
     AgvSpec,
     Circle,
@@ -321,3 +322,39 @@ def test_edit_fuzz_keeps_the_invariants(paper: Ward) -> None:
                 checks += 1
     assert sim.safety.contacts_agv_moving == 0 and sim.safety.contacts_obstacles == 0
     assert checks >= 3
+
+
+def test_a_planner_switch_rebuilds_the_field_with_every_obstacle_keeping_their_handles(
+    paper: Ward,
+) -> None:
+    """After a model switch the planner's field holds the same circles (static, user-added,
+    discovered, tracked people) in id order, equals a field built afresh with them, and the
+    handles still reach them: a person moves, a user obstacle and a static one come away."""
+    model = CostModel.preset("improved", paper.planner, paper.agv.radius)
+    obstacles = Obstacles(paper, model, hidden=[Circle(20.0, 8.0, 0.4)])
+    obstacles.add(Circle(12.0, 6.0, 0.5))
+    obstacles.track("visitor", Circle(15.0, 9.0, 0.45))
+    obstacles.reveal(obstacles.hidden[0])
+    before = obstacles.field.circles
+    other = CostModel.preset("traditional", paper.planner, paper.agv.radius)
+
+    obstacles.rebuild(other)
+
+    keys = sorted(before)
+    assert list(obstacles.field.circles.values()) == [before[k] for k in keys]
+    fresh = CostField(paper.frame, paper.occupied, other, [before[k] for k in keys])
+    np.testing.assert_array_equal(obstacles.field.multiplier, fresh.multiplier)
+    np.testing.assert_array_equal(obstacles.field.edge_blocked, fresh.edge_blocked)
+    assert obstacles.track("visitor", Circle(16.0, 9.0, 0.45)) is not None
+    assert Circle(16.0, 9.0, 0.45) in obstacles.field.circles.values()
+    assert Circle(15.0, 9.0, 0.45) not in obstacles.field.circles.values()
+    truth = len(obstacles.truth.circles)
+    obstacles.remove_near(12.0, 6.0, reach=0.1)
+    assert Circle(12.0, 6.0, 0.5) not in obstacles.field.circles.values()
+    assert len(obstacles.truth.circles) == truth - 1
+    static = paper.static_obstacles[0]
+    obstacles.remove_near(static.x, static.y, reach=0.1)
+    assert static not in obstacles.field.circles.values()
+    assert len(obstacles.truth.circles) == truth - 2
+    assert obstacles.untrack("visitor") is not None
+    assert len(obstacles.field.circles) == len(before) - 3

@@ -21,7 +21,7 @@ import viser
 from medagv_viz.app import _draw as draw
 from medagv_viz.app._legend import add_legend, legend_image, legend_layout
 from medagv_viz.app._recording import write_atomically
-from medagv_viz.app._scene import NOMINAL_CANVAS, WardScene, frame_box, threat_top, union
+from medagv_viz.app._scene import NOMINAL_CANVAS, WardScene, frame_box, union
 from medagv_viz.sessions import (
     MAX_SIM_TIME,
     REPORT_WIDTH_PX,
@@ -80,7 +80,7 @@ def write_player(
             union(frame_box(ward.frame), layout.box), (width - REPORT_WIDTH_PX, height - 50), 0
         )
         serializer = server.get_scene_serializer()
-        add_legend(server.scene, layout, legend_image(layout, threat_top(sim.field.threat)))
+        add_legend(server.scene, layout, legend_image(layout, sim.field.max_threat))
         series = RunSeries(sim)
         circles: tuple[object, ...] | None = None
         frames = 0

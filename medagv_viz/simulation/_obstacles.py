@@ -147,14 +147,14 @@ class Obstacles:
     # ------------------------------------------------------------------ planner switch
 
     def rebuild(self, model: CostModel) -> None:
-        """A new cost model: a fresh planner field with every circle re-added in id order,
-        so that the handles keep meaning."""
+        """A new cost model: a fresh planner field built with every circle in id order (ids
+        0, 1, ...: one whole-map pass rather than a window per circle), the handles mapped."""
         circles = self.field.circles
-        self.field = CostField(self.ward.frame, self.ward.occupied, model)
-        remap: dict[int, CircleHandle] = {}
-        for key in sorted(circles):
-            handle, _ = self.field.add_circle(circles[key])
-            remap[key] = handle
+        keys = sorted(circles)
+        self.field = CostField(
+            self.ward.frame, self.ward.occupied, model, [circles[k] for k in keys]
+        )
+        remap = {key: CircleHandle(i, circles[key]) for i, key in enumerate(keys)}
         self._static_handles = {remap[k].id: remap[k] for k in self._static_handles}
         self.user_obstacles = {remap[k].id: c for k, c in self.user_obstacles.items()}
         self._removable = {remap[k].id: t for k, t in self._removable.items()}
