@@ -222,6 +222,8 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
     assert click["ms_p50"] <= click["ms_p99"] and click["cpu_ms_p50"] <= click["cpu_ms_p99"]
     floor = report["floor"]
     assert floor["lattice_bytes_per_cell"] > floor["plain_bytes_per_cell"] > 0
+    for which in ("lattice", "plain"):  # preparing adds the potentials and field copies
+        assert floor[f"{which}_prepared_bytes_per_cell"] > floor[f"{which}_bytes_per_cell"]
     # the lattice's state is paged in where the search wrote: less than was allocated
     assert 0 < floor["lattice_resident_bytes_per_cell"] < floor["lattice_bytes_per_cell"]
     smoothing = floor["smoothing"]  # the floor's improved path, smoothed beside a bare spline
@@ -245,6 +247,7 @@ def test_real_map_sections_agree_with_astar_and_format() -> None:
         "distance from the change",
         "Live click",
         "floor plan",
+        "after prepare_repairs",
         "map size",
     ):
         assert needle in text

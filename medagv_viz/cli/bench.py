@@ -200,6 +200,12 @@ def _real_map_lines(report: dict[str, Any]) -> list[str]:
                 f"{_num(f['lattice_resident_bytes_per_cell'])} B/cell on the lattice, "
                 f"{_num(f['plain_resident_bytes_per_cell'])} B/cell plain"
             )
+        if f.get("lattice_prepared_bytes_per_cell") is not None:
+            lines.append(
+                f"  after prepare_repairs (focused repairs, as in the live app; no target): "
+                f"{_num(f['lattice_prepared_bytes_per_cell'])} B/cell on the lattice, "
+                f"{_num(f['plain_prepared_bytes_per_cell'])} B/cell plain (allocated)"
+            )
         sm = f.get("smoothing")
         if sm:
             lines.append(

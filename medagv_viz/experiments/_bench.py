@@ -752,7 +752,8 @@ def floor_figures(
     bmap: BenchMap, repeat: int, check: CostCheck, memory: bool = True
 ) -> dict[str, Any]:
     """The improved initial plan on a large floor, beside A*, with its memory per cell after
-    a plan (plain and lattice)."""
+    a plan (plain and lattice), and after `prepare_repairs` (not a target: focused repairs
+    are an option, which the live app takes)."""
     model = bmap.models[IMPROVED]
     out = initial_plan_figures(bmap, model, repeat, check, f"{bmap.name} {IMPROVED}")
     for label in (PLAIN, IMPROVED):  # after a plan: the heap holds what the search queued
@@ -763,6 +764,8 @@ def floor_figures(
         out[f"{which}_resident_bytes_per_cell"] = resident_bytes_per_cell(planner)
         if label == IMPROVED:
             out["smoothing"] = smoothing_figures(planned, planner.field, repeat)
+        planner.prepare_repairs()  # what focused repairs (the live app) add to it
+        out[f"{which}_prepared_bytes_per_cell"] = planner_bytes_per_cell(planner)
     out["map"] = bmap.describe()
     out["process"] = process_memory_mb(bmap.frame.rows * bmap.frame.cols) if memory else None
     return out
