@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -124,6 +125,13 @@ def random_circle(
 def free_cell(field: CostField, rng: np.random.Generator) -> Cell:
     free = np.argwhere(~field.blocked)
     r, c = free[rng.integers(len(free))]
+    return int(r), int(c)
+
+
+def nearest_free(field: CostField, cell: Cell) -> Cell:
+    """The free cell nearest to `cell` (in city-block distance)."""
+    free = np.argwhere(~field.blocked)
+    r, c = free[np.abs(free - cell).sum(axis=1).argmin()]
     return int(r), int(c)
 
 
@@ -766,41 +774,61 @@ def test_state_is_at_most_16_bytes_per_cell() -> None:
     assert 4 < wide.bytes_per_cell - compact.bytes_per_cell <= 8
 
 
-def test_a_repaired_descent_is_the_whole_descent_walked_again() -> None:
-    """A replan that expands nothing repairs the cached descent where a change near it
-    turns a tie the other way, walking until it rejoins the path: state for state what the
-    greedy descent walked from the start gives (`extract_path`), with two people stepping
-    about the path between replans, on open floors (ties everywhere) and cluttered ones."""
+def test_a_repaired_descent_is_the_whole_descent_walked_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A replan with the robot put repairs the cached descent near the changed and the
+    expanded cells, walking from each step that now goes elsewhere until it rejoins the
+    path: state for state what the greedy descent walked from the start gives
+    (`extract_path`), with people appearing on and beside the path, stepping about it and
+    leaving between replans, on open floors (ties everywhere) and cluttered ones."""
     rng = np.random.default_rng(31)
-    repaired = 0
+    repaired = kernels.repaired_descent
+    repairs = {False: 0, True: 0}  # repairs that changed the path, by whether it expanded
+
+    def counted(*args: Any) -> tuple[NDArray[np.int64], bool]:
+        cols, states, changed, expanded = args[3], args[5], args[6], args[7]
+        result = repaired(*args)
+        cells = np.concatenate([changed, np.where(expanded < 0, ~expanded, expanded)])
+        r, c = divmod(cells, cols)
+        box = (np.ptp(r) + 3) * (np.ptp(c) + 3)  # with the neighbours, unclipped
+        if cells.size <= states.size and box <= kernels.REPAIR_BOX_PER_STATE * states.size:
+            repairs[expanded.size > 0] += result[1]  # a repair, not the whole walk
+        return result
+
+    monkeypatch.setattr(kernels, "repaired_descent", counted)
     for model in (MODELS["threat"], MODELS["lattice"], MODELS["plain"], MODELS["traditional"]):
         for world in range(40):
-            frame, occupied, circles = random_world(rng, int(rng.integers(20, 45)), 6)
+            size = int(rng.integers(30, 60))
+            frame, occupied, circles = random_world(rng, size, 10)
             if world % 4:
                 occupied[:] = False
                 circles = []
             field = CostField(frame, occupied, model, circles)
-            start, goal = free_cell(field, rng), free_cell(field, rng)
+            # near opposite corners: a long path, which most changes leave alone
+            start, goal = nearest_free(field, (1, 1)), nearest_free(field, (size - 2, size - 2))
             planner = DStarLite(field)
             result = planner.plan(start, goal)
             if not result.reachable or len(result.cells) < 8:
                 continue
-            people = [field.add_circle(random_circle(rng, frame, (0.4, 0.9)))[0] for _ in "ab"]
+            people = [field.add_circle(random_circle(rng, frame, (0.3, 0.7)))[0] for _ in "ab"]
             planner.notify_changed(np.arange(frame.rows * frame.cols))
             planner.replan()
-            for _step in range(30):
-                for i, person in enumerate(people):
-                    if result.reachable:  # by the path, else anywhere
-                        r, c = result.cells[int(rng.integers(len(result.cells)))]
-                    else:
-                        r, c = rng.integers(0, frame.rows), rng.integers(0, frame.cols)
-                    x, y = frame.cell_to_world(int(r), int(c)) + rng.uniform(-1.5, 1.5, 2)
-                    people[i], changed = field.move_circle(person, float(x), float(y))
-                    planner.notify_changed(changed)
-                before = result.cells
+            for _step in range(40):
+                i = int(rng.integers(len(people)))
+                if result.reachable:  # on or beside the path, else anywhere
+                    r, c = result.cells[int(rng.integers(len(result.cells)))]
+                else:
+                    r, c = rng.integers(0, size, 2)
+                x, y = frame.cell_to_world(int(r), int(c)) + rng.uniform(-1.5, 1.5, 2)
+                if rng.random() < 0.2:  # leaves, and another appears there
+                    planner.notify_changed(field.remove_circle(people[i]))
+                    circle = Circle(float(x), float(y), rng.uniform(0.3, 0.7))
+                    people[i], changed = field.add_circle(circle)
+                else:
+                    people[i], changed = field.move_circle(people[i], float(x), float(y))
+                planner.notify_changed(changed)
                 result = planner.replan()
-                if field.blocked[start] or field.blocked[goal] or result.expanded:
-                    continue
                 walked = kernels.extract_path(
                     planner._mult, planner._emask, frame.rows, frame.cols, planner._g,
                     planner._start_state(), planner._ip, planner._fp,
@@ -809,10 +837,7 @@ def test_a_repaired_descent_is_the_whole_descent_walked_again() -> None:
                 np.testing.assert_array_equal(planner._path[1], walked)
                 if result.reachable:
                     assert planner.path_cost(result.cells) == pytest.approx(result.cost)
-                repaired += before.shape != result.cells.shape or bool(
-                    (before != result.cells).any()
-                )
-    assert repaired >= 10  # descents that changed without an expansion
+    assert repairs[False] >= 5 and repairs[True] >= 200  # (11 and 798 when written)
 
 
 def test_a_person_stepping_across_the_path_keeps_the_cached_descent_exact() -> None:

@@ -56,6 +56,10 @@ FP_DIAG, FP_TURN_W, FP_HEUR_W = 0, 1, 2
 C_HEAP, C_LOG, C_EXP, C_SAT = 0, 1, 2, 3
 # The potential settles cells up to POT_REACH x the goal's plain cost + POT_SLACK (cells).
 POT_REACH, POT_SLACK = 1.25, 64.0
+# A descent repair gives way to walking the whole descent again where the bounding box of
+# the changed and expanded cells holds more cells than this per path state
+# (`repaired_descent`).
+REPAIR_BOX_PER_STATE = 64
 # hpos holds a queued state's heap slot + 1: 0 is "not queued", so its array starts as
 # np.zeros, whose pages the OS maps only when written. CLOSED marks a state A* has closed.
 CLOSED = -1
@@ -760,14 +764,21 @@ def dstar_update_sources(
 
 
 @njit(cache=True, nogil=True, forceinline=True)
-def _near_mask(cells, n, rows, cols):
-    """The first `n` of `cells` and their 8 neighbours on the map, marked on a bitmap of
-    their bounding box: (mask, first row, first column, width)."""
+def _near_box(cells, n, rows, cols):
+    """The bounding box, on the map, of the first `n` of `cells` and their 8 neighbours:
+    (first row, first column, last row, last column); empty when n is 0."""
     r0, c0, r1, c1 = rows, cols, -1, -1
     for j in range(n):
         r, c = _row_col(cells[j], cols)
         r0, r1, c0, c1 = min(r0, r), max(r1, r), min(c0, c), max(c1, c)
-    r0, c0, r1, c1 = max(r0 - 1, 0), max(c0 - 1, 0), min(r1 + 1, rows - 1), min(c1 + 1, cols - 1)
+    return max(r0 - 1, 0), max(c0 - 1, 0), min(r1 + 1, rows - 1), min(c1 + 1, cols - 1)
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _near_mask(cells, n, rows, cols):
+    """The first `n` of `cells` and their 8 neighbours on the map, marked on a bitmap of
+    their bounding box (`_near_box`): (mask, first row, first column, width)."""
+    r0, c0, r1, c1 = _near_box(cells, n, rows, cols)
     w = max(c1 - c0 + 1, 0)
     mask = np.zeros(max(r1 - r0 + 1, 0) * w, dtype=np.bool_)
     for j in range(n):
@@ -1453,9 +1464,10 @@ def _best_move(mult, emask, rows, cols, g, r, c, head, model, shift, hmask):
 def _divergence_from(mult, emask, rows, cols, g, states, begin, near_mask, model, shift, hmask):
     """The first position i >= `begin` of the cached path `states` whose step to i + 1 the
     greedy descent would now take differently, among those a change can affect: a step
-    into or out of a cell marked on `near_mask` (`_near_mask` of the changed cells: their
-    multiplier prices the edges into them and the diagonals past them); -1 when it follows
-    the path at all of them. The marks are a bitmap, so the path needs no sorted index."""
+    into or out of a cell marked on `near_mask` (`_near_mask` of the changed cells, whose
+    multiplier prices the edges into them and the diagonals past them, and of the expanded
+    ones, whose g the steps into them read); -1 when it follows the path at all of them.
+    The marks are a bitmap, so the path needs no sorted index."""
     mask, r0, c0, w = near_mask
     height = mask.shape[0] // w if w > 0 else 0
     near_here = False
@@ -1475,24 +1487,52 @@ def _divergence_from(mult, emask, rows, cols, g, states, begin, near_mask, model
 
 
 @njit(cache=True, nogil=True)
-def repaired_descent(mult, emask, rows, cols, g, states, changed, ip, fp):
-    """The greedy descent from the start of the cached path `states` as it goes now, when
-    no g changed but those of blocked cells (which nothing enters) and the `changed` cells
-    may price the edges near them differently; and whether it differs from `states`.
+def repaired_descent(mult, emask, rows, cols, g, states, changed, expanded, ip, fp):
+    """The greedy descent from the start of the cached path `states` as it goes now, after
+    the `changed` cells' multipliers or edge bits changed and the search expanded the cells
+    of `expanded` (its log: cell, or ~cell for a raise); and whether it differs from
+    `states`.
 
-    From each step that now goes elsewhere (`_divergence_from`) the descent is walked until
-    it reaches a state of the cached path again: g falls strictly along a descent, so the
-    cached states are passed in order while their g (+inf for a blocked cell) lies above
-    the walk's, and the walk has rejoined when it stands on the one with its g. From there
-    the descent is the cached path's, up to its next step near a change. Same states as
-    walking the whole descent again (`extract_path`), which a person crossing a long path
-    would otherwise cost at nearly every step. Empty when the descent finds no way on."""
-    near_mask = _near_mask(changed, changed.shape[0], rows, cols)
+    A step of the descent reads the g of its cell's 8 neighbours and the prices of its
+    edges; g changes only where a state is expanded (and in blocked cells, which nothing
+    enters). So only the steps out of cells beside a changed or an expanded cell can now go
+    elsewhere (`_divergence_from`). From each that does, the descent is walked until it
+    stands on a state of the cached path again; from there it is the cached path's, up to
+    its next step near a change or an expansion. Same states as walking the whole descent
+    again (`extract_path`), at a fraction of its cost: 50 us against 210 (cold caches) for
+    a person crossing the bench's 930-state path, 25 expansions. It walks the whole descent
+    instead where there are more changed and expanded cells than path states, or their
+    bounding box (`_near_box`, the bitmap's size) holds more than REPAIR_BOX_PER_STATE
+    cells per path state: there the marking, and the re-deciding and walking over the
+    wide change, cost as much as the whole walk or more (seen: 1,980 cells, 190 us against
+    220; 2,800 cells in a box of 450 per state, 190 against 220; 20,000, 880 against 200).
+
+    The rejoin is found with one pointer into the cached path, which passes the cached
+    states whose g (+inf in a blocked cell) lies above the walk's: g falls along the walk,
+    so it cannot meet them any more. The walk has rejoined when it stands on the state the
+    pointer is at. Without an expansion the cached g fall strictly too, so this finds the
+    first state the walk meets. An expanded state's g may be out of that order, and the
+    pointer may stop short of a meeting, at a state with g no higher than the walk's: the
+    walk then goes on (at worst to the goal, as `extract_path` would from there). Either
+    way a rejoin is a state of the cached path, from which every step near a change or an
+    expansion is decided again, so the states are the same. Empty when the descent finds
+    no way on."""
+    n_path = states.shape[0]
+    n_changed = changed.shape[0]
+    cells = np.empty(n_changed + expanded.shape[0], dtype=np.int64)
+    cells[:n_changed] = changed
+    for j in range(expanded.shape[0]):
+        x = expanded[j]
+        cells[n_changed + j] = x if x >= 0 else ~x
+    r0, c0, r1, c1 = _near_box(cells, cells.shape[0], rows, cols)
+    box = (r1 - r0 + 1) * (c1 - c0 + 1)
+    if cells.shape[0] > n_path or box > REPAIR_BOX_PER_STATE * n_path:
+        return extract_path(mult, emask, rows, cols, g, states[0], ip, fp), True
+    near_mask = _near_mask(cells, cells.shape[0], rows, cols)
     model = _model(ip, fp)
     shift = _state_shift(ip)
     hmask = ip[IP_HEADS] - 1
     goal_cell = ip[IP_GOAL_R] * cols + ip[IP_GOAL_C]
-    n_path = states.shape[0]
     d = _divergence_from(mult, emask, rows, cols, g, states, 0, near_mask, model, shift, hmask)
     if d < 0:
         return states, False

@@ -522,27 +522,30 @@ class DStarLite(_GridSearch):
             self._g,
             states,
             states[:1] // self.heads,
+            self._log[:0],
             self._ip,
             self._fp,
         )
 
     def _cached_descent(self, start: int) -> NDArray[np.int64] | None:
-        """The last descent, repaired, when nothing was expanded and the robot stayed put.
+        """The last descent, repaired, when the robot stayed put and this replan's
+        expansions were all logged; None when it must be walked again from the start.
 
-        Then every g is as it was (but in cells that got blocked, which nothing enters), so
-        only path cells beside a changed cell can now choose
-        another move (an equally cheap one: a dearer or cheaper optimum would have been
-        expanded). Those are re-decided; from each that differs the walk is redone until it
+        Then only the steps beside a changed or an expanded cell can now go elsewhere:
+        those are decided again, and from each that differs the descent is walked until it
         rejoins the path (`kernels.repaired_descent`). Walking the whole path again would
-        otherwise be the entire cost of such a replan.
+        otherwise be most of such a replan's cost: 0.25 ms for a 930-state path.
         """
-        if self._cnt[k.C_EXP] != 0 or self._path is None or self._path[0] != start:
-            return None
+        if self._path is None or self._path[0] != start or not self._path[1].size:
+            return None  # (no path: the start's g was +inf, where `extract_path` stops)
+        logged = int(self._cnt[k.C_LOG])
+        if logged >= LOG_CAPACITY:
+            return None  # some expanded cells are not in the log
         states = self._path[1]
-        if not self._touched:
+        if not self._touched and logged == 0:
             return states
-        changed = self._touched[0] if len(self._touched) == 1 else np.concatenate(self._touched)
-        self._touched = []
+        touched, self._touched = self._touched, []
+        changed = touched[0] if len(touched) == 1 else np.concatenate([states[:0], *touched])
         repaired, differs = k.repaired_descent(
             self._mult,
             self._emask,
@@ -551,6 +554,7 @@ class DStarLite(_GridSearch):
             self._g,
             states,
             changed,
+            self._log[:logged],
             self._ip,
             self._fp,
         )
