@@ -21,6 +21,7 @@ from medagv_viz.planning import (
     DStarLite,
     PlanningError,
     PlanResult,
+    heading_index,
     threat_cost,
 )
 from medagv_viz.planning import _kernels as kernels
@@ -545,6 +546,45 @@ def test_replan_after_a_local_change_expands_little() -> None:
     assert 0 < second.expanded < first.expanded * 50
     assert second.wavefront.raised.any() and (~second.wavefront.raised).any()
     assert second.cost == pytest.approx(AStar(field).plan((10, 10), (190, 190)).cost, abs=1e-9)
+
+
+def test_a_result_s_points_headings_and_wavefront_follow_its_cells_and_log() -> None:
+    """Points are the cells' centres (`GridFrame.cells_to_world`), each heading the
+    direction to the next point (the last repeats; a one-cell path keeps the start's), and
+    the wavefront the log's cells (~cell for a raise), on frames off the origin."""
+    rng = np.random.default_rng(17)
+    checked = raised = 0
+    for model in (MODELS["plain"], MODELS["lattice"]):
+        for _ in range(10):
+            size, res = int(rng.integers(8, 30)), float(rng.choice([1.0, 0.5, 0.1]))
+            origin = (float(rng.uniform(-50, 50)), float(rng.uniform(-50, 50)))
+            frame = GridFrame(size, size, res, origin)
+            field = CostField(frame, np.zeros(frame.shape, bool), model)
+            start = goal = free_cell(field, rng)
+            planner = DStarLite(field)
+            heading = float(rng.uniform(-math.pi, math.pi))
+            alone = planner.plan(start, goal, heading)
+            assert alone.headings.tolist() == [heading_index(heading) * math.pi / 4]
+            goal = free_cell(field, rng)
+            planned = planner.plan(start, goal, heading)
+            for result in (planned, AStar(field).plan(start, goal)):
+                np.testing.assert_array_equal(result.points, frame.cells_to_world(result.cells))
+                if len(result.cells) > 1:
+                    step = np.diff(result.points, axis=0)
+                    yaw = np.arctan2(step[:, 1], step[:, 0])
+                    np.testing.assert_allclose(
+                        result.headings, np.append(yaw, yaw[-1]), rtol=0, atol=1e-12
+                    )
+                    checked += 1
+            x, y = planned.points[len(planned.points) // 2]
+            _, changed = field.add_circle(Circle(float(x), float(y), 1.0))
+            planner.notify_changed(changed)
+            repaired = planner.replan()
+            log = planner._log[: len(repaired.wavefront)]
+            np.testing.assert_array_equal(repaired.wavefront.cells, np.where(log < 0, ~log, log))
+            np.testing.assert_array_equal(repaired.wavefront.raised, log < 0)
+            raised += bool(repaired.wavefront.raised.any())
+    assert checked >= 30 and raised >= 10
 
 
 def test_walled_in_goal_gives_no_path_and_opens_again() -> None:

@@ -39,6 +39,8 @@ DR = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 DC = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 # Orthogonal moves first, so that strict "<" prefers them on equal cost (paper §3.2).
 ORDER = np.array([0, 2, 4, 6, 1, 3, 5, 7], dtype=np.int64)
+# The direction of the move (dr, dc), in (-pi, pi], at [(dr + 1) * 3 + dc + 1].
+YAW = np.array([math.atan2(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)])
 
 # Integer parameters (ip): heads, corner_cutting, turn model, goal row, goal col, whether
 # D* Lite's heuristic is the potential (a plain-grid cost-from-start) rather than the octile,
@@ -1626,19 +1628,43 @@ def extract_path(mult, emask, rows, cols, g, start, ip, fp):
 
 
 @njit(cache=True, nogil=True)
-def path_cells(states, shift, cols, x0, y0, res):
-    """The (row, col) cells of a state sequence and their centres (x, y): what
-    `GridFrame.cells_to_world` gives, in one pass instead of six numpy calls."""
+def path_geometry(states, shift, cols, x0, y0, res, start_yaw):
+    """The (row, col) cells of a state sequence, their centres (x, y) (what
+    `GridFrame.cells_to_world` gives) and the heading at each: the direction of the move
+    that leaves it (`YAW`; the last: its arrival; `start_yaw` for a single state). One
+    pass, without an arctan2 per point: numpy's diff, arctan2 and append cost a replan that
+    changed its path more than the whole pass."""
     n = states.shape[0]
     cells = np.empty((n, 2), dtype=np.int64)
     points = np.empty((n, 2))
+    headings = np.empty(n)
     for i in range(n):
         r, c = _row_col(states[i] >> shift, cols)
         cells[i, 0] = r
         cells[i, 1] = c
         points[i, 0] = x0 + (c + 0.5) * res
         points[i, 1] = y0 + (r + 0.5) * res
-    return cells, points
+        if i > 0:
+            headings[i - 1] = YAW[(r - cells[i - 1, 0] + 1) * 3 + c - cells[i - 1, 1] + 1]
+    if n == 1:
+        headings[0] = start_yaw
+    elif n > 1:
+        headings[n - 1] = headings[n - 2]
+    return cells, points, headings
+
+
+@njit(cache=True, nogil=True)
+def decode_log(log):
+    """The cells of an expansion log (entries cell, or ~cell for a raise) and which were
+    raised: one pass instead of four numpy calls, each dearer than it."""
+    n = log.shape[0]
+    cells = np.empty(n, dtype=np.int64)
+    raised = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        x = log[i]
+        raised[i] = x < 0
+        cells[i] = ~x if x < 0 else x
+    return cells, raised
 
 
 @njit(cache=True, nogil=True)

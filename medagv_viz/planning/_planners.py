@@ -189,21 +189,18 @@ class _GridSearch:
         if logged == 0:
             wavefront = _NO_WAVEFRONT  # a replan that expanded nothing (most pedestrian steps)
         else:
-            log = self._log[:logged]
-            raised = log < 0
-            wavefront = Wavefront(
-                cells=np.where(raised, ~log, log).astype(np.int64),
-                raised=raised,
-                truncated=logged >= LOG_CAPACITY,
-            )
+            expanded_cells, raised = k.decode_log(self._log[:logged])
+            wavefront = Wavefront(expanded_cells, raised, truncated=logged >= LOG_CAPACITY)
         if self._geometry is not None and self._geometry[0] is states:
             cells, points, headings = self._geometry[1:]  # the same descent as last time
         else:
             frame = self.field.frame
             x0, y0 = (float(v) for v in frame.origin)
             shift = self.heads.bit_length() - 1
-            cells, points = k.path_cells(states, shift, self._cols, x0, y0, self._res)
-            headings = _path_headings(points, self._start_heading * math.pi / 4.0)
+            start_yaw = self._start_heading * math.pi / 4.0
+            cells, points, headings = k.path_geometry(
+                states, shift, self._cols, x0, y0, self._res, start_yaw
+            )
             self._geometry = (states, cells, points, headings)
         reachable = states.shape[0] > 0 and math.isfinite(cost)
         return PlanResult(
@@ -301,15 +298,6 @@ def _move_index(dr: int, dc: int) -> int:
         if k.DR[i] == dr and k.DC[i] == dc:
             return i
     raise ValueError(f"({dr}, {dc}) is not a move between neighbouring cells")
-
-
-def _path_headings(points: NDArray[np.float64], start_yaw: float) -> NDArray[np.float64]:
-    """Heading at each path point: the direction of the move that leaves it (last: arrival)."""
-    if points.shape[0] < 2:
-        return np.full(points.shape[0], start_yaw)
-    d = np.diff(points, axis=0)
-    yaw = np.arctan2(d[:, 1], d[:, 0])
-    return np.append(yaw, yaw[-1])
 
 
 def _lazy_zeros(
