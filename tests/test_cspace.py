@@ -83,6 +83,27 @@ def random_map(
     return frame, occ, circles, radius
 
 
+def edit_field(
+    field: CostField,
+    op: str,
+    x: float,
+    y: float,
+    radius: float,
+    draw: tuple[float, float],
+    pick: int,
+) -> None:
+    """One drawn edit: "add" a circle at (x, y) (also when the field has none), "move" the
+    circle picked by draw[0] there, or remove the one picked by draw[1] (picked as
+    key number int(draw * pick) modulo the count)."""
+    keys = sorted(field.circles)
+    if op == "add" or not keys:
+        field.add_circle(Circle(x, y, radius))
+    elif op == "move":
+        field.move_circle(keys[int(draw[0] * pick) % len(keys)], x, y, radius)
+    else:
+        field.remove_circle(keys[int(draw[1] * pick) % len(keys)])
+
+
 def check_field(
     field: CostField,
     occ: NDArray[np.bool_],
@@ -285,13 +306,7 @@ def test_max_threat_is_the_whole_maps_top_after_any_edits(
     side = frame.cols * res
     for op, fx, fy, fr, read in ops:
         x, y = frame.origin[0] + fx * side, frame.origin[1] + fy * side
-        keys = sorted(field.circles)
-        if op == "add" or not keys:
-            field.add_circle(Circle(x, y, fr * res))
-        elif op == "move":
-            field.move_circle(keys[int(fx * 7) % len(keys)], x, y, fr * res)
-        else:
-            field.remove_circle(keys[int(fy * 7) % len(keys)])
+        edit_field(field, op, x, y, fr * res, (fx, fy), pick=7)
         if read:
             assert field.max_threat == threat_top(field.threat)
     assert field.max_threat == threat_top(field.threat)
@@ -335,13 +350,7 @@ def test_a_field_of_many_circles_is_kept_and_measured_as_one_built_afresh(
     field = CostField(big, walls, model, built)
     for op, fx, fy, fr in ops:
         x, y = ox + fx * side, oy + fy * side
-        keys = sorted(field.circles)
-        if op == "add" or not keys:
-            field.add_circle(Circle(x, y, fr * res))
-        elif op == "move":
-            field.move_circle(keys[int(fx * 97) % len(keys)], x, y, fr * res)
-        else:
-            field.remove_circle(keys[int(fy * 97) % len(keys)])
+        edit_field(field, op, x, y, fr * res, (fx, fy), pick=97)
         fresh = CostField(big, walls, model, list(field.circles.values()))
         np.testing.assert_array_equal(field.multiplier, fresh.multiplier)
         np.testing.assert_array_equal(field.edge_blocked, fresh.edge_blocked)
