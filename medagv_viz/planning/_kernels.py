@@ -1477,12 +1477,8 @@ def _divergence_from(mult, emask, rows, cols, g, states, begin, near_mask, model
         r, c = _row_col(states[i] >> shift, cols)
         near = 0 <= r - r0 < height and 0 <= c - c0 < w and mask[(r - r0) * w + c - c0]
         if i > begin and (near or near_here):  # the step from i - 1 may now go elsewhere
-            s = states[i - 1]
-            pr, pc = _row_col(s >> shift, cols)
-            k = _best_move(mult, emask, rows, cols, g, pr, pc, s & hmask, model, shift, hmask)
-            if k < 0:
-                return i - 1
-            if ((((pr + DR[k]) * cols + pc + DC[k]) << shift) | (k & hmask)) != states[i]:
+            step = _descend(mult, emask, rows, cols, g, states[i - 1], model, shift, hmask)
+            if step != states[i]:  # (-1 where it finds no way on)
                 return i - 1
         near_here = near
     return -1
@@ -1549,14 +1545,11 @@ def repaired_descent(mult, emask, rows, cols, g, states, changed, expanded, ip, 
         rejoined = -1
         for _step in range(g.shape[0]):
             out, n = _push(out, n, s)
-            cell = s >> shift
-            if cell == goal_cell:
+            if s >> shift == goal_cell:
                 return out[:n].copy(), True
-            r, c = _row_col(cell, cols)
-            k = _best_move(mult, emask, rows, cols, g, r, c, s & hmask, model, shift, hmask)
-            if k < 0:
+            s = _descend(mult, emask, rows, cols, g, s, model, shift, hmask)
+            if s < 0:
                 return np.empty(0, dtype=np.int64), True
-            s = (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
             g_s = load(g, s)
             while j < n_path and load(g, states[j]) > g_s:
                 j += 1
@@ -1625,6 +1618,17 @@ def extract_path(mult, emask, rows, cols, g, start, ip, fp):
         cell = r * cols + c
         s = (cell << shift) | head
     return out
+
+
+@njit(cache=True, nogil=True, forceinline=True)
+def _descend(mult, emask, rows, cols, g, s, model, shift, hmask):
+    """The state the greedy descent steps to from state `s` (`_best_move`); -1 where it
+    finds no way on."""
+    r, c = _row_col(s >> shift, cols)
+    k = _best_move(mult, emask, rows, cols, g, r, c, s & hmask, model, shift, hmask)
+    if k < 0:
+        return -1
+    return (((r + DR[k]) * cols + c + DC[k]) << shift) | (k & hmask)
 
 
 @njit(cache=True, nogil=True)
